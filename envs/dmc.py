@@ -1,0 +1,203 @@
+"""Walker, cheetah and quadruped as URLB defines them (URLB_TASKS.md sections 2-4).
+
+Stock dm_control tasks are used where they exist; the URLB custom tasks (walker flip, cheetah
+walk / walk_backward / run_backward, quadruped stand / jump) are small subclasses of the stock
+ones. The custom XMLs of URLB differ from stock only visually, so the stock models are used.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import mujoco
+import numpy as np
+from dm_control.rl import control
+from dm_control.suite import cheetah, common, quadruped, walker
+from dm_control.utils import rewards
+
+from sc_envs.tolerance import tolerance
+
+TASKS: dict[str, tuple[str, ...]] = {
+    "walker": ("stand", "walk", "run", "flip"),
+    "cheetah": ("walk", "run", "walk_backward", "run_backward"),
+    "quadruped": ("stand", "walk", "run", "jump"),
+}
+# Task built for the reward-free environment (its reward is discarded).
+REWARD_FREE_TASK = {"walker": "stand", "cheetah": "run", "quadruped": "walk"}
+
+WALKER_SPEEDS = {"stand": 0.0, "walk": walker._WALK_SPEED, "run": walker._RUN_SPEED}
+WALKER_SPIN_SPEED = 5.0
+CHEETAH_SPEEDS = {"walk": (2.0, 1.0), "run": (10.0, 1.0), "walk_backward": (2.0, -1.0), "run_backward": (10.0, -1.0)}
+QUADRUPED_SPEEDS = {"walk": quadruped._WALK_SPEED, "run": quadruped._RUN_SPEED}
+QUADRUPED_JUMP_HEIGHT = 1.0
+
+
+class WalkerFlip(walker.PlanarWalker):
+    """URLB ``walker_flip``: stand while spinning forward at angular momentum 5 about +y."""
+
+    def __init__(self, random: Any = None) -> None:
+        super().__init__(move_speed=WALKER_SPIN_SPEED, random=random)
+
+    def get_reward(self, physics: walker.Physics) -> float:
+        standing = rewards.tolerance(physics.torso_height(), bounds=(walker._STAND_HEIGHT, float("inf")),
+                                     margin=walker._STAND_HEIGHT / 2)
+        upright = (1 + physics.torso_upright()) / 2
+        stand_reward = (3 * standing + upright) / 4
+        spin = physics.named.data.subtree_angmom["torso"][1]
+        move = rewards.tolerance(spin, bounds=(WALKER_SPIN_SPEED, float("inf")), margin=WALKER_SPIN_SPEED,
+                                 value_at_margin=0, sigmoid="linear")
+        return float(stand_reward * (5 * move + 1) / 6)
+
+
+class CheetahSpeed(cheetah.Cheetah):
+    """URLB cheetah speed tasks: reward clip(sign * v / speed, 0, 1)."""
+
+    def __init__(self, speed: float, sign: float, random: Any = None) -> None:
+        self._speed, self._sign = speed, sign
+        super().__init__(random=random)
+
+    def get_reward(self, physics: cheetah.Physics) -> float:
+        return float(rewards.tolerance(self._sign * physics.speed(), bounds=(self._speed, float("inf")),
+                                       margin=self._speed, value_at_margin=0, sigmoid="linear"))
+
+
+class QuadrupedStand(quadruped.Move):
+    """URLB ``quadruped_stand``: reward = upright."""
+
+    def __init__(self, random: Any = None) -> None:
+        super().__init__(desired_speed=0.0, random=random)
+
+    def get_reward(self, physics: quadruped.Physics) -> float:
+        return float(quadruped._upright_reward(physics))
+
+
+class QuadrupedJump(quadruped.Move):
+    """URLB ``quadruped_jump``: upright times tolerance(com_z, (1, inf), margin 1, linear, 0.5)."""
+
+    def __init__(self, random: Any = None) -> None:
+        super().__init__(desired_speed=0.0, random=random)
+
+    def get_reward(self, physics: quadruped.Physics) -> float:
+        com_z = physics.named.data.sensordata["center_of_mass"][2]
+        jump = rewards.tolerance(com_z, bounds=(QUADRUPED_JUMP_HEIGHT, float("inf")), margin=QUADRUPED_JUMP_HEIGHT,
+                                 value_at_margin=0.5, sigmoid="linear")
+        return float(quadruped._upright_reward(physics) * jump)
+
+
+def _walker_task(task: str, random: Any) -> walker.PlanarWalker:
+    return WalkerFlip(random) if task == "flip" else walker.PlanarWalker(WALKER_SPEEDS[task], random=random)
+
+
+def _quadruped_task(task: str, random: Any) -> quadruped.Move:
+    if task == "stand":
+        return QuadrupedStand(random)
+    if task == "jump":
+        return QuadrupedJump(random)
+    return quadruped.Move(QUADRUPED_SPEEDS[task], random=random)
+
+
+def check_task(domain: str, task: str | None) -> None:
+    """Raise a ValueError naming the known tasks when ``task`` is not one of ``domain``'s."""
+    if domain not in TASKS:
+        raise ValueError(f"Unknown DMC domain {domain!r}; known domains: {', '.join(TASKS)}")
+    if task is not None and task not in TASKS[domain]:
+        raise ValueError(f"Unknown {domain} task {task!r}; known tasks: {', '.join(TASKS[domain])}")
+
+
+def load(domain: str, task: str | None = None, random: Any = None) -> control.Environment:
+    """The URLB ``domain_task`` dm_control environment (flat observation, 1000 control steps)."""
+    check_task(domain, task)
+    name = task or REWARD_FREE_TASK[domain]
+    kwargs: dict[str, Any] = {"flat_observation": True}
+    if domain == "walker":
+        physics = walker.Physics.from_xml_string(*walker.get_model_and_assets())
+        return control.Environment(physics, _walker_task(name, random), time_limit=walker._DEFAULT_TIME_LIMIT,
+                                   control_timestep=walker._CONTROL_TIMESTEP, **kwargs)
+    if domain == "cheetah":
+        physics = cheetah.Physics.from_xml_string(*cheetah.get_model_and_assets())
+        speed, sign = CHEETAH_SPEEDS[name]
+        return control.Environment(physics, CheetahSpeed(speed, sign, random), time_limit=cheetah._DEFAULT_TIME_LIMIT,
+                                   **kwargs)
+    floor = quadruped._DEFAULT_TIME_LIMIT * QUADRUPED_SPEEDS.get(name, quadruped._WALK_SPEED)
+    physics = quadruped.Physics.from_xml_string(quadruped.make_model(floor_size=floor), common.ASSETS)
+    return control.Environment(physics, _quadruped_task(name, random), time_limit=quadruped._DEFAULT_TIME_LIMIT,
+                               control_timestep=quadruped._CONTROL_TIMESTEP, **kwargs)
+
+
+# --- batched relabelling from stored physics states (URLB_TASKS.md 5.5) ---------------------------
+
+def _walker_quantities(model: mujoco.MjModel, data: mujoco.MjData) -> Callable[[], list[float]]:
+    torso = model.body("torso").id
+    linvel = model.sensor("torso_subtreelinvel").adr[0]
+
+    def read() -> list[float]:
+        mujoco.mj_subtreeVel(model, data)
+        return [data.xpos[torso, 2], data.xmat[torso, 8], data.sensordata[linvel], data.subtree_angmom[torso, 1]]
+
+    return read
+
+
+def _cheetah_quantities(model: mujoco.MjModel, data: mujoco.MjData) -> Callable[[], list[float]]:
+    linvel = model.sensor("torso_subtreelinvel").adr[0]
+    return lambda: [data.sensordata[linvel]]
+
+
+def _quadruped_quantities(model: mujoco.MjModel, data: mujoco.MjData) -> Callable[[], list[float]]:
+    torso = model.body("torso").id
+    velocimeter = model.sensor("velocimeter").adr[0]
+    com = model.sensor("center_of_mass").adr[0]
+    return lambda: [data.xmat[torso, 8], data.sensordata[velocimeter], data.sensordata[com + 2]]
+
+
+_QUANTITIES = {"walker": _walker_quantities, "cheetah": _cheetah_quantities, "quadruped": _quadruped_quantities}
+
+
+def physics_quantities(domain: str, states: np.ndarray) -> np.ndarray:
+    """The reward-relevant quantities of each stored physics state, shape (N, k).
+
+    Each state is written into a fresh ``MjData`` (as ``reset_context`` does: ctrl = 0) and
+    ``mj_forward`` recomputes positions, velocities and sensors. walker: (h, up, vx, L);
+    cheetah: (vx,); quadruped: (up, vx, com_z).
+    """
+    model = load(domain).physics.model.ptr
+    data = mujoco.MjData(model)
+    read = _QUANTITIES[domain](model, data)
+    nq, nv, na = model.nq, model.nv, model.na
+    states = np.asarray(states, dtype=np.float64)
+    if states.ndim != 2 or states.shape[1] != nq + nv + na:
+        raise ValueError(f"{domain} physics states must have shape (N, {nq + nv + na}), got {states.shape}")
+    out = np.empty((len(states), len(read())))
+    for i, state in enumerate(states):
+        data.qpos[:] = state[:nq]
+        data.qvel[:] = state[nq:nq + nv]
+        data.act[:] = state[nq + nv:]
+        mujoco.mj_forward(model, data)
+        out[i] = read()
+    return out
+
+
+def reward_from_quantities(domain: str, task: str, q: np.ndarray) -> np.ndarray:
+    """Closed-form URLB rewards (URLB_TASKS.md 2-4) from ``physics_quantities`` output."""
+    check_task(domain, task)
+    if domain == "walker":
+        h, up, vx, spin = q.T
+        standing = tolerance(h, walker._STAND_HEIGHT, np.inf, margin=walker._STAND_HEIGHT / 2)
+        stand = (3 * standing + (1 + up) / 2) / 4
+        if task == "stand":
+            return stand
+        speed, value = (spin, WALKER_SPIN_SPEED) if task == "flip" else (vx, WALKER_SPEEDS[task])
+        move = np.clip(speed / value, 0.0, 1.0)
+        return stand * (5 * move + 1) / 6
+    if domain == "cheetah":
+        speed, sign = CHEETAH_SPEEDS[task]
+        return np.clip(sign * q[:, 0] / speed, 0.0, 1.0)
+    up, vx, com_z = q.T
+    upright = (1 + up) / 2
+    if task == "stand":
+        return upright
+    if task == "jump":
+        return upright * tolerance(com_z, QUADRUPED_JUMP_HEIGHT, np.inf, margin=QUADRUPED_JUMP_HEIGHT,
+                                   sigmoid="linear", value_at_margin=0.5)
+    s = QUADRUPED_SPEEDS[task]
+    return upright * tolerance(vx, s, np.inf, margin=s, sigmoid="linear", value_at_margin=0.5)
