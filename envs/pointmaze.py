@@ -73,8 +73,8 @@ def physics_reward(map_name: str, task: str, physics_states: np.ndarray) -> np.n
     return (dist <= GOAL_RADIUS).astype(np.float64)
 
 
-def geometry(map_name: str) -> MazeGeometry:
-    """Free space of the point's centre: wall cells inflated by the point's radius."""
+def geometry(map_name: str, margin: float = POINT_RADIUS) -> MazeGeometry:
+    """Free space of the point's centre: wall cells inflated by ``margin`` (the point's radius)."""
     layout = MAPS[map_name]
     half_w, half_h = len(layout[0]) / 2, len(layout) / 2
     walls = []
@@ -82,8 +82,7 @@ def geometry(map_name: str) -> MazeGeometry:
         for c, v in enumerate(row):
             if v == 1:
                 x, y = cell_center(map_name, r, c)
-                walls.append(Box2D(x - 0.5 - POINT_RADIUS, x + 0.5 + POINT_RADIUS,
-                                   y - 0.5 - POINT_RADIUS, y + 0.5 + POINT_RADIUS))
+                walls.append(Box2D(x - 0.5 - margin, x + 0.5 + margin, y - 0.5 - margin, y + 0.5 + margin))
     return MazeGeometry(Box2D(-half_w, half_w, -half_h, half_h), tuple(walls))
 
 

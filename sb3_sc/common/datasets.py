@@ -435,7 +435,8 @@ class OfflineDataset:
         low, high = action_space.low, action_space.high
         buffer.observations[:n, 0] = self.observations
         buffer.next_observations[:n, 0] = self.next_observations
-        buffer.actions[:n, 0] = 2.0 * (self.actions - low) / (high - low) - 1.0
+        unit = np.all(low == -1.0) and np.all(high == 1.0)  # identity: copy exactly, no rounding
+        buffer.actions[:n, 0] = self.actions if unit else 2.0 * (self.actions - low) / (high - low) - 1.0
         buffer.rewards[:n, 0] = 0.0 if rewards is None else np.asarray(rewards, np.float32).reshape(n)
         done = self.timeouts | (self.discounts == 0)
         buffer.dones[:n, 0] = done

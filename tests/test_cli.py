@@ -1,0 +1,38 @@
+"""The sb3-sc command: collect, dataset info, and the demo's data stage."""
+
+import json
+
+import pytest
+
+from sb3_sc import OfflineDataset
+from sb3_sc.cli import main
+
+
+def test_collect_and_info(tmp_path, capsys):
+    out = tmp_path / "maze"
+    assert main(["collect", "--env", "SC/point_mass_maze-v0", "--steps", "1500", "--policy", "ou", "--seed", "1",
+                 "--out", str(out)]) == 0
+    data = OfflineDataset.load(out)
+    assert len(data) == 1500 and data.domain == "point_mass_maze"
+    capsys.readouterr()
+    assert main(["dataset", "info", str(out), "--heatmap", str(tmp_path / "cov.png")]) == 0
+    printed = capsys.readouterr().out
+    summary = json.loads(printed[: printed.rindex("}") + 1])
+    assert summary["transitions"] == 1500 and summary["episodes"] == 2
+    assert 0 < summary["visited_free_fraction"] < 1
+    assert (tmp_path / "cov.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_collect_same_seed_same_data(tmp_path):
+    for name in ("a", "b"):
+        main(["collect", "--env", "SC/cheetah-v0", "--steps", "50", "--seed", "4", "--out", str(tmp_path / name)])
+    a, b = OfflineDataset.load(tmp_path / "a"), OfflineDataset.load(tmp_path / "b")
+    assert (a.observation_rows == b.observation_rows).all() and (a.physics_rows == b.physics_rows).all()
+
+
+def test_collect_refuses_to_overwrite(tmp_path):
+    args = ["collect", "--env", "SC/point_mass_maze-v0", "--steps", "10", "--out", str(tmp_path / "d")]
+    main(args)
+    with pytest.raises(FileExistsError):
+        main(args)
+    assert main([*args, "--overwrite"]) == 0
