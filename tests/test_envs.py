@@ -16,10 +16,11 @@ STOCK = {("walker", "stand"), ("walker", "walk"), ("walker", "run"), ("cheetah",
          ("quadruped", "run")}
 
 
-def rollout(env: gym.Env, n: int, seed: int = 0, options: dict | None = None):
-    obs, info = env.reset(seed=seed, options=options)
+def rollout(env: gym.Env, n: int, seed: int = 0, reset: bool = True):
+    """n random steps (after a seeded reset unless ``reset=False``): actions, rewards, physics, observations."""
+    observations = [env.reset(seed=seed)[0]] if reset else []
     rng = np.random.default_rng(seed)
-    actions, rewards, physics, observations = [], [], [], [obs]
+    actions, rewards, physics = [], [], []
     for _ in range(n):
         a = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
         obs, r, _, _, info = env.step(a)
@@ -90,8 +91,8 @@ def test_maze_reward_fn_matches_step_reward(task):
     env = gym.make("SC/point_mass_maze-v0", task=task)
     env.reset(seed=0)
     target = np.array(point_mass_maze.task_target(task))
-    env.unwrapped.physics.set_state(np.array([*(target + [0.02, -0.01]), 0.0, 0.0]))  # start near the target
-    actions, rewards, physics, _ = rollout_from_current(env, 60)
+    env.unwrapped.physics.set_state(np.array([*(target + np.array([0.02, -0.01])), 0.0, 0.0]))  # start near the target
+    actions, rewards, physics, _ = rollout(env, 60, reset=False)
     relabelled = sc_envs.reward_fn("point_mass_maze", task)(physics)
     dist = np.linalg.norm(physics[:, :2] - target, axis=1)
     if task.startswith("reach"):
@@ -104,18 +105,6 @@ def test_maze_reward_fn_matches_step_reward(task):
         np.testing.assert_allclose(rewards, expected, atol=1e-6)
         np.testing.assert_allclose(relabelled, expected, atol=1e-6)
     assert rewards.max() > 0.1, "the rollout must actually collect reward to test anything"
-
-
-def rollout_from_current(env, n, seed=0):
-    rng = np.random.default_rng(seed)
-    actions, rewards, physics = [], [], []
-    for _ in range(n):
-        a = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
-        _, r, _, _, info = env.step(a)
-        actions.append(a)
-        rewards.append(r)
-        physics.append(info["physics"])
-    return np.array(actions), np.array(rewards), np.array(physics), None
 
 
 @pytest.mark.parametrize(("domain", "task"), DMC_TASKS)
