@@ -94,6 +94,7 @@ class OfflineDataset:
             np.zeros(n_rows, np.float32) if reward_rows is None else np.asarray(reward_rows, np.float32).reshape(-1)
         )
         self.domain = None if domain is None else sc_envs.domain_of(domain)
+        self.path: Path | None = None  # the folder it was loaded from or saved to
         self._validate()
 
     # --- structure ---------------------------------------------------------------------------
@@ -290,6 +291,7 @@ class OfflineDataset:
                 list(pool.map(write, range(self.n_episodes)))
             write_json(tmp / META_FILE, {"format": "exorl", "domain": self.domain, "transitions": len(self),
                                          "episodes": self.n_episodes})
+        self.path = Path(path).resolve()
         return Path(path)
 
     @classmethod
@@ -337,8 +339,10 @@ class OfflineDataset:
 
         with ThreadPoolExecutor(_io_threads()) as pool:
             list(tqdm(pool.map(fill, range(len(files))), total=len(files), desc="load", disable=not progress_bar))
-        return cls(out["observation"], out["action"], out["discount"], out["physics"],
+        data = cls(out["observation"], out["action"], out["discount"], out["physics"],
                    np.array([f.length for f in files]), domain=domain, reward_rows=out["reward"])
+        data.path = root.resolve()
+        return data
 
     @classmethod
     def from_exorl(cls, path: str | os.PathLike, domain: str, progress_bar: bool = True) -> OfflineDataset:

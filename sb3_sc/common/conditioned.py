@@ -1,0 +1,259 @@
+"""TD3 whose actor is conditioned on a vector (a task w or a goal g), trained offline or online.
+
+Shared by :class:`~sb3_sc.sctd3.SCTD3` and :class:`~sb3_sc.goal.GoalTD3`: an offline ``learn()``
+where one timestep is one gradient step on batches drawn from an :class:`OfflineDataset` (the
+env is only reset, never stepped), an online reward-free ``learn()`` when no dataset is given,
+``predict`` with the conditioning vector appended, NaN/inf detection, atomic saves and a saved
+reference to the dataset.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import TD3
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
+
+from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.common.sampler import TransitionBatch, TransitionSampler
+
+
+class ConditionedTD3(TD3):
+    """Base of the zero-shot agents. Subclasses define :meth:`_condition_dim`, :meth:`_gradient_step`
+    and :meth:`_exploration_condition`.
+
+    :param dataset: reward-free offline data; with it ``learn()`` is offline
+    :param log_interval_steps: gradient steps between two logger dumps in offline ``learn()``
+    """
+
+    condition_name: ClassVar[str] = "task"
+
+    def __init__(
+        self,
+        policy: str | type,
+        env: GymEnv | str | None,
+        dataset: OfflineDataset | None = None,
+        learning_rate: float = 1e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 1_000,
+        batch_size: int = 256,
+        tau: float = 0.01,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: Any = None,
+        policy_noise: float = 0.2,
+        noise_clip: float = 0.3,
+        log_interval_steps: int = 1_000,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: torch.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        super().__init__(
+            policy, env, learning_rate=learning_rate, buffer_size=buffer_size, learning_starts=learning_starts,
+            batch_size=batch_size, tau=tau, gamma=gamma, train_freq=train_freq, gradient_steps=gradient_steps,
+            action_noise=action_noise, policy_delay=1, target_policy_noise=policy_noise, target_noise_clip=noise_clip,
+            stats_window_size=stats_window_size, tensorboard_log=tensorboard_log, policy_kwargs=policy_kwargs,
+            verbose=verbose, seed=seed, device=device, _init_setup_model=False,
+        )
+        self.dataset = dataset
+        self.dataset_path = None if dataset is None or dataset.path is None else str(dataset.path)
+        self.log_interval_steps = log_interval_steps
+        self.sampler: TransitionSampler | None = None
+        self._exploration: np.ndarray | None = None
+        if _init_setup_model:
+            self._setup_model()
+
+    # --- to be defined by subclasses -------------------------------------------------------
+
+    def _condition_dim(self) -> int:
+        raise NotImplementedError
+
+    def _policy_kwargs(self) -> dict[str, Any]:
+        """Constructor arguments the algorithm passes to its policy (beside ``policy_kwargs``)."""
+        raise NotImplementedError
+
+    def _gradient_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
+        """One update of every network on ``batch``; returns scalar tensors to log under ``train/``."""
+        raise NotImplementedError
+
+    def _exploration_condition(self, n: int) -> np.ndarray:
+        """(n, cond_dim) conditioning vectors for online exploration, resampled per episode."""
+        raise NotImplementedError
+
+    # --- model setup -----------------------------------------------------------------------
+
+    @property
+    def obs_dim(self) -> int:
+        return int(np.prod(self.observation_space.shape))
+
+    def _check_dataset(self) -> None:
+        data = self.dataset
+        assert data is not None
+        obs_dim, act_dim = data.observation_rows.shape[1], data.action_rows.shape[1]
+        if obs_dim != self.obs_dim or act_dim != int(np.prod(self.action_space.shape)):
+            raise ValueError(f"dataset {data} has obs dim {obs_dim} and action dim {act_dim}; the env has "
+                             f"{self.observation_space.shape} and {self.action_space.shape}")
+        envs = getattr(self.env, "envs", None)
+        domain = getattr(envs[0].unwrapped, "domain", None) if envs else None
+        if data.domain is not None and domain is not None and data.domain != domain:
+            raise ValueError(f"dataset domain {data.domain!r} does not match the env's domain {domain!r}")
+
+    def _setup_model(self) -> None:
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        if self.dataset is None and self.dataset_path is not None and pathlib.Path(self.dataset_path).exists():
+            self.dataset = OfflineDataset.load(self.dataset_path)
+        cond_dim = self._condition_dim()
+        self.conditioned_observation_space = gym.spaces.Box(-np.inf, np.inf, (self.obs_dim + cond_dim,), np.float32)
+        if self.dataset is not None:
+            self._check_dataset()
+            self.buffer_size = len(self.dataset)
+        self.replay_buffer = ReplayBuffer(self.buffer_size, self.observation_space, self.action_space,
+                                          device=self.device, n_envs=self.n_envs, handle_timeout_termination=True)
+        if self.dataset is not None:
+            self.dataset.to_replay_buffer(self.observation_space, self.action_space, buffer=self.replay_buffer)
+            self.sampler = TransitionSampler(self.dataset, self.device, seed=self.seed or 0)
+        self.policy = self.policy_class(self.conditioned_observation_space, self.action_space, self.lr_schedule,
+                                        **self._policy_kwargs(), **self.policy_kwargs).to(self.device)
+        self._convert_train_freq()
+        self._create_aliases()
+
+    def _create_aliases(self) -> None:
+        self.actor = self.policy.actor
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "dataset", "sampler", "actor", "critic", "critic_target",
+                "actor_target"]
+
+    # --- training --------------------------------------------------------------------------
+
+    def _sample_batch(self, batch_size: int) -> TransitionBatch:
+        if self.sampler is not None:
+            return self.sampler.sample(batch_size)
+        data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+        return TransitionBatch(data.observations, data.actions, data.next_observations,
+                               1.0 - data.dones.squeeze(-1), data.next_observations)
+
+    def train(self, gradient_steps: int, batch_size: int = 256) -> None:
+        self.policy.set_training_mode(True)
+        for _ in range(gradient_steps):
+            logs = self._gradient_step(self._sample_batch(batch_size))
+            self._n_updates += 1
+            self._check_finite(logs)
+        self._last_logs = logs
+
+    def _check_finite(self, logs: dict[str, torch.Tensor]) -> None:
+        values = torch.stack([v.float() for v in logs.values()])
+        if not bool(torch.isfinite(values).all()):
+            bad = [k for k, v in logs.items() if not bool(torch.isfinite(v))]
+            raise FloatingPointError(f"train/{bad[0]} is {float(logs[bad[0]])} at gradient step {self._n_updates}: "
+                                     "training stopped (the last checkpoint is still valid)")
+
+    def _record_logs(self) -> None:
+        for key, value in getattr(self, "_last_logs", {}).items():
+            self.logger.record(f"train/{key}", float(value))
+        self.logger.record("train/n_updates", self._n_updates)
+
+    def learn(self, total_timesteps: int, callback: MaybeCallback = None, log_interval: int = 4,
+              tb_log_name: str = "run", reset_num_timesteps: bool = True, progress_bar: bool = False) -> ConditionedTD3:
+        """Offline with a dataset (one timestep = one gradient step), otherwise online TD3 collection."""
+        if self.sampler is None:
+            if self.action_noise is None:
+                n_act = int(np.prod(self.action_space.shape))
+                self.action_noise = NormalActionNoise(np.zeros(n_act), 0.2 * np.ones(n_act))
+            self._exploration = self._exploration_condition(self.n_envs)
+            return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps,
+                                 progress_bar)
+        total_timesteps, callback = self._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name,
+                                                      progress_bar)
+        callback.on_training_start(locals(), globals())
+        while self.num_timesteps < total_timesteps:
+            self.train(1, self.batch_size)
+            self.num_timesteps += 1
+            if self.num_timesteps % self.log_interval_steps == 0 or self.num_timesteps == total_timesteps:
+                self._record_logs()
+                self.logger.record("time/gradient_steps", self.num_timesteps)
+                self.logger.dump(step=self.num_timesteps)
+            if not callback.on_step():
+                break
+        callback.on_training_end()
+        return self
+
+    def _dump_logs(self) -> None:  # online learning: add the train/ keys to SB3's rollout logs
+        self._record_logs()
+        super()._dump_logs()
+
+    def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple:
+        plain = self._last_obs
+        self._last_obs = self._conditioned(plain, self._exploration)
+        try:
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        finally:
+            self._last_obs = plain
+
+    def _store_transition(self, replay_buffer: ReplayBuffer, buffer_action: np.ndarray, new_obs: Any,
+                          reward: np.ndarray, dones: np.ndarray, infos: list[dict]) -> None:
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        if np.any(dones):  # one exploration task per episode
+            self._exploration[dones] = self._exploration_condition(int(np.sum(dones)))
+
+    # --- acting ----------------------------------------------------------------------------
+
+    def _conditioned(self, observation: np.ndarray, condition: np.ndarray | torch.Tensor | None) -> np.ndarray:
+        """``observation`` with ``condition`` appended; observations that already end in it pass through."""
+        obs = np.asarray(observation, dtype=np.float32)
+        cond_dim = self._condition_dim()
+        if obs.shape[-1] == self.obs_dim + cond_dim:
+            return obs
+        if obs.shape[-1] != self.obs_dim:
+            raise ValueError(f"observation has last dim {obs.shape[-1]}: expected {self.obs_dim} (an env "
+                             f"observation) or {self.obs_dim + cond_dim} (observation and {self.condition_name})")
+        if condition is None:
+            raise ValueError(f"no {self.condition_name}: pass {self.condition_name}= or call set_"
+                             f"{self.condition_name}() first")
+        cond = np.asarray(condition.detach().cpu() if isinstance(condition, torch.Tensor) else condition, np.float32)
+        if cond.shape[-1] != cond_dim:
+            raise ValueError(f"{self.condition_name} has dim {cond.shape[-1]}, this model needs {cond_dim}")
+        batch_shape = obs.shape[:-1]
+        return np.concatenate([obs, np.broadcast_to(cond, (*batch_shape, cond_dim))], -1)
+
+    def _to_tensor(self, x: np.ndarray | torch.Tensor) -> torch.Tensor:
+        return torch.as_tensor(np.asarray(x, dtype=np.float32) if not isinstance(x, torch.Tensor) else x,
+                               dtype=torch.float32, device=self.device)
+
+    # --- persistence -----------------------------------------------------------------------
+
+    def save(self, path: str | pathlib.Path | Any, exclude: Any = None, include: Any = None) -> None:
+        """SB3 ``save``, written to a temporary file and renamed, so a checkpoint is never half-written."""
+        if not isinstance(path, str | pathlib.Path):
+            return super().save(path, exclude, include)
+        final = pathlib.Path(path)
+        final = final if final.suffix else final.with_suffix(".zip")
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = final.with_name(f".{final.stem}.tmp-{os.getpid()}.zip")
+        try:
+            super().save(tmp, exclude, include)
+            os.replace(tmp, final)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+    @classmethod
+    def load(cls, path: Any, env: GymEnv | None = None, device: torch.device | str = "auto",
+             dataset: OfflineDataset | None = None, **kwargs: Any) -> Any:
+        """SB3 ``load``; the dataset is reloaded from its saved path, or taken from ``dataset=``."""
+        if dataset is not None:
+            kwargs["dataset"] = dataset
+        return super().load(path, env=env, device=device, **kwargs)
+

@@ -1,0 +1,54 @@
+"""Batches drawn by index from a dataset resident as tensors on the model's device."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+
+from sb3_sc.common.datasets import OfflineDataset
+
+
+class TransitionBatch(NamedTuple):
+    """(s, a, s') with the discount of s' (0 at a terminal) and a geometric future state of s'."""
+
+    observations: torch.Tensor
+    actions: torch.Tensor
+    next_observations: torch.Tensor
+    discounts: torch.Tensor
+    future_observations: torch.Tensor
+
+
+class TransitionSampler:
+    """Uniform transitions of an :class:`OfflineDataset`, no numpy <-> torch copy per batch.
+
+    :param future: parameter p of the future-state offset k ~ Geometric(1 - p), k >= 0 steps after
+        s' and clipped to the episode's end (BASELINES.md section 0)
+    :param seed: seeds the sampler's own generator (independent of torch's global RNG)
+    """
+
+    def __init__(self, dataset: OfflineDataset, device: torch.device | str = "cpu", future: float = 0.99,
+                 seed: int = 0) -> None:
+        self.device = torch.device(device)
+        self.observations = torch.as_tensor(dataset.observations, device=self.device)
+        self.actions = torch.as_tensor(dataset.actions, device=self.device)
+        self.next_observations = torch.as_tensor(dataset.next_observations, device=self.device)
+        self.discounts = torch.as_tensor(dataset.discounts, device=self.device)
+        last = dataset.episode_starts + dataset.episode_lengths - 1
+        self.episode_last = torch.as_tensor(last[dataset.episode_ids], device=self.device)
+        self.log_future = float(torch.log(torch.tensor(future)))
+        self.generator = torch.Generator(device=self.device).manual_seed(seed)
+
+    def __len__(self) -> int:
+        return len(self.observations)
+
+    def sample_indices(self, batch_size: int) -> torch.Tensor:
+        return torch.randint(len(self), (batch_size,), device=self.device, generator=self.generator)
+
+    def sample(self, batch_size: int) -> TransitionBatch:
+        idx = self.sample_indices(batch_size)
+        u = torch.rand(batch_size, device=self.device, generator=self.generator).clamp_min(1e-12)
+        k = torch.floor(torch.log(u) / self.log_future).long()
+        future = torch.minimum(idx + k, self.episode_last[idx])
+        return TransitionBatch(self.observations[idx], self.actions[idx], self.next_observations[idx],
+                               self.discounts[idx], self.next_observations[future])

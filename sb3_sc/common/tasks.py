@@ -1,0 +1,37 @@
+"""Task vectors w on the sqrt(d) sphere (Section 4.3): sampling for training, normalisation for inference."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+
+def normalize_task(w: torch.Tensor, center: bool) -> torch.Tensor:
+    """Project tasks onto the sqrt(d) sphere; ``center`` first removes the mean over d (Section 4.3).
+
+    With cluster-occupancy features, psi sums to 1/(1 - gamma), so adding a constant to w adds a
+    constant to every Q: centring loses nothing, and removes redundant tasks. We divide by the
+    norm of the centred vector, so the result lies exactly on the sphere. A constant w (a reward
+    that is the same everywhere, for which every policy is optimal) maps to 0.
+    """
+    if center:
+        w = w - w.mean(-1, keepdim=True)
+    norm = torch.linalg.vector_norm(w, dim=-1, keepdim=True)
+    return torch.where(norm > 1e-8, math.sqrt(w.shape[-1]) * w / norm.clamp_min(1e-8), torch.zeros_like(w))
+
+
+def sample_tasks(n: int, features: torch.Tensor, mix_ratio: float, center: bool) -> torch.Tensor:
+    """``n`` training tasks: Gaussian directions on the sphere, a ``mix_ratio`` share replaced by
+    the tasks that best fit a random dataset state's features, phi(s) Cov(phi)^+ (BASELINES.md 2).
+
+    :param features: (n, d) features phi of random dataset states (a permuted batch)
+    """
+    d = features.shape[-1]
+    w = normalize_task(torch.randn(n, d, device=features.device), center)
+    if mix_ratio > 0:
+        cov_pinv = torch.linalg.pinv(features.T @ features / n)
+        from_states = normalize_task(features @ cov_pinv, center)
+        mixed = torch.rand(n, 1, device=features.device) < mix_ratio
+        w = torch.where(mixed, from_states, w)
+    return w

@@ -1,0 +1,95 @@
+"""The goal reacher: goal-conditioned TD3 whose value counts the steps between states (Section 4.2)."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from sb3_sc.common.networks import ConditionedActor, ConditionedCritic, smoothed_action, soft_update
+from sb3_sc.common.sampler import TransitionBatch
+
+
+class GoalReacher(nn.Module):
+    """Q(s, a; g) with reward -1 per step, done when s' == g, and its actor pi(s; g) (Listing 4).
+
+    :param goal_mix: fractions of goals that are (s', a geometric future state of s', a random
+        batch state). The paper's HER mix is (0.5, 0, 0.5); (0.2, 0.5, 0.3) learns longer distances.
+    :param max_steps: distances are capped at this many steps (Q at or below -(1 - gamma^max_steps)/(1 - gamma))
+    """
+
+    def __init__(self, obs_dim: int, action_dim: int, hidden_dim: int = 256, feature_dim: int = 128,
+                 gamma: float = 0.99, learning_rate: float = 1e-4, tau: float = 0.01, policy_noise: float = 0.2,
+                 noise_clip: float = 0.3, goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
+                 max_steps: int = 1000) -> None:
+        super().__init__()
+        if len(goal_mix) != 3 or min(goal_mix) < 0 or not math.isclose(sum(goal_mix), 1.0):
+            raise ValueError(f"goal_mix must be 3 non-negative fractions summing to 1, got {goal_mix}")
+        self.gamma, self.tau, self.policy_noise, self.noise_clip = gamma, tau, policy_noise, noise_clip
+        self.goal_mix, self.max_steps = tuple(goal_mix), max_steps
+        self.q_init = -1.0 / (1.0 - gamma)  # pessimistic initialisation (Appendix C.1)
+        self.critic = ConditionedCritic(obs_dim, obs_dim, action_dim, 1, hidden_dim, feature_dim)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor = ConditionedActor(obs_dim, obs_dim, action_dim, hidden_dim, feature_dim)
+        self.critic.optimizer = torch.optim.Adam(self.critic.parameters(), lr=learning_rate)
+        self.actor.optimizer = torch.optim.Adam(self.actor.parameters(), lr=learning_rate)
+
+    def q_values(self, critic: nn.Module, obs: torch.Tensor, goals: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Twin Q(s, a; g) of shape (2, B), offset so that a fresh network predicts -1/(1 - gamma)."""
+        return critic(torch.cat([obs, goals], -1), actions)[..., 0] + self.q_init
+
+    def sample_goals(self, batch: TransitionBatch) -> torch.Tensor:
+        """Hindsight goals: the first rows get s', then future states, then random batch states."""
+        n = len(batch.observations)
+        n_next = round(self.goal_mix[0] * n)
+        n_future = round(self.goal_mix[1] * n)
+        random = batch.next_observations[torch.randperm(n, device=batch.observations.device)]
+        return torch.cat([batch.next_observations[:n_next], batch.future_observations[n_next:n_next + n_future],
+                          random[n_next + n_future:]])
+
+    def train_step(self, batch: TransitionBatch) -> dict[str, float]:
+        """One critic step, one actor step, one target update; returns the losses (as tensors' floats)."""
+        obs, next_obs = batch.observations, batch.next_observations
+        goals = self.sample_goals(batch)
+        reached = (next_obs == goals).all(-1)
+        with torch.no_grad():
+            next_actions = smoothed_action(self.actor(torch.cat([next_obs, goals], -1)), self.policy_noise,
+                                           self.noise_clip)
+            next_q = self.q_values(self.critic_target, next_obs, goals, next_actions).min(0).values
+            continues = (~reached).float() * batch.discounts
+            target = -1.0 + self.gamma * continues * next_q
+        q = self.q_values(self.critic, obs, goals, batch.actions)
+        critic_loss = F.mse_loss(q, target.expand_as(q), reduction="none").mean(1).sum()
+        self.critic.optimizer.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic.optimizer.step()
+
+        actions = smoothed_action(self.actor(torch.cat([obs, goals], -1)), self.policy_noise, self.noise_clip)
+        actor_loss = -self.q_values(self.critic, obs, goals, actions).min(0).values.mean()
+        self.actor.optimizer.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor.optimizer.step()
+        soft_update(self.critic, self.critic_target, self.tau)
+        return {"goal_q_loss": critic_loss.detach(), "goal_actor_loss": actor_loss.detach(), "goal_q": q.detach().mean()}
+
+    def steps_from_q(self, q: torch.Tensor) -> torch.Tensor:
+        """Step count k from Q = -(1 - gamma^k)/(1 - gamma): k = log(1 + (1 - gamma) Q) / log(gamma).
+
+        Discounted values saturate for far pairs; step counts do not (capped at ``max_steps``).
+        """
+        floor = self.gamma**self.max_steps
+        return torch.log((1.0 + (1.0 - self.gamma) * q).clamp(floor, 1.0)) / math.log(self.gamma)
+
+    @torch.no_grad()
+    def one_way_steps(self, obs: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """max_a Q(s, a; g) as a step count, with a = pi(s; g) (deterministic)."""
+        sg = torch.cat([obs, goals], -1)
+        return self.steps_from_q(self.q_values(self.critic, obs, goals, self.actor(sg)).min(0).values)
+
+    @torch.no_grad()
+    def distance(self, obs: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """Symmetric minimal-path distance of Eq. (5) in steps: mean of the two one-way step counts."""
+        return 0.5 * (self.one_way_steps(obs, goals) + self.one_way_steps(goals, obs))

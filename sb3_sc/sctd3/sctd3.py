@@ -1,0 +1,303 @@
+"""SCTD3: Successor Clusters learned offline with TD3 (Algorithm 1), acting zero-shot on any reward."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+from stable_baselines3.common.type_aliases import GymEnv
+
+from sb3_sc.common.conditioned import ConditionedTD3
+from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.common.networks import smoothed_action, soft_update
+from sb3_sc.common.sampler import TransitionBatch
+from sb3_sc.common.tasks import normalize_task, sample_tasks
+from sb3_sc.features.clustering import KCenters, OnlineKMeans
+from sb3_sc.sctd3.policies import SCTD3Policy
+
+SCHEDULES = ("joint", "sequential")
+
+
+class SCTD3(ConditionedTD3):
+    """Successor Clusters (SCs) with a TD3 actor, or successor features (SFs) when ``clustering=None``.
+
+    ``features`` x ``clustering`` gives the paper's variants: SC+Minpath (default), SC+Laplacian
+    (``features="laplacian"``), SF+Minpath and SF+Laplacian (``clustering=None``).
+
+    :param dataset: reward-free :class:`OfflineDataset`; ``learn()`` is then offline
+    :param n_clusters: d, the number of clusters (= task dim for SC)
+    :param latent_dim: n, the latent dim (= task dim for SF)
+    :param features: ``"minpath"`` or ``"laplacian"``
+    :param clustering: ``"kmeans"`` (online non-stationary), ``"kcenters"`` (farthest-first) or None
+    :param schedule: ``"joint"`` (every part every step, as in the paper's benchmarks) or
+        ``"sequential"`` (goal reacher, then encoder, then clusters, then USFA; see ``phase_steps``)
+    :param phase_steps: gradient steps of the goal-reacher, encoder and clustering phases (sequential)
+    :param mix_ratio: share of training tasks taken from the features of random dataset states
+    :param goal_gamma: discount of the goal reacher (None: ``gamma``); its horizon bounds the distances it can measure
+    :param goal_mix: goal reacher hindsight mix (s', future state, random state)
+    :param kmeans_alpha: smoothing of the online K-Means (Table 1: 0.1)
+    :param kcenters_interval: K-Centers refit period (gradient steps) while features are learned
+    :param kcenters_points: latent points per K-Centers fit
+    :param feature_steps: after this many steps the goal reacher, encoder and clusters freeze (None: never)
+    """
+
+    policy_aliases: ClassVar[dict[str, type]] = {"MlpPolicy": SCTD3Policy}
+    policy: SCTD3Policy
+
+    def __init__(
+        self,
+        policy: str | type[SCTD3Policy],
+        env: GymEnv | str | None,
+        dataset: OfflineDataset | None = None,
+        n_clusters: int = 50,
+        latent_dim: int = 50,
+        features: str = "minpath",
+        clustering: str | None = "kmeans",
+        schedule: str = "joint",
+        phase_steps: tuple[int, int, int] = (20_000, 10_000, 2_000),
+        mix_ratio: float = 0.5,
+        goal_gamma: float | None = None,
+        goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
+        kmeans_alpha: float = 0.1,
+        kcenters_interval: int = 1_000,
+        kcenters_points: int = 10_000,
+        feature_steps: int | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if schedule not in SCHEDULES:
+            raise ValueError(f"Unknown schedule {schedule!r}: expected one of {SCHEDULES}")
+        init = kwargs.pop("_init_setup_model", True)
+        super().__init__(policy, env, dataset=dataset, _init_setup_model=False, **kwargs)
+        self.n_clusters, self.latent_dim = n_clusters, latent_dim
+        self.feature_learner, self.clustering = features, clustering
+        self.schedule, self.phase_steps, self.mix_ratio = schedule, tuple(phase_steps), mix_ratio
+        self.goal_gamma, self.goal_mix, self.kmeans_alpha = goal_gamma, tuple(goal_mix), kmeans_alpha
+        self.kcenters_interval, self.kcenters_points, self.feature_steps = kcenters_interval, kcenters_points, feature_steps
+        self._task: torch.Tensor | None = None
+        if init:
+            self._setup_model()
+
+    # --- ConditionedTD3 hooks --------------------------------------------------------------
+
+    def _condition_dim(self) -> int:
+        return self.n_clusters if self.clustering else self.latent_dim
+
+    def _policy_kwargs(self) -> dict[str, Any]:
+        goal_kwargs = {"gamma": self.goal_gamma or self.gamma, "goal_mix": self.goal_mix, "tau": self.tau,
+                       "policy_noise": self.target_policy_noise, "noise_clip": self.target_noise_clip}
+        return {"obs_dim": self.obs_dim, "features": self.feature_learner, "clustering": self.clustering,
+                "n_clusters": self.n_clusters, "latent_dim": self.latent_dim, "gamma": self.gamma,
+                "kmeans_alpha": self.kmeans_alpha, "goal_kwargs": goal_kwargs}
+
+    def _create_aliases(self) -> None:
+        self.actor = self.policy.actor
+        self.critic = self.policy.critic
+        self.critic_target = self.policy.critic_target
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        names = ["policy", "actor.optimizer", "critic.optimizer", "policy.encoder.optimizer"]
+        if self.policy.goal_reacher is not None:
+            names += ["policy.goal_reacher.actor.optimizer", "policy.goal_reacher.critic.optimizer"]
+        return names, []
+
+    def _exploration_condition(self, n: int) -> np.ndarray:
+        w = normalize_task(torch.randn(n, self._condition_dim()), center=self.clustering is not None)
+        return w.numpy()
+
+    # --- training (Algorithm 1) ------------------------------------------------------------
+
+    def _phases(self) -> tuple[bool, bool, bool, bool]:
+        """Which of (goal reacher, encoder, clusters, USFA) train at this gradient step."""
+        n = self._n_updates
+        if self.schedule == "joint":
+            learning = self.feature_steps is None or n < self.feature_steps
+            return learning, learning, learning, True
+        g, e, c = self.phase_steps
+        if self.policy.goal_reacher is None:
+            g = 0
+        return n < g, g <= n < g + e, g + e <= n < g + e + c, n >= g + e + c
+
+    def _gradient_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
+        policy = self.policy
+        train_goal, train_encoder, train_clusters, train_usfa = self._phases()
+        logs: dict[str, torch.Tensor] = {}
+        if train_goal and policy.goal_reacher is not None:  # line 4
+            logs.update(policy.goal_reacher.train_step(batch))
+        if train_encoder:  # line 5: Eq. (9) or the Laplacian loss
+            logs.update(policy.encoder.train_step(batch, policy.goal_reacher))
+        if train_clusters or (policy.clusterer is not None and not bool(policy.clusterer.fitted)):  # line 6
+            self._update_clusters(batch)
+        if train_usfa:  # line 7
+            logs.update(self._usfa_step(batch))
+        return logs
+
+    @torch.no_grad()
+    def _update_clusters(self, batch: TransitionBatch) -> None:
+        clusterer = self.policy.clusterer
+        if isinstance(clusterer, OnlineKMeans):
+            clusterer.partial_fit(self.policy.encoder(batch.observations))
+        elif isinstance(clusterer, KCenters) and (not bool(clusterer.fitted) or
+                                                  self._n_updates % self.kcenters_interval == 0):
+            points = batch.observations
+            if self.sampler is not None:
+                points = self.sampler.observations[self.sampler.sample_indices(self.kcenters_points)]
+            clusterer.fit(self.policy.encoder(points))
+
+    def _usfa_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
+        """TD update of psi (Eq. 7, reward features of s' as in ExORL's relabelling) and of the actor."""
+        policy = self.policy
+        obs, next_obs, n = batch.observations, batch.next_observations, len(batch.observations)
+        with torch.no_grad():
+            phi_next = policy.reward_features(next_obs)
+            perm = torch.randperm(n, device=obs.device)
+            w = sample_tasks(n, phi_next[perm], self.mix_ratio, center=policy.clustered)
+            next_sw = torch.cat([next_obs, w], -1)
+            next_actions = smoothed_action(self.actor(next_sw), self.target_policy_noise, self.target_noise_clip)
+            psi_next = policy.successor(self.critic_target, next_sw, next_actions)
+            pick = (psi_next * w).sum(-1).argmin(0)  # per sample, the twin with the lower Q (BASELINES pitfall 3)
+            psi_bar = psi_next[pick, torch.arange(n, device=obs.device)]
+            target = phi_next + self.gamma * batch.discounts.unsqueeze(-1) * psi_bar
+        sw = torch.cat([obs, w], -1)
+        psi = policy.successor(self.critic, sw, batch.actions)
+        psi_loss = (psi - target).pow(2).mean((1, 2)).sum()
+        self.critic.optimizer.zero_grad(set_to_none=True)
+        psi_loss.backward()
+        self.critic.optimizer.step()
+
+        actions = smoothed_action(self.actor(sw), self.target_policy_noise, self.target_noise_clip)
+        q = (policy.successor(self.critic, sw, actions) * w).sum(-1)
+        actor_loss = -q.min(0).values.mean()
+        self.actor.optimizer.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor.optimizer.step()
+        soft_update(self.critic, self.critic_target, self.tau)
+        return {"psi_loss": psi_loss.detach(), "actor_loss": actor_loss.detach(), "q": q.detach().mean()}
+
+    def _record_logs(self) -> None:
+        super()._record_logs()
+        clusterer = self.policy.clusterer
+        if clusterer is not None and bool(clusterer.fitted) and self.sampler is not None:
+            with torch.no_grad():
+                points = self.sampler.observations[self.sampler.sample_indices(4096)]
+                for key, value in clusterer.stats(self.policy.encoder(points)).items():
+                    self.logger.record(f"train/{key}", float(value))
+
+    # --- zero-shot surface -----------------------------------------------------------------
+
+    @property
+    def task_dim(self) -> int:
+        return self._condition_dim()
+
+    @torch.no_grad()
+    def infer_task(self, next_observations: np.ndarray, rewards: np.ndarray, normalize: bool = True) -> np.ndarray:
+        """The task w whose reward phi(s') . w best fits the samples (r_i of s'_i) (Section 4.3).
+
+        SC: w_i = mean reward of the samples in cluster i (Eq. 10). A cluster with no sample gets
+        the mean of the other clusters' means, i.e. 0 after centring: no preference either way.
+        SF: least squares w = argmin ||phi(S') w - r||^2 (no regularisation, as the reference code).
+        Then, with ``normalize``, w is projected on the sqrt(d) sphere (centred first for SC).
+
+        :return: (d,) float32
+        """
+        next_obs = self._to_tensor(next_observations).reshape(-1, self.obs_dim)
+        r = self._to_tensor(rewards).reshape(-1)
+        if len(r) != len(next_obs):
+            raise ValueError(f"{len(next_obs)} observations but {len(r)} rewards")
+        phi = self.policy.reward_features(next_obs)
+        if self.policy.clustered:
+            counts = phi.sum(0)
+            means = (phi * r[:, None]).sum(0) / counts.clamp_min(1)
+            w = torch.where(counts > 0, means, means[counts > 0].mean())
+        else:
+            w = torch.linalg.lstsq(phi, r[:, None]).solution[:, 0]
+        if normalize:
+            w = normalize_task(w, center=self.policy.clustered)
+        return w.cpu().numpy()
+
+    def set_task(self, task: np.ndarray | torch.Tensor) -> None:
+        """Fix the task used by :meth:`predict` and the other methods when no ``task=`` is given."""
+        w = self._to_tensor(task)
+        if w.shape != (self.task_dim,):
+            raise ValueError(f"task must have shape ({self.task_dim},), got {tuple(w.shape)}")
+        self._task = w
+
+    @property
+    def task(self) -> np.ndarray | None:
+        return None if self._task is None else self._task.cpu().numpy()
+
+    def predict(self, observation: np.ndarray | dict, state: Any = None, episode_start: Any = None,
+                deterministic: bool = False, task: np.ndarray | None = None) -> tuple[np.ndarray, Any]:
+        """Action of pi(s; w) for ``task`` (or the task of :meth:`set_task`); ``observation`` may
+        already end in w (as :class:`~sb3_sc.common.wrappers.TaskConditionedObservation` gives it)."""
+        cond = task if task is not None else self._task
+        return super().predict(self._conditioned(observation, cond), state, episode_start, deterministic)
+
+    def _task_tensor(self, n: int, task: np.ndarray | None) -> torch.Tensor:
+        w = self._to_tensor(task) if task is not None else self._task
+        if w is None:
+            raise ValueError("no task: pass task= or call set_task() first")
+        if w.shape[-1] != self.task_dim:
+            raise ValueError(f"task has dim {w.shape[-1]}, this model needs {self.task_dim}")
+        return w.expand(n, self.task_dim)
+
+    @torch.no_grad()
+    def successor_clusters(self, observations: np.ndarray, task: np.ndarray | None = None) -> np.ndarray:
+        """psi(s, pi(s; w); w) (n, d): expected discounted time in each cluster (mean of the twins).
+
+        For SC every row is >= 0 and sums to 1/(1 - gamma).
+        """
+        obs = self._to_tensor(observations).reshape(-1, self.obs_dim)
+        sw = torch.cat([obs, self._task_tensor(len(obs), task)], -1)
+        return self.policy.successor(self.critic, sw, self.actor(sw)).mean(0).cpu().numpy()
+
+    @torch.no_grad()
+    def features(self, observations: np.ndarray) -> np.ndarray:
+        """phi(s) (n, d): one-hot clusters (SC) or the latent (SF)."""
+        return self.policy.reward_features(self._to_tensor(observations).reshape(-1, self.obs_dim)).cpu().numpy()
+
+    @torch.no_grad()
+    def latent(self, observations: np.ndarray) -> np.ndarray:
+        """varphi(s) (n, latent_dim): the encoder output."""
+        return self.policy.encoder(self._to_tensor(observations).reshape(-1, self.obs_dim)).cpu().numpy()
+
+    @torch.no_grad()
+    def cluster(self, observations: np.ndarray) -> np.ndarray:
+        """(n,) cluster id of each state (clustered models only)."""
+        if self.policy.clusterer is None:
+            raise ValueError("cluster() needs a clustered model (clustering='kmeans' or 'kcenters')")
+        return self.policy.clusterer.predict(self.policy.encoder(
+            self._to_tensor(observations).reshape(-1, self.obs_dim))).cpu().numpy()
+
+    @torch.no_grad()
+    def distance(self, observations: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """Minimal-path distance estimate of Eq. (5) in steps, from the goal reacher (minpath models)."""
+        if self.policy.goal_reacher is None:
+            raise ValueError("distance() needs features='minpath' (a goal reacher)")
+        obs = self._to_tensor(observations).reshape(-1, self.obs_dim)
+        goals_t = self._to_tensor(goals).reshape(-1, self.obs_dim)
+        return self.policy.goal_reacher.distance(obs, goals_t.expand_as(obs)).cpu().numpy()
+
+    def task_from_occupancy(self, observation: np.ndarray, desired_visits: np.ndarray, steps: int = 300,
+                            lr: float = 0.05) -> np.ndarray:
+        """The task whose Successor Clusters at ``observation`` best match ``desired_visits`` (Eq. 11).
+
+        Gradient descent on w = sqrt(d) v/||v|| (so w stays on the sphere) of
+        ||psi(s0, pi(s0; w); w) - O(s0)||^2; ``desired_visits`` is rescaled to sum to 1/(1 - gamma).
+        """
+        s0 = self._to_tensor(observation).reshape(1, self.obs_dim)
+        target = self._to_tensor(desired_visits).reshape(1, self.task_dim)
+        if self.policy.clustered:
+            target = target / target.sum().clamp_min(1e-8) / (1.0 - self.gamma)
+        start = self._task if self._task is not None else target[0] - target.mean()
+        v = start.clone().reshape(1, -1).requires_grad_(True)
+        optimizer = torch.optim.Adam([v], lr=lr)
+        for _ in range(steps):
+            w = normalize_task(v, center=False)
+            sw = torch.cat([s0, w], -1)
+            loss = (self.policy.successor(self.critic, sw, self.actor(sw)).mean(0) - target).pow(2).sum()
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+        self.policy.zero_grad(set_to_none=True)
+        return normalize_task(v.detach(), center=False)[0].cpu().numpy()
