@@ -19,7 +19,7 @@ import numpy as np
 from sc_envs import dmc, point_mass_maze, pointmaze
 from sc_envs.geometry import MazeGeometry
 
-__all__ = ["DOMAINS", "DomainSpec", "domain_of", "env_id", "geometry", "register", "reward_fn", "tasks"]
+__all__ = ["DOMAINS", "DomainSpec", "domain_of", "env_id", "geometry", "register", "reward_fn", "success_fn", "tasks"]
 
 
 @dataclass(frozen=True)
@@ -100,6 +100,17 @@ def reward_fn(domain: str, task: str) -> Callable[[np.ndarray], np.ndarray]:
         )
     map_name = domain.removeprefix("pointmaze-")
     return lambda s: pointmaze.physics_reward(map_name, task, check(s)).astype(np.float32)
+
+
+def success_fn(domain: str, task: str) -> Callable[[np.ndarray], np.ndarray] | None:
+    """For goal tasks, a function of physics states (N, state_dim) -> (N,) bool "at the goal"; else None."""
+    if task not in tasks(domain):
+        raise ValueError(f"Unknown {domain} task {task!r}; known tasks: {', '.join(tasks(domain))}")
+    if domain == "point_mass_maze":
+        return lambda s: point_mass_maze.success(s, task)
+    if domain.startswith("pointmaze-"):
+        return lambda s: pointmaze.physics_reward(domain.removeprefix("pointmaze-"), task, s) > 0
+    return None
 
 
 def geometry(domain: str) -> MazeGeometry | None:

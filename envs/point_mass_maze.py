@@ -128,6 +128,12 @@ def physics_reward(physics_states: np.ndarray, task: str) -> np.ndarray:
     return reach_reward(xy, task_target(task))
 
 
+def success(physics_states: np.ndarray, task: str) -> np.ndarray:
+    """Whether each state is within the task's tolerance bound of its target (0.03 goals, 0.015 reach)."""
+    bound = 0.03 if task in EVAL_GOALS else 0.015
+    return np.linalg.norm(np.asarray(physics_states)[:, :2] - np.asarray(task_target(task)), axis=-1) <= bound
+
+
 class MazeTask(base.Task):
     """Reach a target (``reach_*``), an evaluation goal (``goal_NN``), or nothing (``task=None``)."""
 

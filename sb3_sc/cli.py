@@ -38,12 +38,37 @@ def _maze_domains() -> set[str]:
     return {d for d in sc_envs.DOMAINS if sc_envs.geometry(d) is not None}
 
 
+def _train(args: argparse.Namespace) -> None:
+    from sb3_sc import experiment
+    from sb3_sc.zoo import load_preset
+
+    data = experiment.dataset_for(args.env, load_preset(args.env, args.preset), args.dataset, args.seed)
+    model = experiment.train(args.env, data, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
+                             device=args.device)
+    print(f"wrote {args.out / 'model.zip'}")
+    if args.evaluate:
+        experiment.evaluate(model, args.env, args.out, n_episodes=args.episodes, seed=args.seed)
+        print((args.out / "report.md").read_text())
+
+
+def _evaluate(args: argparse.Namespace) -> None:
+    from sb3_sc import experiment
+    from sb3_sc.sctd3 import SCTD3
+
+    data = OfflineDataset.load(args.dataset) if args.dataset else None
+    model = SCTD3.load(args.model, dataset=data, device=args.device)
+    experiment.evaluate(model, args.env, args.out, tasks=args.tasks, n_episodes=args.episodes, seed=args.seed)
+    print((args.out / "report.md").read_text())
+
+
 def _demo(args: argparse.Namespace) -> None:
+    """Collect the maze dataset, train SCTD3 (cpu preset), evaluate zero-shot on all 24 maze tasks."""
     out = Path(args.out)
-    ns = argparse.Namespace(env="SC/point_mass_maze-v0", steps=args.steps, policy="ou", seed=args.seed,
-                            reset="uniform", out=out / "dataset", overwrite=True)
-    data = _collect(ns)
-    _info(data, out / "coverage.png")
+    train = argparse.Namespace(env="SC/point_mass_maze-v0", preset="cpu", dataset=out / "dataset", out=out,
+                               steps=args.train_steps, seed=args.seed, device="auto", evaluate=True,
+                               episodes=args.episodes)
+    _train(train)
+    _info(OfflineDataset.load(out / "dataset"), out / "coverage.png")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -67,9 +92,31 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--domain", default=None, help="domain of a folder without meta.json (real ExORL data)")
     info.add_argument("--heatmap", type=Path, default=None, help="PNG path (default: <path>/coverage.png)")
 
-    p = sub.add_parser("demo", help="the main job end to end on a small default")
+    p = sub.add_parser("train", help="train SCTD3 offline from a zoo_configs preset")
+    p.add_argument("--env", required=True)
+    p.add_argument("--preset", default="cpu", help="preset of zoo_configs/sctd3.yml (cpu or paper)")
+    p.add_argument("--dataset", type=Path, required=True, help="dataset folder (collected there if missing)")
+    p.add_argument("--out", type=Path, required=True, help="run folder: model.zip, progress.csv, curves")
+    p.add_argument("--steps", type=int, default=None, help="gradient steps (default: the preset's)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=200_000, help="dataset transitions")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--evaluate", action="store_true", help="then evaluate zero-shot on all tasks")
+    p.add_argument("--episodes", type=int, default=10)
+
+    p = sub.add_parser("evaluate", help="zero-shot evaluation of a trained SCTD3")
+    p.add_argument("--model", type=Path, required=True)
+    p.add_argument("--env", required=True)
+    p.add_argument("--dataset", type=Path, default=None, help="dataset (default: the one the model saved)")
+    p.add_argument("--tasks", nargs="*", default=None, help="task names (default: all)")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", type=Path, required=True, help="folder for report.md / report.json")
+
+    p = sub.add_parser("demo", help="the main job end to end on a small default (the maze)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--train-steps", type=int, default=None, help="gradient steps (default: the cpu preset's)")
+    p.add_argument("--episodes", type=int, default=5, help="episodes per task")
     p.add_argument("--out", type=Path, default=Path("runs/demo"))
     return parser
 
@@ -81,6 +128,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     elif args.command == "dataset":
         data = OfflineDataset.load(args.path, domain=args.domain, progress_bar=True)
         _info(data, args.heatmap or args.path / "coverage.png")
+    elif args.command == "train":
+        _train(args)
+    elif args.command == "evaluate":
+        _evaluate(args)
     elif args.command == "demo":
         _demo(args)
     return 0

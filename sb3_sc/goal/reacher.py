@@ -37,7 +37,8 @@ class GoalReacher(nn.Module):
         self.critic.optimizer = torch.optim.Adam(self.critic.parameters(), lr=learning_rate)
         self.actor.optimizer = torch.optim.Adam(self.actor.parameters(), lr=learning_rate)
 
-    def q_values(self, critic: nn.Module, obs: torch.Tensor, goals: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    def q_values(self, critic: nn.Module, obs: torch.Tensor, goals: torch.Tensor,
+                 actions: torch.Tensor) -> torch.Tensor:
         """Twin Q(s, a; g) of shape (2, B), offset so that a fresh network predicts -1/(1 - gamma)."""
         return critic(torch.cat([obs, goals], -1), actions)[..., 0] + self.q_init
 
@@ -73,7 +74,8 @@ class GoalReacher(nn.Module):
         actor_loss.backward()
         self.actor.optimizer.step()
         soft_update(self.critic, self.critic_target, self.tau)
-        return {"goal_q_loss": critic_loss.detach(), "goal_actor_loss": actor_loss.detach(), "goal_q": q.detach().mean()}
+        return {"goal_q_loss": critic_loss.detach(), "goal_actor_loss": actor_loss.detach(),
+                "goal_q": q.detach().mean()}
 
     def steps_from_q(self, q: torch.Tensor) -> torch.Tensor:
         """Step count k from Q = -(1 - gamma^k)/(1 - gamma): k = log(1 + (1 - gamma) Q) / log(gamma).

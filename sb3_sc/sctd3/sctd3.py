@@ -73,7 +73,8 @@ class SCTD3(ConditionedTD3):
         self.feature_learner, self.clustering = features, clustering
         self.schedule, self.phase_steps, self.mix_ratio = schedule, tuple(phase_steps), mix_ratio
         self.goal_gamma, self.goal_mix, self.kmeans_alpha = goal_gamma, tuple(goal_mix), kmeans_alpha
-        self.kcenters_interval, self.kcenters_points, self.feature_steps = kcenters_interval, kcenters_points, feature_steps
+        self.kcenters_interval, self.kcenters_points = kcenters_interval, kcenters_points
+        self.feature_steps = feature_steps
         self._task: torch.Tensor | None = None
         if init:
             self._setup_model()

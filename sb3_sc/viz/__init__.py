@@ -1,5 +1,6 @@
 """Figures (matplotlib, from the ``viz`` extra)."""
 
 from sb3_sc.viz.coverage import plot_coverage
+from sb3_sc.viz.training import plot_training_curves
 
-__all__ = ["plot_coverage"]
+__all__ = ["plot_coverage", "plot_training_curves"]

@@ -1,0 +1,90 @@
+"""GoalTD3: the goal reacher on its own, the goal-conditioned reference agent."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+from stable_baselines3.common.type_aliases import GymEnv
+
+from sb3_sc.common.conditioned import ConditionedTD3
+from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.common.sampler import TransitionBatch
+from sb3_sc.goal.policies import GoalTD3Policy
+
+
+class GoalTD3(ConditionedTD3):
+    """Goal-conditioned TD3 with hindsight goals, reward -1 per step, done when s' == g (Section 4.2).
+
+    Given a reward instead of a goal, :meth:`infer_task` takes the best-rewarded sample state as
+    the goal (as HILP's goal-conditioned baseline does).
+
+    :param goal_mix: hindsight mix (s', geometric future state, random batch state)
+    :param max_steps: distances are capped at this many steps
+    """
+
+    condition_name: ClassVar[str] = "goal"
+    policy_aliases: ClassVar[dict[str, type]] = {"MlpPolicy": GoalTD3Policy}
+    policy: GoalTD3Policy
+
+    def __init__(self, policy: str | type[GoalTD3Policy], env: GymEnv | str | None,
+                 dataset: OfflineDataset | None = None, goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
+                 max_steps: int = 1000, **kwargs: Any) -> None:
+        init = kwargs.pop("_init_setup_model", True)
+        super().__init__(policy, env, dataset=dataset, _init_setup_model=False, **kwargs)
+        self.goal_mix, self.max_steps = tuple(goal_mix), max_steps
+        self._goal: np.ndarray | None = None
+        if init:
+            self._setup_model()
+
+    def _condition_dim(self) -> int:
+        return self.obs_dim
+
+    def _policy_kwargs(self) -> dict[str, Any]:
+        return {"obs_dim": self.obs_dim, "goal_kwargs": {
+            "gamma": self.gamma, "goal_mix": self.goal_mix, "max_steps": self.max_steps, "tau": self.tau,
+            "policy_noise": self.target_policy_noise, "noise_clip": self.target_noise_clip}}
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.goal_reacher.actor.optimizer", "policy.goal_reacher.critic.optimizer"], []
+
+    def _gradient_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
+        return self.policy.goal_reacher.train_step(batch)
+
+    def _exploration_condition(self, n: int) -> np.ndarray:
+        """Goals for online exploration: states already in the replay buffer (the first observation before)."""
+        size = self.replay_buffer.size() if self.replay_buffer is not None else 0
+        if size == 0:
+            return np.repeat(np.asarray(self._last_obs, np.float32).reshape(-1, self.obs_dim)[:1], n, axis=0)
+        idx = np.random.randint(size, size=n)
+        return self.replay_buffer.next_observations[idx, 0].astype(np.float32)
+
+    def set_goal(self, goal: np.ndarray) -> None:
+        goal = np.asarray(goal, np.float32)
+        if goal.shape != (self.obs_dim,):
+            raise ValueError(f"goal must have shape ({self.obs_dim},), got {goal.shape}")
+        self._goal = goal
+
+    set_task = set_goal
+
+    def infer_task(self, next_observations: np.ndarray, rewards: np.ndarray) -> np.ndarray:
+        """The goal for a reward: the sample state with the highest reward."""
+        rewards = np.asarray(rewards).reshape(-1)
+        if len(rewards) != len(next_observations):
+            raise ValueError(f"{len(next_observations)} observations but {len(rewards)} rewards")
+        return np.asarray(next_observations, np.float32)[int(np.argmax(rewards))]
+
+    def predict(self, observation: np.ndarray | dict, state: Any = None, episode_start: Any = None,
+                deterministic: bool = False, goal: np.ndarray | None = None,
+                task: np.ndarray | None = None) -> tuple[np.ndarray, Any]:
+        """Action of pi(s; g) for ``goal`` (``task`` is an alias, for the shared zero-shot surface)."""
+        cond = next((c for c in (goal, task, self._goal) if c is not None), None)
+        return super().predict(self._conditioned(observation, cond), state, episode_start, deterministic)
+
+    @torch.no_grad()
+    def distance(self, observations: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """Symmetric minimal-path distance of Eq. (5), in steps."""
+        obs = self._to_tensor(observations).reshape(-1, self.obs_dim)
+        goals_t = self._to_tensor(goals).reshape(-1, self.obs_dim).expand_as(obs)
+        return self.policy.goal_reacher.distance(obs, goals_t).cpu().numpy()

@@ -1,0 +1,27 @@
+"""Hyperparameter presets from ``zoo_configs/`` (rl-zoo style: env id -> preset -> arguments)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "zoo_configs"
+
+
+def load_preset(env_id: str, preset: str = "cpu", algo: str = "sctd3",
+                config_dir: str | Path | None = None) -> dict[str, Any]:
+    """The ``preset`` arguments of ``algo`` for ``env_id``, as a fresh dict.
+
+    :raises KeyError: naming the file and the known env ids or presets
+    """
+    path = Path(config_dir or CONFIG_DIR) / f"{algo}.yml"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such hyperparameter file")
+    config = yaml.safe_load(path.read_text())
+    if env_id not in config:
+        raise KeyError(f"{path}: no entry for {env_id!r}; known: {', '.join(config)}")
+    if preset not in config[env_id]:
+        raise KeyError(f"{path}: {env_id!r} has no preset {preset!r}; known: {', '.join(config[env_id])}")
+    return yaml.safe_load(yaml.safe_dump(config[env_id][preset]))

@@ -1,0 +1,173 @@
+"""Parts of SCTD3 on synthetic data: twin heads, softmax psi, task inference, clustering, goal distances."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from sb3_sc import GoalTD3, OfflineDataset, SCTD3
+from sb3_sc.common.networks import ConditionedCritic, EnsembleLinear
+from sb3_sc.common.sampler import TransitionSampler
+from sb3_sc.common.tasks import normalize_task, sample_tasks
+from sb3_sc.features import KCenters, OnlineKMeans
+
+TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+
+
+def test_ensemble_linear_equals_separate_layers():
+    torch.manual_seed(0)
+    ens = EnsembleLinear(2, 5, 3)
+    x = torch.randn(7, 5, requires_grad=True)
+    out = ens(x)
+    for k in range(2):
+        layer = torch.nn.Linear(5, 3)
+        with torch.no_grad():
+            layer.weight.copy_(ens.weight[k].T)
+            layer.bias.copy_(ens.bias[k, 0])
+        torch.testing.assert_close(out[k], layer(x))
+    out.sum().backward()
+    torch.testing.assert_close(x.grad, ens.weight.sum(0).sum(-1).expand(7, 5))
+
+
+def test_critic_shape():
+    critic = ConditionedCritic(obs_dim=4, cond_dim=6, action_dim=2, out_dim=6, hidden_dim=16, feature_dim=8)
+    assert critic(torch.randn(3, 10), torch.randn(3, 2)).shape == (2, 3, 6)
+
+
+def test_tasks_on_sphere():
+    w = sample_tasks(64, torch.nn.functional.one_hot(torch.randint(10, (64,)), 10).float(), 0.5, center=True)
+    torch.testing.assert_close(w.norm(dim=-1), torch.full((64,), 10**0.5))
+    torch.testing.assert_close(w.mean(-1), torch.zeros(64), atol=1e-5, rtol=0)
+    assert torch.all(normalize_task(torch.ones(3, 5), center=True) == 0), "a constant reward maps to 0"
+
+
+def test_kmeans_finds_blobs():
+    torch.manual_seed(0)
+    centers = torch.tensor([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [10.0, 10.0]])
+    km = OnlineKMeans(4, 2, alpha=0.1)
+    for _ in range(300):
+        labels = torch.randint(4, (256,))
+        km.partial_fit(centers[labels] + 0.3 * torch.randn(256, 2))
+    found = km.centers[torch.cdist(centers, km.centers).argmin(1)]
+    torch.testing.assert_close(found, centers, atol=0.2, rtol=0)
+    assert len(set(torch.cdist(centers, km.centers).argmin(1).tolist())) == 4
+
+
+def test_kmeans_keeps_empty_cluster_centre():
+    km = OnlineKMeans(2, 1, alpha=0.5)
+    km.partial_fit(torch.tensor([[0.0], [5.0]]))
+    far = km.centers[km.centers[:, 0].argmax()].clone()
+    km.partial_fit(torch.tensor([[0.1], [0.2], [-0.1]]))  # nothing near the far centre
+    assert far in km.centers
+
+
+def test_kcenters_finds_blobs():
+    torch.manual_seed(0)
+    centers = torch.tensor([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
+    kc = KCenters(3, 2)
+    points = centers[torch.randint(3, (600,))] + 0.2 * torch.randn(600, 2)
+    kc.fit(points)
+    assert sorted(torch.cdist(centers, kc.centers).argmin(1).tolist()) == [0, 1, 2]
+    assert torch.cdist(centers, kc.centers).min(1).values.max() < 1.5
+
+
+@pytest.fixture(scope="module")
+def tiny_model(maze_dataset):
+    env = gym.make("SC/point_mass_maze-v0")
+    model = SCTD3("MlpPolicy", env, dataset=maze_dataset, n_clusters=8, latent_dim=4, batch_size=64, seed=0,
+                  policy_kwargs=TINY)
+    model.learn(30)
+    return model
+
+
+def test_psi_rows_are_occupancies(tiny_model, maze_dataset):
+    w = normalize_task(torch.randn(8), center=True).numpy()
+    psi = tiny_model.successor_clusters(maze_dataset.observations[:100], task=w)
+    assert psi.shape == (100, 8) and (psi >= 0).all()
+    np.testing.assert_allclose(psi.sum(1), 1 / (1 - tiny_model.gamma), rtol=1e-5)
+
+
+def test_infer_task_recovers_cluster_means(tiny_model, maze_dataset, rng):
+    obs = maze_dataset.next_observations
+    clusters = tiny_model.cluster(obs)
+    true_means = rng.uniform(-1, 1, 8)
+    rewards = true_means[clusters] + 0.01 * rng.standard_normal(len(obs))
+    raw = tiny_model.infer_task(obs, rewards, normalize=False)
+    present = np.isin(np.arange(8), clusters)
+    np.testing.assert_allclose(raw[present], true_means[present], atol=0.01)
+    if not present.all():  # documented: an empty cluster gets the mean of the others (0 once centred)
+        np.testing.assert_allclose(raw[~present], raw[present].mean(), atol=1e-6)
+    w = tiny_model.infer_task(obs, rewards)
+    assert np.linalg.norm(w) == pytest.approx(8**0.5, rel=1e-5) and abs(w.mean()) < 1e-5
+    centred = raw - raw.mean()
+    np.testing.assert_allclose(w, centred / np.linalg.norm(centred) * 8**0.5, rtol=1e-4, atol=1e-5)
+
+
+def test_sf_infer_task_is_least_squares(maze_dataset, rng):
+    env = gym.make("SC/point_mass_maze-v0")
+    model = SCTD3("MlpPolicy", env, dataset=maze_dataset, clustering=None, latent_dim=4, batch_size=64, seed=0,
+                  policy_kwargs=TINY)
+    model.learn(5)
+    phi = model.features(maze_dataset.next_observations)
+    w_true = rng.standard_normal(4)
+    raw = model.infer_task(maze_dataset.next_observations, phi @ w_true, normalize=False)
+    np.testing.assert_allclose(raw, w_true, rtol=1e-3, atol=1e-3)
+
+
+def test_sampler_draws_real_triples(maze_dataset):
+    sampler = TransitionSampler(maze_dataset, seed=0)
+    batch = sampler.sample(256)
+    triples = {np.concatenate([s, a, s2]).tobytes() for s, a, s2 in
+               zip(maze_dataset.observations, maze_dataset.actions, maze_dataset.next_observations)}
+    for s, a, s2 in zip(batch.observations.numpy(), batch.actions.numpy(), batch.next_observations.numpy()):
+        assert np.concatenate([s, a, s2]).tobytes() in triples
+    # future states lie in the same episode, at or after s'
+    index = {o.tobytes(): i for i, o in enumerate(maze_dataset.next_observations)}
+    ep = maze_dataset.episode_ids
+    for s2, f in zip(batch.next_observations.numpy(), batch.future_observations.numpy()):
+        i, j = index[s2.tobytes()], index[f.tobytes()]
+        assert ep[i] == ep[j] and j >= i
+
+
+def corridor_dataset(n_episodes: int = 40, length: int = 60) -> OfflineDataset:
+    """A 1-D corridor: s in {0..19}, actions move left/right by one cell."""
+    rng = np.random.default_rng(0)
+    obs_rows, act_rows, lengths = [], [], []
+    for _ in range(n_episodes):
+        s = rng.integers(20)
+        rows, acts = [[s]], [[0.0]]
+        for _ in range(length):
+            a = rng.choice([-1.0, 1.0])
+            s = int(np.clip(s + a, 0, 19))
+            rows.append([s])
+            acts.append([a])
+        obs_rows.append(np.array(rows, np.float32) / 10.0)
+        act_rows.append(np.array(acts, np.float32))
+        lengths.append(length)
+    obs = np.concatenate(obs_rows)
+    return OfflineDataset(obs, np.concatenate(act_rows), np.ones(len(obs)), obs.astype(np.float64),
+                          np.array(lengths))
+
+
+class Corridor(gym.Env):
+    """The corridor's spaces (offline learning only resets the env)."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (1,), np.float32)
+    action_space = gym.spaces.Box(-1, 1, (1,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(1, np.float32), {}
+
+
+def test_goal_reacher_distances_grow_with_true_distance():
+    data = corridor_dataset()
+    model = GoalTD3("MlpPolicy", Corridor(), dataset=data, batch_size=128, learning_rate=1e-3, gamma=0.9,
+                    goal_mix=(0.3, 0.4, 0.3), seed=0, policy_kwargs={"hidden_dim": 64, "feature_dim": 32})
+    model.learn(1500)
+    start = np.full((10, 1), 0.5, np.float32)
+    goals = np.array([[0.5 + 0.1 * k] for k in range(10)], np.float32)
+    d = model.distance(start, goals)
+    rho = np.corrcoef(np.argsort(np.argsort(d)), np.arange(10))[0, 1]
+    assert rho > 0.9, f"distance estimates {d} should grow with the true distance"
+    assert d[0] < d[-1]
