@@ -75,3 +75,46 @@ class MazeGeometry:
         counts, _, _ = np.histogram2d(xy[:, 1], xy[:, 0], bins=[y_edges, x_edges])
         visited = (counts > 0) & free
         return float(visited.sum() / max(free.sum(), 1)), counts
+
+    def geodesic(self, sources: np.ndarray, targets: np.ndarray, resolution: int = 100) -> np.ndarray:
+        """Shortest free-space path lengths between paired points, shape (N,), on a grid graph.
+
+        Dijkstra over the free cells of a ``resolution`` x ``resolution`` grid (8-connected,
+        diagonal moves only between free orthogonal neighbours); accurate to about a cell width.
+        Unreachable pairs get inf.
+        """
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        x_edges, y_edges, free = self.grid(resolution)
+        dx, dy = x_edges[1] - x_edges[0], y_edges[1] - y_edges[0]
+        ids = -np.ones(free.shape, dtype=np.int64)
+        ids[free] = np.arange(free.sum())
+        height, width = free.shape
+        iy, ix = np.nonzero(free)
+        rows, cols, weights = [], [], []
+        for oy, ox in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            jy, jx = iy + oy, ix + ox
+            inside = (jy < height) & (jx >= 0) & (jx < width)
+            ay, ax, by, bx = iy[inside], ix[inside], jy[inside], jx[inside]
+            ok = free[by, bx]
+            if ox and oy:  # no corner cutting
+                ok &= free[ay + oy, ax] & free[ay, ax + ox]
+            rows.append(ids[ay[ok], ax[ok]])
+            cols.append(ids[by[ok], bx[ok]])
+            weights.append(np.full(int(ok.sum()), np.hypot(ox * dx, oy * dy)))
+        n = int(free.sum())
+        r, c, w = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
+        graph = coo_matrix((np.concatenate([w, w]), (np.concatenate([r, c]), np.concatenate([c, r]))), shape=(n, n))
+
+        def cell(xy: np.ndarray) -> np.ndarray:
+            ix = np.clip(np.searchsorted(x_edges, xy[:, 0]) - 1, 0, resolution - 1)
+            iy = np.clip(np.searchsorted(y_edges, xy[:, 1]) - 1, 0, resolution - 1)
+            return ids[iy, ix]
+
+        src, dst = cell(np.asarray(sources)), cell(np.asarray(targets))
+        if (src < 0).any() or (dst < 0).any():
+            raise ValueError("geodesic() points must lie in free cells of the grid")
+        unique, inverse = np.unique(src, return_inverse=True)
+        dist = dijkstra(graph.tocsr(), indices=unique)
+        return dist[inverse, dst]

@@ -6,7 +6,6 @@ Importing the package registers the ``SC/*`` benchmark environments (``sc_envs``
 from pathlib import Path
 
 import sc_envs
-
 from sb3_sc.common.datasets import DatasetError, OfflineDataset
 from sb3_sc.common.wrappers import ClusterRewardWrapper, TaskConditionedObservation
 from sb3_sc.goal import GoalTD3

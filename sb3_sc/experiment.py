@@ -7,9 +7,9 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import sc_envs
 from stable_baselines3.common.logger import configure
 
+import sc_envs
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.sctd3 import SCTD3

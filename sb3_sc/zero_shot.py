@@ -6,8 +6,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import sc_envs
+from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
 from tqdm.auto import tqdm
+
+import sc_envs
+from sb3_sc.common.wrappers import TaskConditionedObservation
 
 
 def infer_from_dataset(model: Any, task: str, n_reward_samples: int = 10_000, seed: int = 0) -> np.ndarray:
@@ -75,3 +80,28 @@ def evaluate_zero_shot(
                                                                                     for i in mine])))),
         }
     return results
+
+
+class ZeroShotEvalCallback(EvalCallback):
+    """SB3 ``EvalCallback`` on one task, zero-shot: before each evaluation the task vector is
+    re-inferred from the model's dataset and fixed on a :class:`TaskConditionedObservation` env.
+
+    Logs ``eval/mean_reward`` (and saves the best model with ``best_model_save_path``) as SB3 does.
+    """
+
+    def __init__(self, env_id: str, task: str, n_reward_samples: int = 10_000, seed: int = 0,
+                 **kwargs: Any) -> None:
+        self.env_id, self.task_name, self.n_reward_samples, self.seed = env_id, task, n_reward_samples, seed
+        super().__init__(gym.make(env_id, task=task), **kwargs)
+
+    def _init_callback(self) -> None:
+        make = lambda: Monitor(TaskConditionedObservation(gym.make(self.env_id, task=self.task_name),  # noqa: E731
+                                                          self.model._condition_dim()))
+        self.eval_env = DummyVecEnv([make])
+        super()._init_callback()
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+            w = infer_from_dataset(self.model, self.task_name, self.n_reward_samples, self.seed)
+            self.eval_env.env_method("set_task", w)
+        return super()._on_step()

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from sb3_sc import GoalTD3, OfflineDataset, SCTD3
+from sb3_sc import SCTD3, GoalTD3, OfflineDataset
 from sb3_sc.common.networks import ConditionedCritic, EnsembleLinear
 from sb3_sc.common.sampler import TransitionSampler
 from sb3_sc.common.tasks import normalize_task, sample_tasks

@@ -152,11 +152,10 @@ class ConditionedTD3(TD3):
             logs = self._gradient_step(self._sample_batch(batch_size))
             self._n_updates += 1
             self._check_finite(logs)
-        self._last_logs = logs
+            self._last_logs = {**getattr(self, "_last_logs", {}), **logs}
 
     def _check_finite(self, logs: dict[str, torch.Tensor]) -> None:
-        values = torch.stack([v.float() for v in logs.values()])
-        if not bool(torch.isfinite(values).all()):
+        if logs and not bool(torch.isfinite(torch.stack([v.float() for v in logs.values()])).all()):
             bad = [k for k, v in logs.items() if not bool(torch.isfinite(v))]
             raise FloatingPointError(f"train/{bad[0]} is {float(logs[bad[0]])} at gradient step {self._n_updates}: "
                                      "training stopped (the last checkpoint is still valid)")

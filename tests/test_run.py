@@ -1,0 +1,148 @@
+"""Tiny learn() runs of every variant, online and offline, with SB3 callbacks."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+
+from sb3_sc import SCTD3, ClusterRewardWrapper, GoalTD3, OfflineDataset, TaskConditionedObservation
+from sb3_sc.zero_shot import ZeroShotEvalCallback, evaluate_zero_shot, infer_from_dataset
+
+TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+MAZE = "SC/point_mass_maze-v0"
+
+
+def tiny(env, data, **kwargs):
+    kwargs.setdefault("n_clusters", 6)
+    return SCTD3("MlpPolicy", env, dataset=data, latent_dim=4, batch_size=32, seed=0, policy_kwargs=TINY,
+                 log_interval_steps=20, **kwargs)
+
+
+@pytest.mark.parametrize(("features", "clustering"), [("minpath", "kmeans"), ("laplacian", "kmeans"),
+                                                      ("minpath", None), ("laplacian", None),
+                                                      ("minpath", "kcenters"), ("laplacian", "kcenters")])
+@pytest.mark.parametrize("schedule", ["joint", "sequential"])
+def test_learn_every_variant(maze_dataset, features, clustering, schedule):
+    env = gym.make(MAZE)
+    model = tiny(env, maze_dataset, features=features, clustering=clustering, schedule=schedule,
+                 phase_steps=(10, 10, 5), kcenters_interval=10, kcenters_points=200)
+    model.learn(40)
+    assert model.num_timesteps == 40 and model._n_updates == 40
+    logs = model._last_logs
+    assert "psi_loss" in logs and "actor_loss" in logs
+    if features == "minpath" and schedule == "joint":
+        assert "goal_q_loss" in logs and "latent_loss" in logs
+    w = model.infer_task(maze_dataset.next_observations, maze_dataset.relabel("goal_05"))
+    assert w.shape == (model.task_dim,)
+    action, _ = model.predict(maze_dataset.observations[:5], task=w, deterministic=True)
+    assert action.shape == (5, 2) and np.abs(action).max() <= 1
+
+
+def test_same_seed_same_result(maze_dataset):
+    runs = []
+    for _ in range(2):
+        model = tiny(gym.make(MAZE), maze_dataset)
+        model.learn(25)
+        runs.append(model.successor_clusters(maze_dataset.observations[:20], task=np.ones(6) - np.eye(6)[0]))
+    np.testing.assert_array_equal(*runs)
+
+
+def test_online_reward_free_learning():
+    env = gym.make(MAZE)
+    model = SCTD3("MlpPolicy", env, n_clusters=6, latent_dim=4, batch_size=32, learning_starts=50, seed=0,
+                  policy_kwargs=TINY)
+    model.learn(150)
+    assert model.replay_buffer.size() == 150 and model._n_updates > 0
+    tasks = model._exploration
+    assert tasks.shape == (1, 6) and np.linalg.norm(tasks) == pytest.approx(6**0.5, rel=1e-5)
+
+
+def test_goal_td3_learns_and_acts(maze_dataset):
+    env = gym.make(MAZE)
+    model = GoalTD3("MlpPolicy", env, dataset=maze_dataset, batch_size=32, seed=0,
+                    policy_kwargs={"hidden_dim": 32, "feature_dim": 16})
+    model.learn(30)
+    goal = maze_dataset.next_observations[100]
+    action, _ = model.predict(maze_dataset.observations[:3], goal=goal)
+    assert action.shape == (3, 2)
+    d = model.distance(maze_dataset.observations[:4], maze_dataset.next_observations[:4])
+    assert d.shape == (4,) and (d >= 0).all()
+    g = model.infer_task(maze_dataset.next_observations, maze_dataset.relabel("goal_00"))
+    np.testing.assert_array_equal(g, maze_dataset.next_observations[np.argmax(maze_dataset.relabel("goal_00"))])
+
+
+def test_callbacks_checkpoint_and_zero_shot_eval(maze_dataset, tmp_path):
+    model = tiny(gym.make(MAZE), maze_dataset)
+    checkpoint = CheckpointCallback(save_freq=20, save_path=str(tmp_path / "ckpt"), name_prefix="sc")
+    evaluation = ZeroShotEvalCallback(MAZE, "goal_00", n_reward_samples=500, eval_freq=20, n_eval_episodes=1,
+                                      log_path=str(tmp_path / "eval"))
+    model.learn(40, callback=[checkpoint, evaluation], progress_bar=True)
+    assert sorted(p.name for p in (tmp_path / "ckpt").iterdir()) == ["sc_20_steps.zip", "sc_40_steps.zip"]
+    assert len(evaluation.evaluations_results) == 2
+    w = evaluation.eval_env.get_attr("task")[0]
+    np.testing.assert_array_equal(w, infer_from_dataset(model, "goal_00", 500, 0))
+
+
+def test_wrappers_and_sb3_evaluate_policy(maze_dataset):
+    model = tiny(gym.make(MAZE), maze_dataset)
+    model.learn(20)
+    w = model.infer_task(maze_dataset.next_observations, maze_dataset.relabel("goal_10"))
+    env = TaskConditionedObservation(gym.make(MAZE, task="goal_10"), model.task_dim, task=w)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (10,) and np.array_equal(obs[4:], w)
+    mean, _ = evaluate_policy(model, env, n_eval_episodes=1)
+    assert np.isfinite(mean)
+    resampled = TaskConditionedObservation(gym.make(MAZE), 6)
+    a, b = resampled.reset(seed=0)[0][4:], resampled.reset()[0][4:]
+    assert not np.array_equal(a, b) and np.linalg.norm(a) == pytest.approx(6**0.5, rel=1e-5)
+    wrapped = ClusterRewardWrapper(gym.make(MAZE), model, task=w)
+    wrapped.reset(seed=0)
+    _, reward, _, _, info = wrapped.step(np.zeros(2, np.float32))
+    assert 0 <= info["cluster"] < 6 and reward == info["reward_approx"] == pytest.approx(w[info["cluster"]])
+
+
+def test_evaluate_zero_shot(maze_dataset):
+    model = tiny(gym.make(MAZE), maze_dataset)
+    model.learn(10)
+    results = evaluate_zero_shot(model, MAZE, ["goal_00", "reach_top_left"], n_episodes=2, n_reward_samples=500)
+    assert set(results) == {"goal_00", "reach_top_left"}
+    for r in results.values():
+        assert len(r["returns"]) == 2 and 0 <= r["success"] <= 1
+
+
+def test_nan_loss_stops_training(maze_dataset, tmp_path):
+    model = tiny(gym.make(MAZE), maze_dataset)
+    model.learn(10)
+    model.save(tmp_path / "last")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(model.policy.encoder.net[0], "forward", lambda x: x.sum(-1, keepdim=True).expand(-1, 32) * np.nan)
+        with pytest.raises(FloatingPointError, match=r"train/\w+ is nan at gradient step \d+"):
+            model.learn(10, reset_num_timesteps=False)
+    SCTD3.load(tmp_path / "last", dataset=maze_dataset)  # the last checkpoint stays valid
+
+
+def test_bad_arguments(maze_dataset):
+    env = gym.make(MAZE)
+    with pytest.raises(ValueError, match="Unknown features 'pixels'"):
+        tiny(env, maze_dataset, features="pixels")
+    with pytest.raises(ValueError, match="Unknown clustering 'dbscan'"):
+        tiny(env, maze_dataset, clustering="dbscan")
+    with pytest.raises(ValueError, match="Unknown schedule"):
+        tiny(env, maze_dataset, schedule="random")
+    model = tiny(env, maze_dataset)
+    with pytest.raises(ValueError, match=r"task must have shape \(6,\)"):
+        model.set_task(np.zeros(5))
+    with pytest.raises(ValueError, match="task has dim 5, this model needs 6"):
+        model.predict(maze_dataset.observations[:2], task=np.zeros(5))
+    with pytest.raises(ValueError, match="no task"):
+        model.predict(maze_dataset.observations[:2])
+    with pytest.raises(ValueError, match="observation has last dim 3"):
+        model.predict(np.zeros((2, 3)), task=np.zeros(6))
+    walker = OfflineDataset.collect(gym.make("SC/walker-v0"), 20, progress_bar=False)
+    with pytest.raises(ValueError, match="obs dim 24 and action dim 6"):
+        tiny(env, walker)
+    other_maze = OfflineDataset(maze_dataset.observation_rows, maze_dataset.action_rows, maze_dataset.discount_rows,
+                                maze_dataset.physics_rows, maze_dataset.episode_lengths, domain="pointmaze-u")
+    with pytest.raises(ValueError, match="does not match the env's domain 'point_mass_maze'"):
+        tiny(env, other_maze)
