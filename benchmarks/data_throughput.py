@@ -29,7 +29,7 @@ def timed(fn):
 
 def collection_speed(steps: int, seed: int) -> dict[str, float]:
     out = {}
-    for domain, spec in sc_envs.DOMAINS.items():
+    for spec in sc_envs.DOMAINS.values():
         env = gym.make(spec.env_id)
         _, seconds = timed(lambda env=env: OfflineDataset.collect(env, steps, seed=seed, progress_bar=False))
         env.close()

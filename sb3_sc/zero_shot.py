@@ -34,8 +34,11 @@ def evaluate_zero_shot(
     n_reward_samples: int = 10_000,
     seed: int = 0,
     progress_bar: bool = False,
+    conditions: dict[str, np.ndarray] | None = None,
 ) -> dict[str, dict[str, Any]]:
     """For each task: relabel reward samples from the model's dataset, infer w, run episodes.
+
+    :param conditions: task -> task vector (or goal, for GoalTD3) to use instead of inferring one
 
     All (task, episode) pairs run in lockstep, one batched ``predict`` per step. Episodes start
     from the env's standard reset (for the maze: the URLB start in the top-left room).
@@ -44,14 +47,15 @@ def evaluate_zero_shot(
         success (goal tasks only, else None)}``
     """
     domain = sc_envs.domain_of(env_id)
-    conditions, envs, owners = [], [], []
+    vectors, envs, owners = [], [], []
     for t, task in enumerate(tasks):
-        conditions.append(infer_from_dataset(model, task, n_reward_samples, seed))
+        given = (conditions or {}).get(task)
+        vectors.append(given if given is not None else infer_from_dataset(model, task, n_reward_samples, seed))
         for _ in range(n_episodes):
             envs.append(gym.make(env_id, task=task))
             owners.append(t)
     obs = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(envs)])
-    cond = np.stack([conditions[t] for t in owners])
+    cond = np.stack([vectors[t] for t in owners])
     returns = np.zeros(len(envs))
     done = np.zeros(len(envs), dtype=bool)
     final_physics = [None] * len(envs)

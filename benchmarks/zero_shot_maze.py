@@ -1,0 +1,89 @@
+"""Zero-shot maze benchmark: SCTD3 (cpu preset) over seeds, beside GoalTD3 given the true goal.
+
+For each seed: train SCTD3 from the maze dataset (zero-shot: each task's w is inferred from 10k
+relabelled transitions), and GoalTD3 for the same number of gradient steps (the reference: it is
+handed the true goal state (x, y, 0, 0)). Both act from the standard URLB start. Reports success
+on the 20 evaluation goals and return on the 4 reach tasks; target: SC reaches >= 80% of the
+goals GoalTD3 reaches. Writes ``results/zero_shot_maze.{json,md}``.
+
+Run: ``python benchmarks/zero_shot_maze.py --seeds 0 1 2`` (about 35 min per seed on 2 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import sc_envs
+from sb3_sc import GoalTD3, experiment
+from sb3_sc.common.io import write_json, write_text
+from sb3_sc.zero_shot import evaluate_zero_shot
+from sb3_sc.zoo import load_preset
+from sc_envs import point_mass_maze
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+ENV = "SC/point_mass_maze-v0"
+GOALS = [f"goal_{i:02d}" for i in range(20)]
+REACH = list(point_mass_maze.REACH_TARGETS)
+
+
+def true_goals(tasks: list[str]) -> dict[str, np.ndarray]:
+    """The goal state (x, y, 0, 0) of each maze task, handed to the goal-conditioned reference."""
+    return {t: np.array([*point_mass_maze.task_target(t), 0.0, 0.0], np.float32) for t in tasks}
+
+
+def summary(results: dict) -> dict[str, float]:
+    return {"goal_success": float(np.mean([results[g]["success"] for g in GOALS])),
+            "reach_return": float(np.mean([results[t]["return"] for t in REACH]))}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--steps", type=int, default=None, help="gradient steps (default: the cpu preset's)")
+    parser.add_argument("--episodes", type=int, default=5)
+    parser.add_argument("--runs", type=Path, default=Path("runs/zero_shot_maze"))
+    args = parser.parse_args()
+    preset = load_preset(ENV, "cpu")
+    steps = args.steps or preset["n_timesteps"]
+    rows = {}
+    for seed in args.seeds:
+        data = experiment.dataset_for(ENV, preset, Path("data") / f"maze_cpu_seed{seed}", seed)
+        sc = experiment.train(ENV, data, args.runs / f"sc_seed{seed}", steps=steps, seed=seed)
+        sc_results = evaluate_zero_shot(sc, ENV, GOALS + REACH, n_episodes=args.episodes, seed=seed)
+        goal = GoalTD3("MlpPolicy", gym.make(ENV), dataset=data, seed=seed, batch_size=preset["batch_size"],
+                       learning_rate=preset["learning_rate"], goal_mix=tuple(preset["goal_mix"]),
+                       policy_kwargs={k: preset["policy_kwargs"][k] for k in ("hidden_dim", "feature_dim")})
+        goal.learn(steps, progress_bar=True)
+        goal.save(args.runs / f"goal_seed{seed}.zip")
+        goal_results = evaluate_zero_shot(goal, ENV, GOALS + REACH, n_episodes=args.episodes, seed=seed,
+                                          conditions=true_goals(GOALS + REACH))
+        rows[seed] = {"sc": summary(sc_results), "goal": summary(goal_results),
+                      "sc_tasks": sc_results, "goal_tasks": goal_results}
+        print(seed, rows[seed]["sc"], rows[seed]["goal"])
+    sc_success = np.mean([r["sc"]["goal_success"] for r in rows.values()])
+    goal_success = np.mean([r["goal"]["goal_success"] for r in rows.values()])
+    result = {"command": f"python benchmarks/zero_shot_maze.py --seeds {' '.join(map(str, args.seeds))}",
+              "steps": steps, "episodes": args.episodes, "seeds": rows,
+              "sc_goal_success": float(sc_success), "goal_td3_goal_success": float(goal_success),
+              "ratio": float(sc_success / goal_success) if goal_success > 0 else None,
+              "domain": sc_envs.domain_of(ENV)}
+    write_json(RESULTS / "zero_shot_maze.json", result)
+    lines = ["# Zero-shot maze (SC/point_mass_maze-v0, cpu preset)", "",
+             f"`{result['command']}`: {steps} gradient steps, {args.episodes} episodes per task from the URLB start.",
+             "", "| seed | SC goal success | GoalTD3 (true goal) success | SC reach return | GoalTD3 reach return |",
+             "|---|---:|---:|---:|---:|"]
+    for seed, r in rows.items():
+        lines.append(f"| {seed} | {100 * r['sc']['goal_success']:.0f}% | {100 * r['goal']['goal_success']:.0f}% | "
+                     f"{r['sc']['reach_return']:.1f} | {r['goal']['reach_return']:.1f} |")
+    lines += ["", f"Mean goal success: SC {100 * sc_success:.0f}%, GoalTD3 {100 * goal_success:.0f}% "
+              f"(target: SC >= 80% of GoalTD3)."]
+    write_text(RESULTS / "zero_shot_maze.md", "\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
