@@ -31,6 +31,8 @@ class ConditionedTD3(TD3):
 
     :param dataset: reward-free offline data; with it ``learn()`` is offline
     :param log_interval_steps: gradient steps between two logger dumps in offline ``learn()``
+    :param precision: ``"fp32"``, or ``"bf16"``: bfloat16 autocast of the gradient steps with fp32
+        master weights and optimiser states (fast on CPUs with AMX and on recent GPUs)
     """
 
     condition_name: ClassVar[str] = "task"
@@ -52,6 +54,7 @@ class ConditionedTD3(TD3):
         policy_noise: float = 0.2,
         noise_clip: float = 0.3,
         log_interval_steps: int = 1_000,
+        precision: str = "fp32",
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -69,7 +72,9 @@ class ConditionedTD3(TD3):
         )
         self.dataset = dataset
         self.dataset_path = None if dataset is None or dataset.path is None else str(dataset.path)
-        self.log_interval_steps = log_interval_steps
+        if precision not in ("fp32", "bf16"):
+            raise ValueError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
+        self.log_interval_steps, self.precision = log_interval_steps, precision
         self.sampler: TransitionSampler | None = None
         self._exploration: np.ndarray | None = None
         if _init_setup_model:
@@ -148,8 +153,10 @@ class ConditionedTD3(TD3):
 
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         self.policy.set_training_mode(True)
+        autocast = torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.precision == "bf16")
         for _ in range(gradient_steps):
-            logs = self._gradient_step(self._sample_batch(batch_size))
+            with autocast:
+                logs = self._gradient_step(self._sample_batch(batch_size))
             self._n_updates += 1
             self._check_finite(logs)
             self._last_logs = {**getattr(self, "_last_logs", {}), **logs}

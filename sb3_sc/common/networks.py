@@ -7,7 +7,9 @@ heads are one ensemble (stacked weights, one batched matmul), not separate modul
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 
 import torch
 import torch.nn.functional as F
@@ -100,6 +102,23 @@ def smoothed_action(mu: torch.Tensor, sigma: float, clip: float) -> torch.Tensor
 def l2_normalize(x: torch.Tensor) -> torch.Tensor:
     """sqrt(d) x / ||x|| per row (the reference code's ``L2n``)."""
     return math.sqrt(x.shape[-1]) * F.normalize(x, dim=-1)
+
+
+@contextlib.contextmanager
+def frozen(module: nn.Module) -> Iterator[None]:
+    """Temporarily stop gradients into ``module``'s parameters (gradients still flow through it).
+
+    The actor losses differentiate Q through the critic; without this, backward would also compute
+    the critic's weight gradients, only to discard them.
+    """
+    params = [p for p in module.parameters() if p.requires_grad]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in params:
+            p.requires_grad_(True)
 
 
 def soft_update(source: nn.Module, target: nn.Module, tau: float) -> None:

@@ -28,9 +28,11 @@ def sample_tasks(n: int, features: torch.Tensor, mix_ratio: float, center: bool)
     :param features: (n, d) features phi of random dataset states (a permuted batch)
     """
     d = features.shape[-1]
+    features = features.float()
     w = normalize_task(torch.randn(n, d, device=features.device), center)
     if mix_ratio > 0:
-        cov_pinv = torch.linalg.pinv(features.T @ features / n)
+        with torch.autocast(features.device.type, enabled=False):  # pinv needs fp32
+            cov_pinv = torch.linalg.pinv(features.T @ features / n)
         from_states = normalize_task(features @ cov_pinv, center)
         mixed = torch.rand(n, 1, device=features.device) < mix_ratio
         w = torch.where(mixed, from_states, w)

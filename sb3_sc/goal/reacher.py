@@ -9,7 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from sb3_sc.common.networks import ConditionedActor, ConditionedCritic, smoothed_action, soft_update
+from sb3_sc.common.networks import ConditionedActor, ConditionedCritic, frozen, smoothed_action, soft_update
 from sb3_sc.common.sampler import TransitionBatch
 
 
@@ -69,7 +69,8 @@ class GoalReacher(nn.Module):
         self.critic.optimizer.step()
 
         actions = smoothed_action(self.actor(torch.cat([obs, goals], -1)), self.policy_noise, self.noise_clip)
-        actor_loss = -self.q_values(self.critic, obs, goals, actions).min(0).values.mean()
+        with frozen(self.critic):
+            actor_loss = -self.q_values(self.critic, obs, goals, actions).min(0).values.mean()
         self.actor.optimizer.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor.optimizer.step()
@@ -93,5 +94,7 @@ class GoalReacher(nn.Module):
 
     @torch.no_grad()
     def distance(self, obs: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
-        """Symmetric minimal-path distance of Eq. (5) in steps: mean of the two one-way step counts."""
-        return 0.5 * (self.one_way_steps(obs, goals) + self.one_way_steps(goals, obs))
+        """Symmetric minimal-path distance of Eq. (5) in steps: mean of the two one-way step counts
+        (both directions in one batched forward pass)."""
+        steps = self.one_way_steps(torch.cat([obs, goals]), torch.cat([goals, obs]))
+        return 0.5 * (steps[: len(obs)] + steps[len(obs):])

@@ -112,7 +112,7 @@ class SCTD3Policy(BasePolicy):
 
     def reward_features(self, obs: torch.Tensor) -> torch.Tensor:
         """phi(s): one-hot clusters of varphi(s) (SC), or varphi(s) itself (SF)."""
-        latent = self.encoder(obs)
+        latent = self.encoder(obs).float()
         return self.clusterer.one_hot(latent) if self.clusterer is not None else latent
 
     def successor(self, critic: ConditionedCritic, obs_task: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:

@@ -10,7 +10,7 @@ from stable_baselines3.common.type_aliases import GymEnv
 
 from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.common.networks import smoothed_action, soft_update
+from sb3_sc.common.networks import frozen, smoothed_action, soft_update
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.common.tasks import normalize_task, sample_tasks
 from sb3_sc.features.clustering import KCenters, OnlineKMeans
@@ -137,13 +137,13 @@ class SCTD3(ConditionedTD3):
     def _update_clusters(self, batch: TransitionBatch) -> None:
         clusterer = self.policy.clusterer
         if isinstance(clusterer, OnlineKMeans):
-            clusterer.partial_fit(self.policy.encoder(batch.observations))
+            clusterer.partial_fit(self.policy.encoder(batch.observations).float())
         elif isinstance(clusterer, KCenters) and (not bool(clusterer.fitted) or
                                                   self._n_updates % self.kcenters_interval == 0):
             points = batch.observations
             if self.sampler is not None:
                 points = self.sampler.observations[self.sampler.sample_indices(self.kcenters_points)]
-            clusterer.fit(self.policy.encoder(points))
+            clusterer.fit(self.policy.encoder(points).float())
 
     def _usfa_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
         """TD update of psi (Eq. 7, reward features of s' as in ExORL's relabelling) and of the actor."""
@@ -167,7 +167,8 @@ class SCTD3(ConditionedTD3):
         self.critic.optimizer.step()
 
         actions = smoothed_action(self.actor(sw), self.target_policy_noise, self.target_noise_clip)
-        q = (policy.successor(self.critic, sw, actions) * w).sum(-1)
+        with frozen(self.critic):
+            q = (policy.successor(self.critic, sw, actions) * w).sum(-1)
         actor_loss = -q.min(0).values.mean()
         self.actor.optimizer.zero_grad(set_to_none=True)
         actor_loss.backward()
