@@ -5,14 +5,13 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
-import torch
-from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import Schedule
 
+from sb3_sc.common.policies import ConditionedPolicy
 from sb3_sc.goal.reacher import GoalReacher
 
 
-class GoalTD3Policy(BasePolicy):
+class GoalTD3Policy(ConditionedPolicy):
     """Wraps a :class:`GoalReacher`; ``actor`` is pi(s; g) over ``[s, g]``.
 
     :param goal_kwargs: GoalReacher arguments (gamma, goal_mix, max_steps, tau, ...)
@@ -34,14 +33,4 @@ class GoalTD3Policy(BasePolicy):
     def _get_constructor_parameters(self) -> dict[str, Any]:
         return {"observation_space": self.observation_space, "action_space": self.action_space,
                 "obs_dim": self.obs_dim, "hidden_dim": self.hidden_dim, "feature_dim": self.feature_dim,
-                "goal_kwargs": self.goal_kwargs, "lr_schedule": lambda _: 0.0}
-
-    def _predict(self, observation: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
-        return self.actor(observation)
-
-    def forward(self, observation: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
-        return self._predict(observation, deterministic)
-
-    def set_training_mode(self, mode: bool) -> None:
-        self.train(mode)
-        self.training = mode
+                "goal_kwargs": self.goal_kwargs, "lr_schedule": self._dummy_schedule}

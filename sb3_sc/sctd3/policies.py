@@ -7,10 +7,10 @@ from typing import Any
 
 import gymnasium as gym
 import torch
-from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import Schedule
 
 from sb3_sc.common.networks import ConditionedActor, ConditionedCritic
+from sb3_sc.common.policies import ConditionedPolicy
 from sb3_sc.features.clustering import Clustering, KCenters, OnlineKMeans
 from sb3_sc.features.encoders import LaplacianEncoder, MinpathEncoder
 from sb3_sc.goal.reacher import GoalReacher
@@ -19,7 +19,7 @@ FEATURES = ("minpath", "laplacian")
 CLUSTERINGS = ("kmeans", "kcenters", None)
 
 
-class SCTD3Policy(BasePolicy):
+class SCTD3Policy(ConditionedPolicy):
     """All networks of Algorithm 1. Observations are ``[s, w]`` (the task appended).
 
     :param features: ``"minpath"`` (latent of Eq. 9, fed by a goal reacher) or ``"laplacian"``
@@ -102,10 +102,6 @@ class SCTD3Policy(BasePolicy):
                     kmeans_alpha=self.kmeans_alpha, goal_kwargs=self.goal_kwargs, lr_schedule=self._dummy_schedule)
         return data
 
-    @staticmethod
-    def _dummy_schedule(_: float) -> float:
-        return 0.0
-
     @property
     def clustered(self) -> bool:
         return self.clusterer is not None
@@ -119,13 +115,3 @@ class SCTD3Policy(BasePolicy):
         """Twin psi(s, a; w), shape (2, B, d). SC: a softmax rescaled to sum 1/(1 - gamma) (Section 4.1)."""
         out = critic(obs_task, actions)
         return torch.softmax(out, -1) / (1.0 - self.gamma) if self.clustered else out
-
-    def _predict(self, observation: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
-        return self.actor(observation)
-
-    def forward(self, observation: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
-        return self._predict(observation, deterministic)
-
-    def set_training_mode(self, mode: bool) -> None:
-        self.train(mode)
-        self.training = mode

@@ -1,0 +1,27 @@
+"""Base policy of the conditioned agents: a deterministic actor over ``[s, c]``."""
+
+from __future__ import annotations
+
+import torch
+from stable_baselines3.common.policies import BasePolicy
+
+
+class ConditionedPolicy(BasePolicy):
+    """A policy whose ``actor`` maps ``[s, c]`` (c: task or goal) to an action in [-1, 1]."""
+
+    actor: torch.nn.Module
+
+    @staticmethod
+    def _dummy_schedule(_: float) -> float:
+        """Learning-rate placeholder for ``_get_constructor_parameters`` (as SB3 policies do)."""
+        return 0.0
+
+    def _predict(self, observation: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
+        return self.actor(observation)
+
+    def forward(self, observation: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
+        return self._predict(observation, deterministic)
+
+    def set_training_mode(self, mode: bool) -> None:
+        self.train(mode)
+        self.training = mode
