@@ -46,19 +46,27 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=None, help="gradient steps (default: the cpu preset's)")
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--runs", type=Path, default=Path("runs/zero_shot_maze"))
+    parser.add_argument("--reuse", action="store_true", help="load models already trained under --runs")
     args = parser.parse_args()
     preset = load_preset(ENV, "cpu")
     steps = args.steps or preset["n_timesteps"]
     rows = {}
     for seed in args.seeds:
         data = experiment.dataset_for(ENV, preset, Path("data") / f"maze_cpu_seed{seed}", seed)
-        sc = experiment.train(ENV, data, args.runs / f"sc_seed{seed}", steps=steps, seed=seed)
+        sc_path, goal_path = args.runs / f"sc_seed{seed}" / "model.zip", args.runs / f"goal_seed{seed}.zip"
+        if args.reuse and sc_path.exists():
+            sc = SCTD3.load(sc_path, dataset=data)
+        else:
+            sc = experiment.train(ENV, data, sc_path.parent, steps=steps, seed=seed)
         sc_results = evaluate_zero_shot(sc, ENV, GOALS + REACH, n_episodes=args.episodes, seed=seed)
-        goal = GoalTD3("MlpPolicy", gym.make(ENV), dataset=data, seed=seed, batch_size=preset["batch_size"],
-                       learning_rate=preset["learning_rate"], goal_mix=tuple(preset["goal_mix"]),
-                       policy_kwargs={k: preset["policy_kwargs"][k] for k in ("hidden_dim", "feature_dim")})
-        goal.learn(steps, progress_bar=True)
-        goal.save(args.runs / f"goal_seed{seed}.zip")
+        if args.reuse and goal_path.exists():
+            goal = GoalTD3.load(goal_path, dataset=data)
+        else:
+            goal = GoalTD3("MlpPolicy", gym.make(ENV), dataset=data, seed=seed, batch_size=preset["batch_size"],
+                           learning_rate=preset["learning_rate"], goal_mix=tuple(preset["goal_mix"]),
+                           policy_kwargs={k: preset["policy_kwargs"][k] for k in ("hidden_dim", "feature_dim")})
+            goal.learn(steps, progress_bar=True)
+            goal.save(goal_path)
         goal_results = evaluate_zero_shot(goal, ENV, GOALS + REACH, n_episodes=args.episodes, seed=seed,
                                           conditions=true_goals(GOALS + REACH))
         rows[seed] = {"sc": summary(sc_results), "goal": summary(goal_results),

@@ -43,22 +43,25 @@ def evaluate_zero_shot(
     All (task, episode) pairs run in lockstep, one batched ``predict`` per step. Episodes start
     from the env's standard reset (for the maze: the URLB start in the top-left room).
 
-    :return: per task ``{"return": mean episode return, "returns": [...], "success": mean final-step
-        success (goal tasks only, else None)}``
+    :return: per task ``{"return": mean episode return, "returns": [...], "success": fraction of
+        episodes that came within the task's tolerance bound of the goal at some step (goal tasks
+        only: 0.03 for the maze's evaluation goals, 0.015 for its reach targets; else None)}``
     """
     domain = sc_envs.domain_of(env_id)
-    vectors, envs, owners = [], [], []
+    vectors, envs, owners, success_fns = [], [], [], []
     for t, task in enumerate(tasks):
         given = (conditions or {}).get(task)
         vectors.append(given if given is not None else infer_from_dataset(model, task, n_reward_samples, seed))
+        success_fns.append(sc_envs.success_fn(domain, task))
         for _ in range(n_episodes):
             envs.append(gym.make(env_id, task=task))
             owners.append(t)
+    owner = np.array(owners)
     obs = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(envs)])
     cond = np.stack([vectors[t] for t in owners])
     returns = np.zeros(len(envs))
+    reached = np.zeros(len(envs), dtype=bool)
     done = np.zeros(len(envs), dtype=bool)
-    final_physics = [None] * len(envs)
     with tqdm(desc="zero-shot eval", unit="step", disable=not progress_bar) as bar:
         while not done.all():
             active = np.flatnonzero(~done)
@@ -66,24 +69,21 @@ def evaluate_zero_shot(
             for j, i in enumerate(active):
                 obs[i], reward, terminated, truncated, info = envs[i].step(actions[j])
                 returns[i] += reward
-                if terminated or truncated:
-                    done[i] = True
-                    final_physics[i] = info["physics"]
+                success = success_fns[owner[i]]
+                if success is not None:
+                    reached[i] |= bool(success(info["physics"][None])[0])
+                done[i] = terminated or truncated
             bar.update(1)
     for env in envs:
         env.close()
-    results: dict[str, dict[str, Any]] = {}
-    owners_arr = np.array(owners)
-    for t, task in enumerate(tasks):
-        mine = np.flatnonzero(owners_arr == t)
-        success = sc_envs.success_fn(domain, task)
-        results[task] = {
-            "return": float(returns[mine].mean()),
-            "returns": returns[mine].tolist(),
-            "success": None if success is None else float(np.mean(success(np.stack([final_physics[i]
-                                                                                    for i in mine])))),
+    return {
+        task: {
+            "return": float(returns[owner == t].mean()),
+            "returns": returns[owner == t].tolist(),
+            "success": None if success_fns[t] is None else float(reached[owner == t].mean()),
         }
-    return results
+        for t, task in enumerate(tasks)
+    }
 
 
 class ZeroShotEvalCallback(EvalCallback):
