@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 import sc_envs
-from sb3_sc import GoalTD3, experiment
+from sb3_sc import SCTD3, GoalTD3, experiment
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.zero_shot import evaluate_zero_shot
 from sb3_sc.zoo import load_preset
