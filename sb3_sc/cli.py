@@ -7,6 +7,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 
@@ -38,7 +39,7 @@ def _maze_domains() -> set[str]:
     return {d for d in sc_envs.DOMAINS if sc_envs.geometry(d) is not None}
 
 
-def _train(args: argparse.Namespace) -> None:
+def _train(args: argparse.Namespace) -> Any:
     from sb3_sc import experiment
     from sb3_sc.zoo import load_preset
 
@@ -49,6 +50,7 @@ def _train(args: argparse.Namespace) -> None:
     if args.evaluate:
         experiment.evaluate(model, args.env, args.out, n_episodes=args.episodes, seed=args.seed)
         print((args.out / "report.md").read_text())
+    return model
 
 
 def _evaluate(args: argparse.Namespace) -> None:
@@ -67,8 +69,11 @@ def _demo(args: argparse.Namespace) -> None:
     train = argparse.Namespace(env="SC/point_mass_maze-v0", preset="cpu", dataset=out / "dataset", out=out,
                                steps=args.train_steps, seed=args.seed, device="auto", evaluate=True,
                                episodes=args.episodes)
-    _train(train)
+    model = _train(train)
     _info(OfflineDataset.load(out / "dataset"), out / "coverage.png")
+    from sb3_sc.viz import plot_maze_model
+
+    print(f"clusters and distances: {plot_maze_model(model, out / 'maze_model.png')}")
 
 
 def build_parser() -> argparse.ArgumentParser:
