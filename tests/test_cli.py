@@ -36,3 +36,17 @@ def test_collect_refuses_to_overwrite(tmp_path):
     with pytest.raises(FileExistsError):
         main(args)
     assert main([*args, "--overwrite"]) == 0
+
+
+def test_train_and_evaluate_commands(maze_dataset, tmp_path, capsys):
+    maze_dataset.save(tmp_path / "data")
+    run = tmp_path / "run"
+    assert main(["train", "--env", "SC/point_mass_maze-v0", "--dataset", str(tmp_path / "data"), "--out", str(run),
+                 "--steps", "20", "--seed", "0", "--evaluate", "--episodes", "1"]) == 0
+    for name in ("model.zip", "progress.csv", "training_curves.png", "report.md", "report.json"):
+        assert (run / name).exists(), name
+    report = json.loads((run / "report.json").read_text())
+    assert len(report["tasks"]) == 24 and report["tasks"]["goal_00"]["success"] in (0.0, 1.0)
+    assert main(["evaluate", "--model", str(run / "model.zip"), "--env", "SC/point_mass_maze-v0",
+                 "--tasks", "goal_03", "--episodes", "1", "--out", str(tmp_path / "eval")]) == 0
+    assert "| goal_03 |" in (tmp_path / "eval" / "report.md").read_text()

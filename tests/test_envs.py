@@ -178,3 +178,19 @@ def test_unknown_names_raise():
         sc_envs.tasks("hopper")
     with pytest.raises(ValueError, match="shape"):
         sc_envs.reward_fn("walker", "stand")(np.zeros((3, 4)))
+
+
+def test_maze_geodesic_distances():
+    g = point_mass_maze.GEOMETRY
+    a = np.array([[-0.15, 0.15]] * 4)
+    b = np.array([[-0.15, 0.15], [-0.05, 0.15], [0.15, 0.15], [0.15, -0.15]])
+    d = g.geodesic(a, b)
+    assert d[0] == 0 and d[1] == pytest.approx(0.1, abs=0.01), "straight line inside a room"
+    assert d[2] > 0.3 + 0.02, "around the wall, longer than the straight line"
+    assert d[3] > d[2] > d[1], "the opposite room is the farthest"
+
+
+def test_success_fn():
+    ok = sc_envs.success_fn("point_mass_maze", "goal_00")
+    assert ok(np.array([[-0.15, 0.17, 0, 0], [-0.15, 0.19, 0, 0]])).tolist() == [True, False]
+    assert sc_envs.success_fn("walker", "run") is None
