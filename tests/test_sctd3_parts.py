@@ -171,3 +171,11 @@ def test_goal_reacher_distances_grow_with_true_distance():
     rho = np.corrcoef(np.argsort(np.argsort(d)), np.arange(10))[0, 1]
     assert rho > 0.9, f"distance estimates {d} should grow with the true distance"
     assert d[0] < d[-1]
+
+
+def test_kmeans_reseeds_long_empty_clusters():
+    km = OnlineKMeans(2, 1, alpha=0.5, reseed_after=3)
+    km.partial_fit(torch.tensor([[0.0], [100.0]]))
+    for _ in range(3):  # the cluster at 100 stays empty
+        km.partial_fit(torch.tensor([[0.1], [0.2], [-0.1]]))
+    assert km.centers.max() < 1, "the dead centre moved to a batch point"

@@ -30,6 +30,7 @@ class SCTD3Policy(ConditionedPolicy):
     :param feature_dim: units of each pre-processing branch (paper: 512)
     :param encoder_hidden_dim: hidden units of the latent encoder (paper: 512)
     :param feature_lr_coef: the encoder learns at this multiple of the base learning rate (BASELINES.md pitfall 9)
+    :param kmeans_reseed_after: see :class:`~sb3_sc.features.OnlineKMeans`
     :param goal_kwargs: GoalReacher arguments (gamma, goal_mix, max_steps, ...)
     """
 
@@ -49,6 +50,7 @@ class SCTD3Policy(ConditionedPolicy):
         encoder_hidden_dim: int = 256,
         feature_lr_coef: float = 5.0,
         kmeans_alpha: float = 0.1,
+        kmeans_reseed_after: int | None = 100,
         goal_kwargs: dict[str, Any] | None = None,
     ) -> None:
         super().__init__(observation_space, action_space, squash_output=True)
@@ -59,7 +61,8 @@ class SCTD3Policy(ConditionedPolicy):
         self.obs_dim, self.features_name, self.clustering_name = obs_dim, features, clustering
         self.n_clusters, self.latent_dim, self.gamma = n_clusters, latent_dim, gamma
         self.hidden_dim, self.feature_dim, self.encoder_hidden_dim = hidden_dim, feature_dim, encoder_hidden_dim
-        self.feature_lr_coef, self.kmeans_alpha = feature_lr_coef, kmeans_alpha
+        self.feature_lr_coef, self.kmeans_alpha, self.kmeans_reseed_after = (feature_lr_coef, kmeans_alpha,
+                                                                             kmeans_reseed_after)
         self.goal_kwargs = dict(goal_kwargs or {})
         self.task_dim = n_clusters if clustering else latent_dim
         expected = obs_dim + self.task_dim
@@ -83,7 +86,8 @@ class SCTD3Policy(ConditionedPolicy):
                                             lr * self.feature_lr_coef)
         self.clusterer: Clustering | None = None
         if self.clustering_name == "kmeans":
-            self.clusterer = OnlineKMeans(self.n_clusters, self.latent_dim, self.kmeans_alpha)
+            self.clusterer = OnlineKMeans(self.n_clusters, self.latent_dim, self.kmeans_alpha,
+                                          self.kmeans_reseed_after)
         elif self.clustering_name == "kcenters":
             self.clusterer = KCenters(self.n_clusters, self.latent_dim)
         self.critic = ConditionedCritic(self.obs_dim, self.task_dim, act_dim, self.task_dim, self.hidden_dim,
@@ -99,7 +103,7 @@ class SCTD3Policy(ConditionedPolicy):
                     n_clusters=self.n_clusters, latent_dim=self.latent_dim, gamma=self.gamma,
                     hidden_dim=self.hidden_dim, feature_dim=self.feature_dim,
                     encoder_hidden_dim=self.encoder_hidden_dim, feature_lr_coef=self.feature_lr_coef,
-                    kmeans_alpha=self.kmeans_alpha, goal_kwargs=self.goal_kwargs, lr_schedule=self._dummy_schedule)
+                    kmeans_alpha=self.kmeans_alpha, kmeans_reseed_after=self.kmeans_reseed_after, goal_kwargs=self.goal_kwargs, lr_schedule=self._dummy_schedule)
         return data
 
     @property

@@ -37,6 +37,8 @@ class SCTD3(ConditionedTD3):
     :param goal_gamma: discount of the goal reacher (None: ``gamma``); its horizon bounds the distances it can measure
     :param goal_mix: goal reacher hindsight mix (s', future state, random state)
     :param kmeans_alpha: smoothing of the online K-Means (Table 1: 0.1)
+    :param kmeans_reseed_after: K-Means clusters empty in this many consecutive batches are reseeded
+        at a batch point (None: never, as the paper's listing)
     :param kcenters_interval: K-Centers refit period (gradient steps) while features are learned
     :param kcenters_points: latent points per K-Centers fit
     :param feature_steps: after this many steps the goal reacher, encoder and clusters freeze (None: never)
@@ -60,6 +62,7 @@ class SCTD3(ConditionedTD3):
         goal_gamma: float | None = None,
         goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
         kmeans_alpha: float = 0.1,
+        kmeans_reseed_after: int | None = 100,
         kcenters_interval: int = 1_000,
         kcenters_points: int = 10_000,
         feature_steps: int | None = None,
@@ -73,6 +76,7 @@ class SCTD3(ConditionedTD3):
         self.feature_learner, self.clustering = features, clustering
         self.schedule, self.phase_steps, self.mix_ratio = schedule, tuple(phase_steps), mix_ratio
         self.goal_gamma, self.goal_mix, self.kmeans_alpha = goal_gamma, tuple(goal_mix), kmeans_alpha
+        self.kmeans_reseed_after = kmeans_reseed_after
         self.kcenters_interval, self.kcenters_points = kcenters_interval, kcenters_points
         self.feature_steps = feature_steps
         self._task: torch.Tensor | None = None
@@ -89,7 +93,8 @@ class SCTD3(ConditionedTD3):
                        "policy_noise": self.target_policy_noise, "noise_clip": self.target_noise_clip}
         return {"obs_dim": self.obs_dim, "features": self.feature_learner, "clustering": self.clustering,
                 "n_clusters": self.n_clusters, "latent_dim": self.latent_dim, "gamma": self.gamma,
-                "kmeans_alpha": self.kmeans_alpha, "goal_kwargs": goal_kwargs}
+                "kmeans_alpha": self.kmeans_alpha, "kmeans_reseed_after": self.kmeans_reseed_after,
+                "goal_kwargs": goal_kwargs}
 
     def _create_aliases(self) -> None:
         self.actor = self.policy.actor
