@@ -103,7 +103,8 @@ class SCTD3Policy(ConditionedPolicy):
                     n_clusters=self.n_clusters, latent_dim=self.latent_dim, gamma=self.gamma,
                     hidden_dim=self.hidden_dim, feature_dim=self.feature_dim,
                     encoder_hidden_dim=self.encoder_hidden_dim, feature_lr_coef=self.feature_lr_coef,
-                    kmeans_alpha=self.kmeans_alpha, kmeans_reseed_after=self.kmeans_reseed_after, goal_kwargs=self.goal_kwargs, lr_schedule=self._dummy_schedule)
+                    kmeans_alpha=self.kmeans_alpha, kmeans_reseed_after=self.kmeans_reseed_after,
+                    goal_kwargs=self.goal_kwargs, lr_schedule=self._dummy_schedule)
         return data
 
     @property
