@@ -179,3 +179,16 @@ def test_kmeans_reseeds_long_empty_clusters():
     for _ in range(3):  # the cluster at 100 stays empty
         km.partial_fit(torch.tensor([[0.1], [0.2], [-0.1]]))
     assert km.centers.max() < 1, "the dead centre moved to a batch point"
+
+
+def test_task_from_occupancy_matches_visits(tiny_model, maze_dataset):
+    s0 = maze_dataset.observations[0]
+    w0 = normalize_task(torch.randn(8, generator=torch.Generator().manual_seed(3)), center=True).numpy()
+    desired = tiny_model.successor_clusters(s0, task=w0)[0]
+    start = -w0  # the opposite task: far from the desired visits
+    tiny_model.set_task(start)
+    w = tiny_model.task_from_occupancy(s0, desired, steps=150)
+    assert np.linalg.norm(w) == pytest.approx(8**0.5, rel=1e-5)
+    err = lambda task: np.abs(tiny_model.successor_clusters(s0, task=task)[0] - desired).sum()  # noqa: E731
+    assert err(w) < 0.5 * err(start)
+    tiny_model._task = None
