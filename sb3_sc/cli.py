@@ -121,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the main job end to end on a small default (the maze)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--train-steps", type=int, default=None, help="gradient steps (default: the cpu preset's)")
-    p.add_argument("--episodes", type=int, default=5, help="episodes per task")
+    p.add_argument("--episodes", type=int, default=10, help="episodes per task (URLB: 10)")
     p.add_argument("--out", type=Path, default=Path("runs/demo"))
     return parser
 
