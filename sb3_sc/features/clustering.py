@@ -48,7 +48,7 @@ class OnlineKMeans(Clustering):
     def __init__(self, n_clusters: int, latent_dim: int, alpha: float = 0.1, reseed_after: int | None = 100) -> None:
         super().__init__(n_clusters, latent_dim)
         self.alpha, self.reseed_after = alpha, reseed_after
-        self.register_buffer("empty_for", torch.zeros(n_clusters, dtype=torch.long))
+        self.register_buffer("empty_for", torch.zeros(n_clusters, dtype=torch.long), persistent=False)
 
     @torch.no_grad()
     def partial_fit(self, latent: torch.Tensor) -> None:
