@@ -81,6 +81,7 @@ class MazeGeometry:
 
         Dijkstra over the free cells of a ``resolution`` x ``resolution`` grid (8-connected,
         diagonal moves only between free orthogonal neighbours); accurate to about a cell width.
+        Points in a cell whose centre is blocked (next to a wall) snap to the nearest free cell.
         Unreachable pairs get inf.
         """
         from scipy.sparse import coo_matrix
@@ -107,14 +108,20 @@ class MazeGeometry:
         r, c, w = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
         graph = coo_matrix((np.concatenate([w, w]), (np.concatenate([r, c]), np.concatenate([c, r]))), shape=(n, n))
 
-        def cell(xy: np.ndarray) -> np.ndarray:
-            ix = np.clip(np.searchsorted(x_edges, xy[:, 0]) - 1, 0, resolution - 1)
-            iy = np.clip(np.searchsorted(y_edges, xy[:, 1]) - 1, 0, resolution - 1)
-            return ids[iy, ix]
+        centers = np.stack([0.5 * (x_edges[ix] + x_edges[ix + 1]), 0.5 * (y_edges[iy] + y_edges[iy + 1])], 1)
 
-        src, dst = cell(np.asarray(sources)), cell(np.asarray(targets))
-        if (src < 0).any() or (dst < 0).any():
-            raise ValueError("geodesic() points must lie in free cells of the grid")
+        def cell(xy: np.ndarray) -> np.ndarray:
+            """Grid node of each point: its own cell, or the nearest free cell next to a wall."""
+            xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+            cx = np.clip(np.searchsorted(x_edges, xy[:, 0]) - 1, 0, resolution - 1)
+            cy = np.clip(np.searchsorted(y_edges, xy[:, 1]) - 1, 0, resolution - 1)
+            node = ids[cy, cx]
+            off = node < 0
+            if off.any():
+                node[off] = np.argmin(((xy[off, None, :] - centers[None]) ** 2).sum(-1), axis=1)
+            return node
+
+        src, dst = cell(sources), cell(targets)
         unique, inverse = np.unique(src, return_inverse=True)
         dist = dijkstra(graph.tocsr(), indices=unique)
         return dist[inverse, dst]
