@@ -36,8 +36,8 @@ def train(env_id: str, dataset: OfflineDataset, out: str | os.PathLike, preset: 
     out = Path(out)
     args = {**load_preset(env_id, preset), **overrides}
     n_steps = steps or args.pop("n_timesteps")
-    args.pop("n_timesteps", None)
-    args.pop("dataset", None)
+    for key in ("n_timesteps", "dataset"):  # not SCTD3 arguments
+        args.pop(key, None)
     env = gym.make(env_id)
     model = SCTD3("MlpPolicy", env, dataset=dataset, seed=seed, device=device, verbose=0, **args)
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
