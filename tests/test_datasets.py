@@ -248,3 +248,11 @@ def test_summary(maze_dataset):
     assert s["transitions"] == 2_500 and s["episodes"] == 3
     assert 0 < s["visited_free_fraction"] <= 1
     assert len(s["observation_min"]) == sc_envs.DOMAINS["point_mass_maze"].obs_dim
+
+
+def test_saved_files_have_usual_permissions(maze_dataset, tmp_path):
+    maze_dataset.save(tmp_path / "maze")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (tmp_path / "maze").stat().st_mode & 0o777 == 0o777 & ~mask
+    assert (tmp_path / "maze" / "meta.json").stat().st_mode & 0o777 == 0o666 & ~mask
