@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 import sc_envs
-from sb3_sc.common.io import atomic_path
+from sb3_sc.viz.figures import pyplot, save_png
 
 
 def plot_maze_model(model: Any, path: str | os.PathLike, reference: tuple[float, float] = (-0.15, 0.15),
@@ -18,10 +18,7 @@ def plot_maze_model(model: Any, path: str | os.PathLike, reference: tuple[float,
 
     :param model: a trained SCTD3 on a maze domain (clustered and/or minpath)
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     domain = model.dataset.domain if model.dataset is not None else None
     geometry = sc_envs.geometry(domain) if domain else None
@@ -47,8 +44,4 @@ def plot_maze_model(model: Any, path: str | os.PathLike, reference: tuple[float,
         ax.set_title(title, fontsize=9)
         fig.colorbar(im, ax=ax, fraction=0.046)
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return path
+    return save_png(fig, path, dpi=110)

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 import sc_envs
-from sb3_sc.common.io import atomic_path
+from sb3_sc.viz.figures import pyplot, save_png
 
 if TYPE_CHECKING:
     from sb3_sc.common.datasets import OfflineDataset
@@ -20,10 +20,7 @@ def plot_coverage(dataset: OfflineDataset, path: str | os.PathLike, resolution: 
 
     :raises ValueError: if the dataset's domain is not a maze
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     geometry = sc_envs.geometry(dataset.domain) if dataset.domain else None
     if geometry is None:
@@ -41,8 +38,4 @@ def plot_coverage(dataset: OfflineDataset, path: str | os.PathLike, resolution: 
                  fontsize=9)
     ax.set_xlabel("x")
     ax.set_ylabel("y")
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
-    plt.close(fig)
-    return path
+    return save_png(fig, path, dpi=120)

@@ -6,7 +6,7 @@ import csv
 import os
 from pathlib import Path
 
-from sb3_sc.common.io import atomic_path
+from sb3_sc.viz.figures import pyplot, save_png
 
 CURVES = ("train/psi_loss", "train/actor_loss", "train/goal_q_loss", "train/latent_loss", "train/goal_q",
           "train/minpath_distance", "train/cluster_empty_fraction", "train/cluster_max_share")
@@ -14,10 +14,7 @@ CURVES = ("train/psi_loss", "train/actor_loss", "train/goal_q_loss", "train/late
 
 def plot_training_curves(progress_csv: str | os.PathLike, path: str | os.PathLike) -> Path:
     """One panel per logged ``train/`` key (x: gradient steps), written atomically as PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     with open(progress_csv, newline="") as f:
         rows = list(csv.DictReader(f))
@@ -34,8 +31,4 @@ def plot_training_curves(progress_csv: str | os.PathLike, path: str | os.PathLik
     for ax in list(axes.flat)[len(keys):]:
         ax.axis("off")
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return path
+    return save_png(fig, path, dpi=110)
