@@ -125,6 +125,8 @@ class ConditionedTD3(TD3):
         if self.dataset is not None:
             self._check_dataset()
             self.buffer_size = len(self.dataset)
+            if self.dataset.path is not None:  # the reference that save() keeps
+                self.dataset_path = str(self.dataset.path)
         self.replay_buffer = ReplayBuffer(self.buffer_size, self.observation_space, self.action_space,
                                           device=self.device, n_envs=self.n_envs, handle_timeout_termination=True)
         if self.dataset is not None:
@@ -242,7 +244,11 @@ class ConditionedTD3(TD3):
     # --- persistence -----------------------------------------------------------------------
 
     def save(self, path: str | pathlib.Path | Any, exclude: Any = None, include: Any = None) -> None:
-        """SB3 ``save``, written to a temporary file and renamed, so a checkpoint is never half-written."""
+        """SB3 ``save``, written to a temporary file and renamed, so a checkpoint is never half-written.
+
+        The dataset itself is not saved, only the folder it was loaded from or saved to (an
+        in-memory dataset that was never saved has none: pass ``dataset=`` to :meth:`load`).
+        """
         if not isinstance(path, str | pathlib.Path):
             return super().save(path, exclude, include)
         final = pathlib.Path(path)
