@@ -11,6 +11,7 @@ from typing import Any
 
 import gymnasium as gym
 
+import sc_envs
 from sb3_sc.common.datasets import OfflineDataset
 
 
@@ -27,16 +28,10 @@ def _collect(args: argparse.Namespace) -> OfflineDataset:
 
 def _info(data: OfflineDataset, heatmap: Path | None) -> None:
     print(json.dumps(data.summary(), indent=2))
-    if heatmap is not None and data.domain is not None and data.domain in _maze_domains():
+    if heatmap is not None and data.domain is not None and sc_envs.geometry(data.domain) is not None:
         from sb3_sc.viz import plot_coverage
 
         print(f"coverage heatmap: {plot_coverage(data, heatmap)}")
-
-
-def _maze_domains() -> set[str]:
-    import sc_envs
-
-    return {d for d in sc_envs.DOMAINS if sc_envs.geometry(d) is not None}
 
 
 def _train(args: argparse.Namespace) -> Any:

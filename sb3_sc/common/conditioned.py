@@ -71,7 +71,7 @@ class ConditionedTD3(TD3):
             verbose=verbose, seed=seed, device=device, _init_setup_model=False,
         )
         self.dataset = dataset
-        self.dataset_path = None if dataset is None or dataset.path is None else str(dataset.path)
+        self.dataset_path: str | None = None  # set by _setup_model from the dataset's folder
         if precision not in ("fp32", "bf16"):
             raise ValueError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
         self.log_interval_steps, self.precision = log_interval_steps, precision
@@ -156,12 +156,13 @@ class ConditionedTD3(TD3):
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         self.policy.set_training_mode(True)
         autocast = torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.precision == "bf16")
+        latest = self.__dict__.setdefault("_last_logs", {})
         for _ in range(gradient_steps):
             with autocast:
                 logs = self._gradient_step(self._sample_batch(batch_size))
             self._n_updates += 1
             self._check_finite(logs)
-            self._last_logs = {**getattr(self, "_last_logs", {}), **logs}
+            latest.update(logs)
 
     def _check_finite(self, logs: dict[str, torch.Tensor]) -> None:
         if logs and not bool(torch.isfinite(torch.stack([v.float() for v in logs.values()])).all()):
@@ -238,8 +239,17 @@ class ConditionedTD3(TD3):
         return np.concatenate([obs, np.broadcast_to(cond, (*batch_shape, cond_dim))], -1)
 
     def _to_tensor(self, x: np.ndarray | torch.Tensor) -> torch.Tensor:
-        return torch.as_tensor(np.asarray(x, dtype=np.float32) if not isinstance(x, torch.Tensor) else x,
-                               dtype=torch.float32, device=self.device)
+        return torch.as_tensor(x, dtype=torch.float32, device=self.device)
+
+    def _states(self, x: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """Observations as a (n, obs_dim) float tensor on the model's device."""
+        return self._to_tensor(x).reshape(-1, self.obs_dim)
+
+    @torch.no_grad()
+    def _minpath_distance(self, goal_reacher: Any, observations: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """Eq. (5) in steps from ``goal_reacher``; a single goal is broadcast to every observation."""
+        obs = self._states(observations)
+        return goal_reacher.distance(obs, self._states(goals).expand_as(obs)).cpu().numpy()
 
     # --- persistence -----------------------------------------------------------------------
 

@@ -82,9 +82,6 @@ class GoalTD3(ConditionedTD3):
         cond = next((c for c in (goal, task, self._goal) if c is not None), None)
         return super().predict(self._conditioned(observation, cond), state, episode_start, deterministic)
 
-    @torch.no_grad()
     def distance(self, observations: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Symmetric minimal-path distance of Eq. (5), in steps."""
-        obs = self._to_tensor(observations).reshape(-1, self.obs_dim)
-        goals_t = self._to_tensor(goals).reshape(-1, self.obs_dim).expand_as(obs)
-        return self.policy.goal_reacher.distance(obs, goals_t).cpu().numpy()
+        return self._minpath_distance(self.policy.goal_reacher, observations, goals)

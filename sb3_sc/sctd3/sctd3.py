@@ -207,7 +207,7 @@ class SCTD3(ConditionedTD3):
 
         :return: (d,) float32
         """
-        next_obs = self._to_tensor(next_observations).reshape(-1, self.obs_dim)
+        next_obs = self._states(next_observations)
         r = self._to_tensor(rewards).reshape(-1)
         if len(r) != len(next_obs):
             raise ValueError(f"{len(next_obs)} observations but {len(r)} rewards")
@@ -254,19 +254,19 @@ class SCTD3(ConditionedTD3):
 
         For SC every row is >= 0 and sums to 1/(1 - gamma).
         """
-        obs = self._to_tensor(observations).reshape(-1, self.obs_dim)
+        obs = self._states(observations)
         sw = torch.cat([obs, self._task_tensor(len(obs), task)], -1)
         return self.policy.successor(self.critic, sw, self.actor(sw)).mean(0).cpu().numpy()
 
     @torch.no_grad()
     def features(self, observations: np.ndarray) -> np.ndarray:
         """phi(s) (n, d): one-hot clusters (SC) or the latent (SF)."""
-        return self.policy.reward_features(self._to_tensor(observations).reshape(-1, self.obs_dim)).cpu().numpy()
+        return self.policy.reward_features(self._states(observations)).cpu().numpy()
 
     @torch.no_grad()
     def latent(self, observations: np.ndarray) -> np.ndarray:
         """varphi(s) (n, latent_dim): the encoder output."""
-        return self.policy.encoder(self._to_tensor(observations).reshape(-1, self.obs_dim)).cpu().numpy()
+        return self.policy.encoder(self._states(observations)).cpu().numpy()
 
     @torch.no_grad()
     def cluster(self, observations: np.ndarray) -> np.ndarray:
@@ -274,16 +274,13 @@ class SCTD3(ConditionedTD3):
         if self.policy.clusterer is None:
             raise ValueError("cluster() needs a clustered model (clustering='kmeans' or 'kcenters')")
         return self.policy.clusterer.predict(self.policy.encoder(
-            self._to_tensor(observations).reshape(-1, self.obs_dim))).cpu().numpy()
+            self._states(observations))).cpu().numpy()
 
-    @torch.no_grad()
     def distance(self, observations: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Minimal-path distance estimate of Eq. (5) in steps, from the goal reacher (minpath models)."""
         if self.policy.goal_reacher is None:
             raise ValueError("distance() needs features='minpath' (a goal reacher)")
-        obs = self._to_tensor(observations).reshape(-1, self.obs_dim)
-        goals_t = self._to_tensor(goals).reshape(-1, self.obs_dim)
-        return self.policy.goal_reacher.distance(obs, goals_t.expand_as(obs)).cpu().numpy()
+        return self._minpath_distance(self.policy.goal_reacher, observations, goals)
 
     def task_from_occupancy(self, observation: np.ndarray, desired_visits: np.ndarray, steps: int = 300,
                             lr: float = 0.05) -> np.ndarray:
@@ -292,7 +289,7 @@ class SCTD3(ConditionedTD3):
         Gradient descent on w = sqrt(d) v/||v|| (so w stays on the sphere) of
         ||psi(s0, pi(s0; w); w) - O(s0)||^2; ``desired_visits`` is rescaled to sum to 1/(1 - gamma).
         """
-        s0 = self._to_tensor(observation).reshape(1, self.obs_dim)
+        s0 = self._states(observation)
         target = self._to_tensor(desired_visits).reshape(1, self.task_dim)
         if self.policy.clustered:
             target = target / target.sum().clamp_min(1e-8) / (1.0 - self.gamma)
