@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 
 import torch
 import torch.nn.functional as F
@@ -119,6 +119,12 @@ def frozen(module: nn.Module) -> Iterator[None]:
     finally:
         for p in params:
             p.requires_grad_(True)
+
+
+def adam(params: Iterable[nn.Parameter], lr: float) -> torch.optim.Adam:
+    """Adam with the fused kernel: one op for all parameters (about 2x faster than the per-tensor
+    loop on CPU at these sizes, see results/update_speed.md)."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
 
 
 def soft_update(source: nn.Module, target: nn.Module, tau: float) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from sb3_sc.common.networks import feature_mlp, l2_normalize, orthogonal_init
+from sb3_sc.common.networks import adam, feature_mlp, l2_normalize, orthogonal_init
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.goal.reacher import GoalReacher
 
@@ -21,7 +21,7 @@ class MinpathEncoder(nn.Module):
         super().__init__()
         self.net = feature_mlp(obs_dim, hidden_dim, latent_dim)
         self.net.apply(orthogonal_init)
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=learning_rate)
+        self.optimizer = adam(self.net.parameters(), learning_rate)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(obs)
@@ -51,7 +51,7 @@ class LaplacianEncoder(nn.Module):
         self.ortho_coef = ortho_coef
         self.net = feature_mlp(obs_dim, hidden_dim, latent_dim)
         self.net.apply(orthogonal_init)
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=learning_rate)
+        self.optimizer = adam(self.net.parameters(), learning_rate)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return l2_normalize(self.net(obs))

@@ -9,7 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from sb3_sc.common.networks import ConditionedActor, ConditionedCritic, frozen, smoothed_action, soft_update
+from sb3_sc.common.networks import ConditionedActor, ConditionedCritic, adam, frozen, smoothed_action, soft_update
 from sb3_sc.common.sampler import TransitionBatch
 
 
@@ -34,8 +34,8 @@ class GoalReacher(nn.Module):
         self.critic = ConditionedCritic(obs_dim, obs_dim, action_dim, 1, hidden_dim, feature_dim)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor = ConditionedActor(obs_dim, obs_dim, action_dim, hidden_dim, feature_dim)
-        self.critic.optimizer = torch.optim.Adam(self.critic.parameters(), lr=learning_rate)
-        self.actor.optimizer = torch.optim.Adam(self.actor.parameters(), lr=learning_rate)
+        self.critic.optimizer = adam(self.critic.parameters(), learning_rate)
+        self.actor.optimizer = adam(self.actor.parameters(), learning_rate)
 
     def q_values(self, critic: nn.Module, obs: torch.Tensor, goals: torch.Tensor,
                  actions: torch.Tensor) -> torch.Tensor:

@@ -9,7 +9,7 @@ import gymnasium as gym
 import torch
 from stable_baselines3.common.type_aliases import Schedule
 
-from sb3_sc.common.networks import ConditionedActor, ConditionedCritic
+from sb3_sc.common.networks import ConditionedActor, ConditionedCritic, adam
 from sb3_sc.common.policies import ConditionedPolicy
 from sb3_sc.features.clustering import Clustering, KCenters, OnlineKMeans
 from sb3_sc.features.encoders import LaplacianEncoder, MinpathEncoder
@@ -94,8 +94,8 @@ class SCTD3Policy(ConditionedPolicy):
                                         self.feature_dim)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor = ConditionedActor(self.obs_dim, self.task_dim, act_dim, self.hidden_dim, self.feature_dim)
-        self.critic.optimizer = torch.optim.Adam(self.critic.parameters(), lr=lr)
-        self.actor.optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr)
+        self.critic.optimizer = adam(self.critic.parameters(), lr)
+        self.actor.optimizer = adam(self.actor.parameters(), lr)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = {"observation_space": self.observation_space, "action_space": self.action_space}
