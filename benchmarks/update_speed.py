@@ -1,5 +1,7 @@
-"""Update speed: gradient steps/s of one full SCTD3 step (every part) at the `cpu` and `paper` sizes,
-and the achieved FLOP/s as a fraction of this machine's dense fp32 matmul peak, measured in the same run.
+"""Update speed: one full SCTD3 gradient step (every part) and one GoalTD3 step at the `cpu` and `paper`
+sizes, in fp32 and bf16, beside the straightforward reference step of ``benchmarks/reference_step.py``;
+achieved FLOP/s as a fraction of this machine's dense matmul peaks (fp32 and bf16, measured in the
+same run); and where the library's step spends its time (per part, matmul vs other ops vs Python).
 
 Writes ``results/update_speed.{json,md}``. Run: ``python benchmarks/update_speed.py --seed 0``.
 """
@@ -8,24 +10,32 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import torch
+from torch.profiler import ProfilerActivity, profile, record_function
 from torch.utils.flop_counter import FlopCounterMode
 
-from sb3_sc import SCTD3, OfflineDataset
+from sb3_sc import SCTD3, GoalTD3, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.zoo import load_preset
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from reference_step import ReferenceSCTD3
+
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 ENV = "SC/point_mass_maze-v0"
+MATMULS = ("aten::addmm", "aten::mm", "aten::bmm", "aten::baddbmm")
 
 
-def matmul_peak(n: int = 2048, repeats: int = 10) -> float:
-    """Dense fp32 matmul FLOP/s on this machine (best of ``repeats``)."""
-    a, b = torch.randn(n, n), torch.randn(n, n)
+def matmul_peak(dtype: torch.dtype, n: int = 2048, repeats: int = 10) -> float:
+    """Dense matmul FLOP/s on this machine in ``dtype`` (best of ``repeats``)."""
+    a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
     a @ b
     best = float("inf")
     for _ in range(repeats):
@@ -35,21 +45,116 @@ def matmul_peak(n: int = 2048, repeats: int = 10) -> float:
     return 2 * n**3 / best
 
 
-def step_speed(size: str, data: OfflineDataset, seed: int, steps: int) -> dict[str, float]:
+def timed(step: Callable[[], Any], steps: int) -> dict[str, float]:
+    """FLOPs of one call and mean seconds per call over ``steps`` calls (after one warm-up call)."""
+    step()
+    with FlopCounterMode(display=False) as counter:
+        step()
+    start = time.perf_counter()
+    for _ in range(steps):
+        step()
+    seconds = (time.perf_counter() - start) / steps
+    flops = counter.get_total_flops()
+    return {"ms_per_step": 1000 * seconds, "steps_per_s": 1 / seconds, "gflop_per_step": flops / 1e9,
+            "gflop_per_s": flops / seconds / 1e9}
+
+
+def preset(size: str) -> dict[str, Any]:
     args = load_preset(ENV, size)
     for key in ("n_timesteps", "dataset"):
         args.pop(key)
-    model = SCTD3("MlpPolicy", gym.make(ENV), dataset=data, seed=seed, **args)
+    return args
+
+
+def library(cls: type, size: str, data: OfflineDataset, seed: int, precision: str = "fp32") -> Any:
+    args = preset(size)
+    if cls is GoalTD3:
+        args = {k: v for k, v in args.items() if k in ("batch_size", "learning_rate", "gamma", "tau", "goal_mix")}
+        args["policy_kwargs"] = {k: preset(size)["policy_kwargs"][k] for k in ("hidden_dim", "feature_dim")}
+    model = cls("MlpPolicy", gym.make(ENV), dataset=data, seed=seed, precision=precision, **args)
     model.learn(3)  # warm-up: K-Means initialisation, allocator
-    with FlopCounterMode(display=False) as counter:
-        model.train(1, model.batch_size)
-    flops = counter.get_total_flops()
+    return model
+
+
+def reference(size: str, data: OfflineDataset, seed: int) -> ReferenceSCTD3:
+    args = preset(size)
+    net = args["policy_kwargs"]
+    return ReferenceSCTD3(data, args["n_clusters"], args["latent_dim"], net["hidden_dim"], net["feature_dim"],
+                          net["encoder_hidden_dim"], args["learning_rate"], args["batch_size"], seed=seed)
+
+
+def breakdown(model: SCTD3, steps: int) -> dict[str, float]:
+    """ms per step of each part (profiler ranges), and of matmuls, other ops and Python overhead."""
+    policy = model.policy
+    parts = {"sampling": (model, "_sample_batch"), "goal_reacher": (policy.goal_reacher, "train_step"),
+             "encoder": (policy.encoder, "train_step"), "clustering": (model, "_update_clusters"),
+             "usfa_and_actor": (model, "_usfa_step")}
+    for label, (owner, name) in parts.items():
+        method = getattr(owner, name)
+        setattr(owner, name, (lambda f, tag: lambda *a, **k: _in_range(tag, f, *a, **k))(method, label))
     start = time.perf_counter()
-    model.train(steps, model.batch_size)
-    seconds = (time.perf_counter() - start) / steps
-    return {"batch_size": model.batch_size, "hidden_dim": args["policy_kwargs"]["hidden_dim"],
-            "task_dim": model.task_dim, "ms_per_step": 1000 * seconds, "steps_per_s": 1 / seconds,
-            "gflop_per_step": flops / 1e9, "gflop_per_s": flops / seconds / 1e9}
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        model.train(steps, model.batch_size)
+    wall = (time.perf_counter() - start) * 1000 / steps
+    for owner, name in parts.values():
+        vars(owner).pop(name)
+    events = prof.key_averages()
+    ranges = {e.key: e.cpu_time_total / 1000 / steps for e in events if e.key in parts}
+    ops = [e for e in events if e.key.startswith("aten::")]
+    matmul = sum(e.self_cpu_time_total for e in ops if e.key in MATMULS) / 1000 / steps
+    other = sum(e.self_cpu_time_total for e in ops if e.key not in MATMULS) / 1000 / steps
+    adam = sum(e.self_cpu_time_total for e in ops if "adam" in e.key) / 1000 / steps
+    return {"profiled_ms_per_step": wall, **{f"{k}_ms": ranges.get(k, 0.0) for k in parts},
+            "matmul_ms": matmul, "optimizer_ms": adam, "other_ops_ms": other - adam,
+            "python_and_dispatch_ms": max(wall - matmul - other, 0.0)}
+
+
+def _in_range(tag: str, f: Callable, *args: Any, **kwargs: Any) -> Any:
+    with record_function(tag):
+        return f(*args, **kwargs)
+
+
+def measure(size: str, data: OfflineDataset, seed: int, steps: int) -> dict[str, Any]:
+    sc = library(SCTD3, size, data, seed)
+    row: dict[str, Any] = {"batch_size": sc.batch_size, "hidden_dim": preset(size)["policy_kwargs"]["hidden_dim"],
+                           "task_dim": sc.task_dim}
+    row["sctd3_fp32"] = timed(lambda: sc.train(1, sc.batch_size), steps)
+    row["breakdown"] = breakdown(sc, max(steps // 4, 2))
+    sc_bf16 = library(SCTD3, size, data, seed, "bf16")
+    row["sctd3_bf16"] = timed(lambda: sc_bf16.train(1, sc_bf16.batch_size), steps)
+    goal = library(GoalTD3, size, data, seed)
+    row["goaltd3_fp32"] = timed(lambda: goal.train(1, goal.batch_size), steps)
+    row["reference_fp32"] = timed(reference(size, data, seed).step, max(steps // 2, 2))
+    row["speedup_vs_reference"] = row["reference_fp32"]["ms_per_step"] / row["sctd3_fp32"]["ms_per_step"]
+    return row
+
+
+def markdown(result: dict[str, Any]) -> str:
+    fp32, bf16 = result["fp32_matmul_peak_gflop_per_s"], result["bf16_matmul_peak_gflop_per_s"]
+    lines = ["# Update speed: one full SCTD3 step (goal reacher, encoder, K-Means, USFA, actor)", "",
+             f"`{result['command']}` on {result['cpus']} CPUs, {result['torch_threads']} torch threads. Dense "
+             f"2048x2048 matmul peaks measured in the same run: fp32 {fp32:.0f} GFLOP/s, bf16 {bf16:.0f} GFLOP/s.",
+             "The reference is `benchmarks/reference_step.py` (the same step written straightforwardly).", "",
+             "| size | step | ms/step | steps/s | GFLOP/step | GFLOP/s | % of peak (same dtype) |",
+             "|---|---|---:|---:|---:|---:|---:|"]
+    for size, row in result["sizes"].items():
+        for name in ("reference_fp32", "sctd3_fp32", "sctd3_bf16", "goaltd3_fp32"):
+            r = row[name]
+            peak = bf16 if name.endswith("bf16") else fp32
+            lines.append(f"| {size} (B={row['batch_size']}, H={row['hidden_dim']}) | {name} | {r['ms_per_step']:.1f} | "
+                         f"{r['steps_per_s']:.1f} | {r['gflop_per_step']:.2f} | {r['gflop_per_s']:.0f} | "
+                         f"{100 * r['gflop_per_s'] / peak:.0f}% |")
+    lines += ["", "SCTD3 fp32 speed-up over the reference: " + ", ".join(
+        f"{size} {row['speedup_vs_reference']:.2f}x" for size, row in result["sizes"].items()), "",
+        "## Where the fp32 SCTD3 step spends its time (ms per step, torch profiler)", "",
+        "| size | profiled step | sampling | goal reacher | encoder | clustering | USFA + actor | matmuls | "
+        "Adam | other ops | Python + dispatch |", "|---|" + "---:|" * 10]
+    for size, row in result["sizes"].items():
+        b = row["breakdown"]
+        keys = ("profiled_ms_per_step", "sampling_ms", "goal_reacher_ms", "encoder_ms", "clustering_ms",
+                "usfa_and_actor_ms", "matmul_ms", "optimizer_ms", "other_ops_ms", "python_and_dispatch_ms")
+        lines.append(f"| {size} | " + " | ".join(f"{b[k]:.1f}" for k in keys) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def main() -> None:
@@ -58,27 +163,19 @@ def main() -> None:
     parser.add_argument("--cpu-steps", type=int, default=100)
     parser.add_argument("--paper-steps", type=int, default=5)
     args = parser.parse_args()
-    env = gym.make(ENV)
-    data = OfflineDataset.collect(env, 20_000, policy="ou", seed=args.seed, progress_bar=False)
-    peak = matmul_peak()
-    sizes = {"cpu": step_speed("cpu", data, args.seed, args.cpu_steps),
-             "paper": step_speed("paper", data, args.seed, args.paper_steps)}
-    for row in sizes.values():
-        row["fraction_of_fp32_peak"] = row["gflop_per_s"] * 1e9 / peak
-    result = {"command": "python benchmarks/update_speed.py", "torch_threads": torch.get_num_threads(),
-              "cpus": len(os.sched_getaffinity(0)), "fp32_matmul_peak_gflop_per_s": peak / 1e9, "sizes": sizes}
+    torch.manual_seed(args.seed)
+    data = OfflineDataset.collect(gym.make(ENV), 20_000, policy="ou", seed=args.seed, progress_bar=False)
+    result: dict[str, Any] = {
+        "command": "python benchmarks/update_speed.py", "torch_threads": torch.get_num_threads(),
+        "cpus": len(os.sched_getaffinity(0)), "torch": torch.__version__,
+        "fp32_matmul_peak_gflop_per_s": matmul_peak(torch.float32) / 1e9,
+        "bf16_matmul_peak_gflop_per_s": matmul_peak(torch.bfloat16) / 1e9,
+        "sizes": {"cpu": measure("cpu", data, args.seed, args.cpu_steps),
+                  "paper": measure("paper", data, args.seed, args.paper_steps)}}
     write_json(RESULTS / "update_speed.json", result)
-    lines = ["# SCTD3 update speed (one full step: goal reacher, encoder, K-Means, USFA, actor)", "",
-             f"`{result['command']}` on {result['cpus']} CPUs, {result['torch_threads']} torch threads; dense fp32 "
-             f"matmul peak measured in the same run: {peak / 1e9:.0f} GFLOP/s.", "",
-             "| size | batch | hidden | ms/step | steps/s | GFLOP/step | GFLOP/s | % of fp32 peak |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
-    for name, r in sizes.items():
-        lines.append(f"| {name} | {r['batch_size']} | {r['hidden_dim']} | {r['ms_per_step']:.1f} | "
-                     f"{r['steps_per_s']:.1f} | {r['gflop_per_step']:.2f} | {r['gflop_per_s']:.0f} | "
-                     f"{100 * r['fraction_of_fp32_peak']:.0f}% |")
-    write_text(RESULTS / "update_speed.md", "\n".join(lines) + "\n")
-    print("\n".join(lines))
+    text = markdown(result)
+    write_text(RESULTS / "update_speed.md", text)
+    print(text)
 
 
 if __name__ == "__main__":

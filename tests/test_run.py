@@ -3,6 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 
@@ -146,3 +147,42 @@ def test_bad_arguments(maze_dataset):
                                 maze_dataset.physics_rows, maze_dataset.episode_lengths, domain="pointmaze-u")
     with pytest.raises(ValueError, match="does not match the env's domain 'point_mass_maze'"):
         tiny(env, other_maze)
+
+
+@pytest.mark.parametrize("algo", ["goaltd3", "sf_laplacian"])
+def test_bf16_step_agrees_with_fp32(maze_dataset, algo):
+    """Same seed, same batch: a bf16 autocast step's losses and weight update match fp32's.
+
+    Variants without discrete features: with clusters, a rounding can move a state to another
+    cluster and change its one-hot feature (the minpath distances are compared below)."""
+    def make(precision):
+        if algo == "goaltd3":
+            return GoalTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, batch_size=32, seed=0,
+                           precision=precision, policy_kwargs={"hidden_dim": 32, "feature_dim": 16})
+        return tiny(gym.make(MAZE), maze_dataset, features="laplacian", clustering=None, precision=precision)
+
+    models = {p: make(p) for p in ("fp32", "bf16")}
+    for model in models.values():
+        model.learn(1)  # each parameter's .grad is now its gradient of this step
+    fp32, bf16 = (models[p]._last_logs for p in ("fp32", "bf16"))
+    assert set(fp32) == set(bf16)
+    for key in [k for k in fp32 if k.endswith("_loss")]:  # not the mean Q: a mean of signed values near 0
+        assert float(bf16[key]) == pytest.approx(float(fp32[key]), rel=0.05, abs=1e-3), key
+    grads = {}
+    for precision, model in models.items():
+        trained = [p for p in model.policy.parameters() if p.requires_grad]  # not the targets
+        assert all(p.dtype == p.grad.dtype == torch.float32 for p in trained)  # fp32 master weights
+        grads[precision] = torch.cat([p.grad.flatten() for p in trained])
+    # not much closer: actor gradients pass through the min over twins, which a rounding can flip
+    assert torch.nn.functional.cosine_similarity(grads["fp32"], grads["bf16"], dim=0) > 0.95
+
+
+def test_bf16_distances_agree_with_fp32(maze_dataset):
+    """The minpath distances (the encoder's targets) under bf16 autocast match fp32's."""
+    model = tiny(gym.make(MAZE), maze_dataset, learning_rate=1e-3)
+    model.learn(300)
+    obs, goals = maze_dataset.observations[:200], maze_dataset.observations[200:400]
+    fp32 = model.distance(obs, goals)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        bf16 = model.distance(obs, goals)
+    assert np.median(np.abs(bf16 - fp32) / fp32) < 0.02

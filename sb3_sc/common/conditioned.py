@@ -155,7 +155,9 @@ class ConditionedTD3(TD3):
 
     def train(self, gradient_steps: int, batch_size: int = 256) -> None:
         self.policy.set_training_mode(True)
-        autocast = torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.precision == "bf16")
+        # no cast cache: a step updates weights between forward passes, and a cached bf16 copy would be stale
+        autocast = torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.precision == "bf16",
+                                  cache_enabled=False)
         latest = self.__dict__.setdefault("_last_logs", {})
         for _ in range(gradient_steps):
             with autocast:

@@ -39,8 +39,12 @@ class GoalReacher(nn.Module):
 
     def q_values(self, critic: nn.Module, obs: torch.Tensor, goals: torch.Tensor,
                  actions: torch.Tensor) -> torch.Tensor:
-        """Twin Q(s, a; g) of shape (2, B), offset so that a fresh network predicts -1/(1 - gamma)."""
-        return critic(torch.cat([obs, goals], -1), actions)[..., 0] + self.q_init
+        """Twin Q(s, a; g) of shape (2, B), offset so that a fresh network predicts -1/(1 - gamma).
+
+        In fp32 even under bf16 autocast: bf16 cannot resolve Q near -1/(1 - gamma) (steps 0.5 apart
+        at -100), where the step count of :meth:`steps_from_q` is most sensitive.
+        """
+        return critic(torch.cat([obs, goals], -1), actions)[..., 0].float() + self.q_init
 
     def sample_goals(self, batch: TransitionBatch) -> torch.Tensor:
         """Hindsight goals: the first rows get s', then future states, then random batch states."""

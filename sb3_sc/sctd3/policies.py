@@ -118,5 +118,5 @@ class SCTD3Policy(ConditionedPolicy):
 
     def successor(self, critic: ConditionedCritic, obs_task: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Twin psi(s, a; w), shape (2, B, d). SC: a softmax rescaled to sum 1/(1 - gamma) (Section 4.1)."""
-        out = critic(obs_task, actions)
+        out = critic(obs_task, actions).float()  # fp32 softmax and TD targets under bf16 autocast
         return torch.softmax(out, -1) / (1.0 - self.gamma) if self.clustered else out
