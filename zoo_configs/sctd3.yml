@@ -20,9 +20,8 @@ SC/point_mass_maze-v0:
     policy_kwargs: {hidden_dim: 1024, feature_dim: 512, encoder_hidden_dim: 512}
   cpu:
     <<: *maze_paper
-    n_timesteps: 20000
+    n_timesteps: 30000
     dataset: {steps: 200000, policy: ou}
-    n_clusters: 50
     batch_size: 256
     goal_mix: [0.2, 0.5, 0.3]
     learning_rate: 3.0e-4

@@ -437,8 +437,9 @@ class OfflineDataset:
             raise ValueError(f"buffer shapes obs {buffer.obs_shape}, action {buffer.action_dim} do not match the "
                              f"dataset's obs ({obs_dim},), action {act_dim}")
         low, high = action_space.low, action_space.high
-        buffer.observations[:n, 0] = self.observations
-        buffer.next_observations[:n, 0] = self.next_observations
+        # gathered from the rows straight into the buffer: no transition-level copy is kept around
+        np.take(self.observation_rows, self.next_rows - 1, axis=0, out=buffer.observations[:n, 0], mode="clip")
+        np.take(self.observation_rows, self.next_rows, axis=0, out=buffer.next_observations[:n, 0], mode="clip")
         unit = np.all(low == -1.0) and np.all(high == 1.0)  # identity: copy exactly, no rounding
         buffer.actions[:n, 0] = self.actions if unit else 2.0 * (self.actions - low) / (high - low) - 1.0
         buffer.rewards[:n, 0] = 0.0 if rewards is None else np.asarray(rewards, np.float32).reshape(n)

@@ -22,6 +22,10 @@ class TransitionBatch(NamedTuple):
 class TransitionSampler:
     """Uniform transitions of an :class:`OfflineDataset`, no numpy <-> torch copy per batch.
 
+    The dataset's ExORL rows are viewed, not copied, on the CPU (one tensor per field; a
+    transition is a pair of consecutive rows), so a model costs one int64 index per transition
+    on top of the dataset itself.
+
     :param future: parameter p of the future-state offset k ~ Geometric(1 - p), k >= 0 steps after
         s' and clipped to the episode's end (BASELINES.md section 0)
     :param seed: seeds the sampler's own generator (independent of torch's global RNG)
@@ -30,25 +34,31 @@ class TransitionSampler:
     def __init__(self, dataset: OfflineDataset, device: torch.device | str = "cpu", future: float = 0.99,
                  seed: int = 0) -> None:
         self.device = torch.device(device)
-        self.observations = torch.as_tensor(dataset.observations, device=self.device)
-        self.actions = torch.as_tensor(dataset.actions, device=self.device)
-        self.next_observations = torch.as_tensor(dataset.next_observations, device=self.device)
-        self.discounts = torch.as_tensor(dataset.discounts, device=self.device)
+        self.observation_rows = torch.as_tensor(dataset.observation_rows, device=self.device)
+        self.action_rows = torch.as_tensor(dataset.action_rows, device=self.device)
+        self.discount_rows = torch.as_tensor(dataset.discount_rows, device=self.device)
+        self.next_rows = torch.as_tensor(dataset.next_rows, device=self.device)  # row of s' per transition
         last = dataset.episode_starts + dataset.episode_lengths - 1
         self.episode_last = torch.as_tensor(last[dataset.episode_ids], device=self.device)
         self.log_future = float(torch.log(torch.tensor(future)))
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
 
     def __len__(self) -> int:
-        return len(self.observations)
+        return len(self.next_rows)
 
     def sample_indices(self, batch_size: int) -> torch.Tensor:
         return torch.randint(len(self), (batch_size,), device=self.device, generator=self.generator)
+
+    def observations(self, idx: torch.Tensor) -> torch.Tensor:
+        """The states s of transitions ``idx``."""
+        return self.observation_rows[self.next_rows[idx] - 1]
 
     def sample(self, batch_size: int) -> TransitionBatch:
         idx = self.sample_indices(batch_size)
         u = torch.rand(batch_size, device=self.device, generator=self.generator).clamp_min(1e-12)
         k = torch.floor(torch.log(u) / self.log_future).long()
         future = torch.minimum(idx + k, self.episode_last[idx])
-        return TransitionBatch(self.observations[idx], self.actions[idx], self.next_observations[idx],
-                               self.discounts[idx], self.next_observations[future])
+        rows = self.next_rows[idx]
+        return TransitionBatch(self.observation_rows[rows - 1], self.action_rows[rows],
+                               self.observation_rows[rows], self.discount_rows[rows],
+                               self.observation_rows[self.next_rows[future]])

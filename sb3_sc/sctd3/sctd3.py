@@ -147,7 +147,7 @@ class SCTD3(ConditionedTD3):
                                                   self._n_updates % self.kcenters_interval == 0):
             points = batch.observations
             if self.sampler is not None:
-                points = self.sampler.observations[self.sampler.sample_indices(self.kcenters_points)]
+                points = self.sampler.observations(self.sampler.sample_indices(self.kcenters_points))
             clusterer.fit(self.policy.encoder(points).float())
 
     def _usfa_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
@@ -186,7 +186,7 @@ class SCTD3(ConditionedTD3):
         clusterer = self.policy.clusterer
         if clusterer is not None and bool(clusterer.fitted) and self.sampler is not None:
             with torch.no_grad():
-                points = self.sampler.observations[self.sampler.sample_indices(4096)]
+                points = self.sampler.observations(self.sampler.sample_indices(4096))
                 for key, value in clusterer.stats(self.policy.encoder(points)).items():
                     self.logger.record(f"train/{key}", float(value))
 
