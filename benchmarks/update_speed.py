@@ -1,7 +1,9 @@
 """Update speed: one full SCTD3 gradient step (every part) and one GoalTD3 step at the `cpu` and `paper`
 sizes, in fp32 and bf16, beside the straightforward reference step of ``benchmarks/reference_step.py``;
 achieved FLOP/s as a fraction of this machine's dense matmul peaks (fp32 and bf16, measured in the
-same run); and where the library's step spends its time (per part, matmul vs other ops vs Python).
+same run); where the library's step spends its time (per part, matmul vs other ops vs Python); and
+how to use the cores: one process with 1 or all threads, or one 1-thread process per core (seeds or
+runs side by side).
 
 Writes ``results/update_speed.{json,md}``. Run: ``python benchmarks/update_speed.py --seed 0``.
 """
@@ -9,7 +11,9 @@ Writes ``results/update_speed.{json,md}``. Run: ``python benchmarks/update_speed
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -129,6 +133,26 @@ def measure(size: str, data: OfflineDataset, seed: int, steps: int) -> dict[str,
     return row
 
 
+def cpu_step_ms(data: OfflineDataset, seed: int, steps: int) -> float:
+    sc = library(SCTD3, "cpu", data, seed)
+    return timed(lambda: sc.train(1, sc.batch_size), steps)["ms_per_step"]
+
+
+def threads_and_processes(data: OfflineDataset, seed: int, steps: int) -> dict[str, float]:
+    """cpu-size steps/s: one process with 1 thread, with all threads, and one 1-thread process per core."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    one = cpu_step_ms(data, seed, steps)
+    torch.set_num_threads(threads)
+    cmd = [sys.executable, __file__, "--one-thread-worker", "--seed", str(seed), "--cpu-steps", str(steps)]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    workers = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, env=env) for _ in range(threads)]
+    side_by_side = [json.loads(w.communicate()[0].strip().splitlines()[-1])["ms_per_step"] for w in workers]
+    return {"one_process_1_thread_steps_per_s": 1000 / one,
+            f"one_process_{threads}_threads_steps_per_s": 1000 / cpu_step_ms(data, seed, steps),
+            f"{threads}_processes_1_thread_total_steps_per_s": sum(1000 / ms for ms in side_by_side)}
+
+
 def markdown(result: dict[str, Any]) -> str:
     fp32, bf16 = result["fp32_matmul_peak_gflop_per_s"], result["bf16_matmul_peak_gflop_per_s"]
     lines = ["# Update speed: one full SCTD3 step (goal reacher, encoder, K-Means, USFA, actor)", "",
@@ -154,6 +178,9 @@ def markdown(result: dict[str, Any]) -> str:
         keys = ("profiled_ms_per_step", "sampling_ms", "goal_reacher_ms", "encoder_ms", "clustering_ms",
                 "usfa_and_actor_ms", "matmul_ms", "optimizer_ms", "other_ops_ms", "python_and_dispatch_ms")
         lines.append(f"| {size} | " + " | ".join(f"{b[k]:.1f}" for k in keys) + " |")
+    lines += ["", "## Cores: threads or processes (cpu size, fp32 SCTD3 steps/s)", "", "| setting | steps/s |",
+              "|---|---:|"]
+    lines += [f"| {k.removesuffix('_steps_per_s').replace('_', ' ')} | {v:.1f} |" for k, v in result["cores"].items()]
     return "\n".join(lines) + "\n"
 
 
@@ -162,16 +189,21 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--cpu-steps", type=int, default=100)
     parser.add_argument("--paper-steps", type=int, default=5)
+    parser.add_argument("--one-thread-worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     torch.manual_seed(args.seed)
     data = OfflineDataset.collect(gym.make(ENV), 20_000, policy="ou", seed=args.seed, progress_bar=False)
+    if args.one_thread_worker:  # a side-by-side process of threads_and_processes()
+        print(json.dumps({"ms_per_step": cpu_step_ms(data, args.seed, args.cpu_steps)}))
+        return
     result: dict[str, Any] = {
         "command": "python benchmarks/update_speed.py", "torch_threads": torch.get_num_threads(),
         "cpus": len(os.sched_getaffinity(0)), "torch": torch.__version__,
         "fp32_matmul_peak_gflop_per_s": matmul_peak(torch.float32) / 1e9,
         "bf16_matmul_peak_gflop_per_s": matmul_peak(torch.bfloat16) / 1e9,
         "sizes": {"cpu": measure("cpu", data, args.seed, args.cpu_steps),
-                  "paper": measure("paper", data, args.seed, args.paper_steps)}}
+                  "paper": measure("paper", data, args.seed, args.paper_steps)},
+        "cores": threads_and_processes(data, args.seed, args.cpu_steps)}
     write_json(RESULTS / "update_speed.json", result)
     text = markdown(result)
     write_text(RESULTS / "update_speed.md", text)

@@ -64,6 +64,7 @@ def main() -> None:
         else:
             goal = GoalTD3("MlpPolicy", gym.make(ENV), dataset=data, seed=seed, batch_size=preset["batch_size"],
                            learning_rate=preset["learning_rate"], goal_mix=tuple(preset["goal_mix"]),
+                           n_step=preset.get("goal_n_step", 1), gamma=preset.get("goal_gamma") or preset["gamma"],
                            policy_kwargs={k: preset["policy_kwargs"][k] for k in ("hidden_dim", "feature_dim")})
             goal.learn(steps, progress_bar=True)
             goal.save(goal_path)

@@ -7,9 +7,10 @@ import torch
 
 from sb3_sc import SCTD3, GoalTD3, OfflineDataset
 from sb3_sc.common.networks import ConditionedCritic, EnsembleLinear
-from sb3_sc.common.sampler import TransitionSampler
+from sb3_sc.common.sampler import TransitionBatch, TransitionSampler
 from sb3_sc.common.tasks import normalize_task, sample_tasks
 from sb3_sc.features import KCenters, OnlineKMeans
+from sb3_sc.goal import GoalReacher
 
 TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
 
@@ -127,6 +128,59 @@ def test_sampler_draws_real_triples(maze_dataset):
     for s2, f in zip(batch.next_observations.numpy(), batch.future_observations.numpy()):
         i, j = index[s2.tobytes()], index[f.tobytes()]
         assert ep[i] == ep[j] and j >= i
+
+
+def test_sampler_n_step_later_states(maze_dataset):
+    sampler = TransitionSampler(maze_dataset, seed=0, n_step=4)
+    index = {o.tobytes(): i for i, o in enumerate(maze_dataset.next_observations)}
+    last = maze_dataset.episode_starts + maze_dataset.episode_lengths - 1
+    for _ in range(20):  # enough batches to meet episode ends
+        batch = sampler.sample(256)
+        later, valid = batch.later_observations.numpy(), batch.later_valid.numpy()
+        np.testing.assert_array_equal(later[0], batch.next_observations.numpy())
+        for b in range(256):
+            t = index[later[0, b].tobytes()]
+            end = last[maze_dataset.episode_ids[t]]
+            for j in range(4):
+                assert valid[j, b] == (t + j <= end)
+                np.testing.assert_array_equal(later[j, b], maze_dataset.next_observations[min(t + j, end)])
+    assert not batch.later_valid.all(), "some batch should reach an episode's end"
+
+
+def test_n_step_td_target():
+    """Stops at the goal (exact return), at a terminal (no bootstrap), at the episode's end or after n."""
+    gamma = 0.9
+    reacher = GoalReacher(1, 1, hidden_dim=8, feature_dim=4, gamma=gamma, policy_noise=0.0, noise_clip=0.0)
+    later = torch.tensor([[1.0, 1, 1, 1], [2, 2, 2, 2], [3, 3, 3, 3], [4, 4, 4, 4]]).unsqueeze(-1)  # (n=4, B=4, 1)
+    discounts = torch.ones(4, 4)
+    discounts[1, 2] = 0.0  # sample 2: s_{t+2} is terminal
+    valid = torch.ones(4, 4, dtype=torch.bool)
+    valid[2:, 3] = False  # sample 3: the episode ends at s_{t+2}
+    goals = torch.tensor([[3.0], [9.0], [9.0], [9.0]])  # sample 0 reaches its goal at s_{t+3}
+    obs = torch.zeros(4, 1)
+    batch = TransitionBatch(obs, obs, later[0], discounts[0], later[0], later, discounts, valid)
+    target = reacher.td_target(batch, goals)
+
+    def bootstrap(state: torch.Tensor, goal: torch.Tensor) -> float:
+        with torch.no_grad():
+            action = reacher.actor(torch.cat([state, goal]).reshape(1, 2))
+            return float(reacher.q_values(reacher.critic_target, state.reshape(1, 1), goal.reshape(1, 1),
+                                          action).min(0).values)
+
+    def ret(m: int) -> float:
+        return -(1 - gamma**m) / (1 - gamma)
+
+    expected = [ret(3), ret(4) + gamma**4 * bootstrap(later[3, 1], goals[1]), ret(2),
+                ret(2) + gamma**2 * bootstrap(later[1, 3], goals[3])]
+    np.testing.assert_allclose(target.numpy(), expected, rtol=1e-5)
+    one_step = reacher.td_target(batch._replace(later_observations=None), goals)  # -1 + gamma Q'(s')
+    np.testing.assert_allclose(one_step.numpy(), [-1 + gamma * bootstrap(later[0, b], goals[b]) for b in range(4)],
+                               rtol=1e-5)
+
+
+def test_n_step_needs_a_dataset():
+    with pytest.raises(ValueError, match="need a dataset"):
+        GoalTD3("MlpPolicy", "SC/point_mass_maze-v0", n_step=5)
 
 
 def corridor_dataset(n_episodes: int = 40, length: int = 60) -> OfflineDataset:

@@ -97,6 +97,10 @@ class ConditionedTD3(TD3):
         """(n, cond_dim) conditioning vectors for online exploration, resampled per episode."""
         raise NotImplementedError
 
+    def _n_step(self) -> int:
+        """States after s that each batch carries, for n-step targets (1: none)."""
+        return 1
+
     # --- model setup -----------------------------------------------------------------------
 
     @property
@@ -131,7 +135,9 @@ class ConditionedTD3(TD3):
                                           device=self.device, n_envs=self.n_envs, handle_timeout_termination=True)
         if self.dataset is not None:
             self.dataset.to_replay_buffer(self.observation_space, self.action_space, buffer=self.replay_buffer)
-            self.sampler = TransitionSampler(self.dataset, self.device, seed=self.seed or 0)
+            self.sampler = TransitionSampler(self.dataset, self.device, seed=self.seed or 0, n_step=self._n_step())
+        elif self._n_step() > 1:
+            raise ValueError(f"n-step targets ({self._n_step()} steps) need a dataset: online learning is one-step")
         self.policy = self.policy_class(self.conditioned_observation_space, self.action_space, self.lr_schedule,
                                         **self._policy_kwargs(), **self.policy_kwargs).to(self.device)
         self._convert_train_freq()

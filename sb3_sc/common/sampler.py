@@ -10,13 +10,21 @@ from sb3_sc.common.datasets import OfflineDataset
 
 
 class TransitionBatch(NamedTuple):
-    """(s, a, s') with the discount of s' (0 at a terminal) and a geometric future state of s'."""
+    """(s, a, s') with the discount of s' (0 at a terminal) and a geometric future state of s'.
+
+    With ``n_step`` > 1 the sampler adds the states that follow: ``later_observations[j]`` is
+    s_{t+1+j} (so ``[0]`` is s'), ``later_discounts[j]`` its discount and ``later_valid[j]`` whether
+    it is still in the episode (rows past the end repeat the last state).
+    """
 
     observations: torch.Tensor
     actions: torch.Tensor
     next_observations: torch.Tensor
     discounts: torch.Tensor
     future_observations: torch.Tensor
+    later_observations: torch.Tensor | None = None
+    later_discounts: torch.Tensor | None = None
+    later_valid: torch.Tensor | None = None
 
 
 class TransitionSampler:
@@ -29,11 +37,14 @@ class TransitionSampler:
     :param future: parameter p of the future-state offset k ~ Geometric(1 - p), k >= 0 steps after
         s' and clipped to the episode's end (BASELINES.md section 0)
     :param seed: seeds the sampler's own generator (independent of torch's global RNG)
+    :param n_step: how many states after s to return (see :class:`TransitionBatch`), for n-step targets
     """
 
     def __init__(self, dataset: OfflineDataset, device: torch.device | str = "cpu", future: float = 0.99,
-                 seed: int = 0) -> None:
-        self.device = torch.device(device)
+                 seed: int = 0, n_step: int = 1) -> None:
+        if n_step < 1:
+            raise ValueError(f"n_step must be >= 1, got {n_step}")
+        self.device, self.n_step = torch.device(device), n_step
         self.observation_rows = torch.as_tensor(dataset.observation_rows, device=self.device)
         self.action_rows = torch.as_tensor(dataset.action_rows, device=self.device)
         self.discount_rows = torch.as_tensor(dataset.discount_rows, device=self.device)
@@ -59,6 +70,12 @@ class TransitionSampler:
         k = torch.floor(torch.log(u) / self.log_future).long()
         future = torch.minimum(idx + k, self.episode_last[idx])
         rows = self.next_rows[idx]
-        return TransitionBatch(self.observation_rows[rows - 1], self.action_rows[rows],
-                               self.observation_rows[rows], self.discount_rows[rows],
-                               self.observation_rows[self.next_rows[future]])
+        batch = TransitionBatch(self.observation_rows[rows - 1], self.action_rows[rows], self.observation_rows[rows],
+                                self.discount_rows[rows], self.observation_rows[self.next_rows[future]])
+        if self.n_step == 1:
+            return batch
+        later = idx + torch.arange(self.n_step, device=self.device).unsqueeze(-1)  # (n, B) transitions t..t+n-1
+        valid = later <= self.episode_last[idx]
+        later_rows = self.next_rows[torch.minimum(later, self.episode_last[idx])]
+        return batch._replace(later_observations=self.observation_rows[later_rows],
+                              later_discounts=self.discount_rows[later_rows], later_valid=valid)

@@ -22,6 +22,7 @@ class GoalTD3(ConditionedTD3):
 
     :param goal_mix: hindsight mix (s', geometric future state, random batch state)
     :param max_steps: distances are capped at this many steps
+    :param n_step: steps of the TD targets (1: one-step; see :class:`~sb3_sc.goal.GoalReacher`)
     """
 
     condition_name: ClassVar[str] = "goal"
@@ -30,10 +31,10 @@ class GoalTD3(ConditionedTD3):
 
     def __init__(self, policy: str | type[GoalTD3Policy], env: GymEnv | str | None,
                  dataset: OfflineDataset | None = None, goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
-                 max_steps: int = 1000, **kwargs: Any) -> None:
+                 max_steps: int = 1000, n_step: int = 1, **kwargs: Any) -> None:
         init = kwargs.pop("_init_setup_model", True)
         super().__init__(policy, env, dataset=dataset, _init_setup_model=False, **kwargs)
-        self.goal_mix, self.max_steps = tuple(goal_mix), max_steps
+        self.goal_mix, self.max_steps, self.n_step = tuple(goal_mix), max_steps, n_step
         self._goal: np.ndarray | None = None
         if init:
             self._setup_model()
@@ -43,11 +44,14 @@ class GoalTD3(ConditionedTD3):
 
     def _policy_kwargs(self) -> dict[str, Any]:
         return {"obs_dim": self.obs_dim, "goal_kwargs": {
-            "gamma": self.gamma, "goal_mix": self.goal_mix, "max_steps": self.max_steps, "tau": self.tau,
-            "policy_noise": self.target_policy_noise, "noise_clip": self.target_noise_clip}}
+            "gamma": self.gamma, "goal_mix": self.goal_mix, "max_steps": self.max_steps, "n_step": self.n_step,
+            "tau": self.tau, "policy_noise": self.target_policy_noise, "noise_clip": self.target_noise_clip}}
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.goal_reacher.actor.optimizer", "policy.goal_reacher.critic.optimizer"], []
+
+    def _n_step(self) -> int:
+        return self.n_step
 
     def _gradient_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
         return self.policy.goal_reacher.train_step(batch)

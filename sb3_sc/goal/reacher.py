@@ -19,17 +19,23 @@ class GoalReacher(nn.Module):
     :param goal_mix: fractions of goals that are (s', a geometric future state of s', a random
         batch state). The paper's HER mix is (0.5, 0, 0.5); (0.2, 0.5, 0.3) learns longer distances.
     :param max_steps: distances are capped at this many steps (Q at or below -(1 - gamma^max_steps)/(1 - gamma))
+    :param n_step: TD targets over up to this many dataset steps (1: the paper's one-step target).
+        Distances propagate n times faster per update, so the horizon covers a whole maze sooner; the
+        price is that the n - 1 later steps follow the dataset's actions (distances biased upwards by
+        at most the detour those actions make, a few steps for small n).
     """
 
     def __init__(self, obs_dim: int, action_dim: int, hidden_dim: int = 256, feature_dim: int = 128,
                  gamma: float = 0.99, learning_rate: float = 1e-4, tau: float = 0.01, policy_noise: float = 0.2,
                  noise_clip: float = 0.3, goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
-                 max_steps: int = 1000) -> None:
+                 max_steps: int = 1000, n_step: int = 1) -> None:
         super().__init__()
         if len(goal_mix) != 3 or min(goal_mix) < 0 or not math.isclose(sum(goal_mix), 1.0):
             raise ValueError(f"goal_mix must be 3 non-negative fractions summing to 1, got {goal_mix}")
+        if n_step < 1:
+            raise ValueError(f"n_step must be >= 1, got {n_step}")
         self.gamma, self.tau, self.policy_noise, self.noise_clip = gamma, tau, policy_noise, noise_clip
-        self.goal_mix, self.max_steps = tuple(goal_mix), max_steps
+        self.goal_mix, self.max_steps, self.n_step = tuple(goal_mix), max_steps, n_step
         self.q_init = -1.0 / (1.0 - gamma)  # pessimistic initialisation (Appendix C.1)
         self.critic = ConditionedCritic(obs_dim, obs_dim, action_dim, 1, hidden_dim, feature_dim)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
@@ -55,17 +61,33 @@ class GoalReacher(nn.Module):
         return torch.cat([batch.next_observations[:n_next], batch.future_observations[n_next:n_next + n_future],
                           random[n_next + n_future:]])
 
+    @torch.no_grad()
+    def td_target(self, batch: TransitionBatch, goals: torch.Tensor) -> torch.Tensor:
+        """-(1 - gamma^m)/(1 - gamma) + gamma^m Q'(s_{t+m}, pi(s_{t+m}; g); g), the bootstrap dropped
+        where s_{t+m} == g or is terminal; m <= n_step stops early at the goal, a terminal or the episode's end.
+        With one step (``batch`` without later states) this is the usual -1 + gamma Q'(s', pi(s'; g); g)."""
+        if batch.later_observations is None:
+            later, discounts = batch.next_observations[None], batch.discounts[None]
+            valid = torch.ones_like(discounts, dtype=torch.bool)
+        else:
+            later, discounts, valid = batch.later_observations, batch.later_discounts, batch.later_valid
+        reached = (later == goals).all(-1) & valid  # (n, B)
+        last = torch.cat([~valid[1:], torch.ones_like(valid[:1])])  # the next step is past the episode or n
+        stop = (reached | (discounts == 0) | last).float().argmax(0)  # first stop: m - 1
+        cols = torch.arange(len(goals), device=goals.device)
+        boot_obs = later[stop, cols]
+        boot = (~reached[stop, cols]).float() * discounts[stop, cols]
+        decay = self.gamma ** (stop + 1).float()
+        next_actions = smoothed_action(self.actor(torch.cat([boot_obs, goals], -1)), self.policy_noise,
+                                       self.noise_clip)
+        next_q = self.q_values(self.critic_target, boot_obs, goals, next_actions).min(0).values
+        return -(1.0 - decay) / (1.0 - self.gamma) + decay * boot * next_q
+
     def train_step(self, batch: TransitionBatch) -> dict[str, float]:
         """One critic step, one actor step, one target update; returns the losses (as tensors' floats)."""
-        obs, next_obs = batch.observations, batch.next_observations
+        obs = batch.observations
         goals = self.sample_goals(batch)
-        reached = (next_obs == goals).all(-1)
-        with torch.no_grad():
-            next_actions = smoothed_action(self.actor(torch.cat([next_obs, goals], -1)), self.policy_noise,
-                                           self.noise_clip)
-            next_q = self.q_values(self.critic_target, next_obs, goals, next_actions).min(0).values
-            continues = (~reached).float() * batch.discounts
-            target = -1.0 + self.gamma * continues * next_q
+        target = self.td_target(batch, goals)
         q = self.q_values(self.critic, obs, goals, batch.actions)
         critic_loss = F.mse_loss(q, target.expand_as(q), reduction="none").mean(1).sum()
         self.critic.optimizer.zero_grad(set_to_none=True)

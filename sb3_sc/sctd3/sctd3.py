@@ -36,6 +36,7 @@ class SCTD3(ConditionedTD3):
     :param mix_ratio: share of training tasks taken from the features of random dataset states
     :param goal_gamma: discount of the goal reacher (None: ``gamma``); its horizon bounds the distances it can measure
     :param goal_mix: goal reacher hindsight mix (s', future state, random state)
+    :param goal_n_step: steps of the goal reacher's TD targets (1: the paper's; see :class:`~sb3_sc.goal.GoalReacher`)
     :param kmeans_alpha: smoothing of the online K-Means (Table 1: 0.1)
     :param kmeans_reseed_after: K-Means clusters empty in this many consecutive batches are reseeded
         at a batch point (None: never, as the paper's listing)
@@ -61,6 +62,7 @@ class SCTD3(ConditionedTD3):
         mix_ratio: float = 0.5,
         goal_gamma: float | None = None,
         goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
+        goal_n_step: int = 1,
         kmeans_alpha: float = 0.1,
         kmeans_reseed_after: int | None = 100,
         kcenters_interval: int = 1_000,
@@ -76,6 +78,7 @@ class SCTD3(ConditionedTD3):
         self.feature_learner, self.clustering = features, clustering
         self.schedule, self.phase_steps, self.mix_ratio = schedule, tuple(phase_steps), mix_ratio
         self.goal_gamma, self.goal_mix, self.kmeans_alpha = goal_gamma, tuple(goal_mix), kmeans_alpha
+        self.goal_n_step = goal_n_step
         self.kmeans_reseed_after = kmeans_reseed_after
         self.kcenters_interval, self.kcenters_points = kcenters_interval, kcenters_points
         self.feature_steps = feature_steps
@@ -90,6 +93,7 @@ class SCTD3(ConditionedTD3):
 
     def _policy_kwargs(self) -> dict[str, Any]:
         goal_kwargs = {"gamma": self.goal_gamma or self.gamma, "goal_mix": self.goal_mix, "tau": self.tau,
+                       "n_step": self.goal_n_step,
                        "policy_noise": self.target_policy_noise, "noise_clip": self.target_noise_clip}
         return {"obs_dim": self.obs_dim, "features": self.feature_learner, "clustering": self.clustering,
                 "n_clusters": self.n_clusters, "latent_dim": self.latent_dim, "gamma": self.gamma,
@@ -106,6 +110,9 @@ class SCTD3(ConditionedTD3):
         if self.policy.goal_reacher is not None:
             names += ["policy.goal_reacher.actor.optimizer", "policy.goal_reacher.critic.optimizer"]
         return names, []
+
+    def _n_step(self) -> int:
+        return self.goal_n_step if self.feature_learner == "minpath" else 1
 
     def _exploration_condition(self, n: int) -> np.ndarray:
         w = normalize_task(torch.randn(n, self._condition_dim()), center=self.clustering is not None)
