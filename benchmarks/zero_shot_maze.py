@@ -12,6 +12,7 @@ Run: ``python benchmarks/zero_shot_maze.py --seeds 0 1 2`` (about 35 min per see
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import gymnasium as gym
@@ -46,12 +47,17 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=None, help="gradient steps (default: the cpu preset's)")
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--runs", type=Path, default=Path("runs/zero_shot_maze"))
-    parser.add_argument("--reuse", action="store_true", help="load models already trained under --runs")
+    parser.add_argument("--reuse", action="store_true",
+                        help="reuse what is under --runs: a seed's results (seed<N>.json), else its trained models")
     args = parser.parse_args()
     preset = load_preset(ENV, "cpu")
     steps = args.steps or preset["n_timesteps"]
     rows = {}
     for seed in args.seeds:
+        seed_file = args.runs / f"seed{seed}.json"
+        if args.reuse and seed_file.exists():
+            rows[seed] = json.loads(seed_file.read_text())
+            continue
         data = experiment.dataset_for(ENV, preset, Path("data") / f"maze_cpu_seed{seed}", seed)
         sc_path, goal_path = args.runs / f"sc_seed{seed}" / "model.zip", args.runs / f"goal_seed{seed}.zip"
         if args.reuse and sc_path.exists():
@@ -72,6 +78,7 @@ def main() -> None:
                                           conditions=true_goals(GOALS + REACH))
         rows[seed] = {"sc": summary(sc_results), "goal": summary(goal_results),
                       "sc_tasks": sc_results, "goal_tasks": goal_results}
+        write_json(seed_file, rows[seed])
         print(seed, rows[seed]["sc"], rows[seed]["goal"])
     sc_success = np.mean([r["sc"]["goal_success"] for r in rows.values()])
     goal_success = np.mean([r["goal"]["goal_success"] for r in rows.values()])
