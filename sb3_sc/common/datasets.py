@@ -440,8 +440,9 @@ class OfflineDataset:
         # gathered from the rows straight into the buffer: no transition-level copy is kept around
         np.take(self.observation_rows, self.next_rows - 1, axis=0, out=buffer.observations[:n, 0], mode="clip")
         np.take(self.observation_rows, self.next_rows, axis=0, out=buffer.next_observations[:n, 0], mode="clip")
-        unit = np.all(low == -1.0) and np.all(high == 1.0)  # identity: copy exactly, no rounding
-        buffer.actions[:n, 0] = self.actions if unit else 2.0 * (self.actions - low) / (high - low) - 1.0
+        actions = np.take(self.action_rows, self.next_rows, axis=0, out=buffer.actions[:n, 0], mode="clip")
+        if not (np.all(low == -1.0) and np.all(high == 1.0)):  # else the identity: kept exact, no rounding
+            actions[:] = 2.0 * (actions - low) / (high - low) - 1.0
         buffer.rewards[:n, 0] = 0.0 if rewards is None else np.asarray(rewards, np.float32).reshape(n)
         done = self.timeouts | (self.discounts == 0)
         buffer.dones[:n, 0] = done
