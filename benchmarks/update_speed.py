@@ -16,6 +16,7 @@ import os
 import subprocess
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -87,6 +88,33 @@ def reference(size: str, data: OfflineDataset, seed: int) -> ReferenceSCTD3:
                           net["encoder_hidden_dim"], args["learning_rate"], args["batch_size"], seed=seed)
 
 
+def matmul_floor(step: Callable[[], Any], steps: int, dtype: torch.dtype, repeats: int = 5) -> dict[str, float]:
+    """The step's matmuls alone: every (op, operand shapes) the profiler records in ``steps`` steps, each
+    replayed in isolation on fresh ``dtype`` tensors. Their summed time is the floor of the step on this
+    machine, and FLOPs / floor / peak is the best fraction of the peak that the step's shapes allow."""
+    ops = {"aten::addmm": torch.addmm, "aten::mm": torch.mm, "aten::bmm": torch.bmm, "aten::baddbmm": torch.baddbmm}
+    step()
+    with profile(activities=[ProfilerActivity.CPU], record_shapes=True) as prof:
+        for _ in range(steps):
+            step()
+    calls: Counter[tuple[str, tuple[tuple[int, ...], ...]]] = Counter()
+    for event in prof.events():  # top-level matmuls only: some call another matmul op inside
+        parent = event.cpu_parent
+        if event.name in ops and (parent is None or parent.name not in ops):
+            calls[event.name, tuple(tuple(shape) for shape in event.input_shapes if shape)] += 1
+    floor_s = flops = 0.0
+    for (name, shapes), count in calls.items():
+        tensors = [torch.randn(*shape, dtype=dtype) for shape in shapes]
+        a, b = tensors[-2:]
+        ops[name](*tensors)
+        start = time.perf_counter()
+        for _ in range(repeats):
+            ops[name](*tensors)
+        floor_s += count / steps * (time.perf_counter() - start) / repeats
+        flops += count / steps * 2 * a.numel() * b.shape[-1]
+    return {"matmul_floor_ms": 1000 * floor_s, "matmul_gflop": flops / 1e9, "matmul_gflop_per_s": flops / floor_s / 1e9}
+
+
 def breakdown(model: SCTD3, steps: int) -> dict[str, float]:
     """ms per step of each part (profiler ranges), and of matmuls, other ops and Python overhead."""
     policy = model.policy
@@ -126,6 +154,9 @@ def measure(size: str, data: OfflineDataset, seed: int, steps: int) -> dict[str,
     row["breakdown"] = breakdown(sc, max(steps // 4, 2))
     sc_bf16 = library(SCTD3, size, data, seed, "bf16")
     row["sctd3_bf16"] = timed(lambda: sc_bf16.train(1, sc_bf16.batch_size), steps)
+    row["floor_fp32"] = matmul_floor(lambda: sc.train(1, sc.batch_size), max(steps // 4, 2), torch.float32)
+    row["floor_bf16"] = matmul_floor(lambda: sc_bf16.train(1, sc_bf16.batch_size), max(steps // 4, 2),
+                                     torch.bfloat16)
     goal = library(GoalTD3, size, data, seed)
     row["goaltd3_fp32"] = timed(lambda: goal.train(1, goal.batch_size), steps)
     row["reference_fp32"] = timed(reference(size, data, seed).step, max(steps // 2, 2))
@@ -170,6 +201,18 @@ def markdown(result: dict[str, Any]) -> str:
                          f"{100 * r['gflop_per_s'] / peak:.0f}% |")
     lines += ["", "SCTD3 fp32 speed-up over the reference: " + ", ".join(
         f"{size} {row['speedup_vs_reference']:.2f}x" for size, row in result["sizes"].items()), "",
+        "## How close the step's own matmuls get to the peak", "",
+        "Each matmul shape of the SCTD3 step (torch profiler), replayed alone: their summed time is the floor of "
+        "the step here, and matmul FLOPs / floor is the most any implementation of these shapes could reach.", "",
+        "| size | dtype | SCTD3 ms/step | matmul floor ms | matmuls alone: GFLOP/s | % of the 2048x2048 peak |",
+        "|---|---|---:|---:|---:|---:|"]
+    for size, row in result["sizes"].items():
+        for dtype, peak in (("fp32", fp32), ("bf16", bf16)):
+            f = row[f"floor_{dtype}"]
+            step_ms = row[f"sctd3_{dtype}"]["ms_per_step"]
+            lines.append(f"| {size} | {dtype} | {step_ms:.1f} | {f['matmul_floor_ms']:.1f} | "
+                         f"{f['matmul_gflop_per_s']:.0f} | {100 * f['matmul_gflop_per_s'] / peak:.0f}% |")
+    lines += ["",
         "## Where the fp32 SCTD3 step spends its time (ms per step, torch profiler)", "",
         "| size | profiled step | sampling | goal reacher | encoder | clustering | USFA + actor | matmuls | "
         "Adam | other ops | Python + dispatch |", "|---|" + "---:|" * 10]

@@ -22,7 +22,7 @@ import sc_envs
 from sb3_sc import SCTD3, GoalTD3, experiment
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.zero_shot import evaluate_zero_shot
-from sb3_sc.zoo import load_preset
+from sb3_sc.zoo import load_preset, parse_hyperparams
 from sc_envs import point_mass_maze
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
@@ -45,13 +45,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--steps", type=int, default=None, help="gradient steps (default: the cpu preset's)")
+    parser.add_argument("--goal-steps", type=int, default=None, help="GoalTD3 gradient steps (default: --steps)")
+    parser.add_argument("--hyperparams", nargs="+", metavar="KEY:VALUE", default=[],
+                        help="override cpu preset values (SCTD3, and GoalTD3's goal_n_step/goal_gamma/...)")
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--runs", type=Path, default=Path("runs/zero_shot_maze"))
+    parser.add_argument("--results", type=Path, default=RESULTS / "zero_shot_maze",
+                        help="where the summary goes: <results>.json and <results>.md")
     parser.add_argument("--reuse", action="store_true",
                         help="reuse what is under --runs: a seed's results (seed<N>.json), else its trained models")
     args = parser.parse_args()
-    preset = load_preset(ENV, "cpu")
+    overrides = parse_hyperparams(args.hyperparams)
+    preset = {**load_preset(ENV, "cpu"), **overrides}
     steps = args.steps or preset["n_timesteps"]
+    goal_steps = args.goal_steps or steps
     rows = {}
     for seed in args.seeds:
         seed_file = args.runs / f"seed{seed}.json"
@@ -63,7 +70,7 @@ def main() -> None:
         if args.reuse and sc_path.exists():
             sc = SCTD3.load(sc_path, dataset=data)
         else:
-            sc = experiment.train(ENV, data, sc_path.parent, steps=steps, seed=seed)
+            sc = experiment.train(ENV, data, sc_path.parent, steps=steps, seed=seed, **overrides)
         sc_results = evaluate_zero_shot(sc, ENV, GOALS + REACH, n_episodes=args.episodes, seed=seed)
         if args.reuse and goal_path.exists():
             goal = GoalTD3.load(goal_path, dataset=data)
@@ -72,7 +79,7 @@ def main() -> None:
                            learning_rate=preset["learning_rate"], goal_mix=tuple(preset["goal_mix"]),
                            n_step=preset.get("goal_n_step", 1), gamma=preset.get("goal_gamma") or preset["gamma"],
                            policy_kwargs={k: preset["policy_kwargs"][k] for k in ("hidden_dim", "feature_dim")})
-            goal.learn(steps, progress_bar=True)
+            goal.learn(goal_steps, progress_bar=True)
             goal.save(goal_path)
         goal_results = evaluate_zero_shot(goal, ENV, GOALS + REACH, n_episodes=args.episodes, seed=seed,
                                           conditions=true_goals(GOALS + REACH))
@@ -82,14 +89,20 @@ def main() -> None:
         print(seed, rows[seed]["sc"], rows[seed]["goal"])
     sc_success = np.mean([r["sc"]["goal_success"] for r in rows.values()])
     goal_success = np.mean([r["goal"]["goal_success"] for r in rows.values()])
-    result = {"command": f"python benchmarks/zero_shot_maze.py --seeds {' '.join(map(str, args.seeds))}",
-              "steps": steps, "episodes": args.episodes, "seeds": rows,
+    command = f"python benchmarks/zero_shot_maze.py --seeds {' '.join(map(str, args.seeds))} --episodes {args.episodes}"
+    if args.goal_steps:
+        command += f" --goal-steps {goal_steps}"
+    if args.hyperparams:
+        command += " --hyperparams " + " ".join(f"'{h}'" for h in args.hyperparams)
+    result = {"command": command, "steps": steps, "goal_steps": goal_steps, "hyperparams": overrides,
+              "episodes": args.episodes, "seeds": rows,
               "sc_goal_success": float(sc_success), "goal_td3_goal_success": float(goal_success),
               "ratio": float(sc_success / goal_success) if goal_success > 0 else None,
               "domain": sc_envs.domain_of(ENV)}
-    write_json(RESULTS / "zero_shot_maze.json", result)
+    write_json(args.results.with_suffix(".json"), result)
     lines = ["# Zero-shot maze (SC/point_mass_maze-v0, cpu preset)", "",
-             f"`{result['command']}`: {steps} gradient steps, {args.episodes} episodes per task from the URLB start.",
+             f"`{result['command']}`: {steps} SCTD3 and {goal_steps} GoalTD3 gradient steps, {args.episodes} episodes "
+             "per task from the URLB start.",
              "", "| seed | SC goal success | GoalTD3 (true goal) success | SC reach return | GoalTD3 reach return |",
              "|---|---:|---:|---:|---:|"]
     for seed, r in rows.items():
@@ -97,7 +110,7 @@ def main() -> None:
                      f"{r['sc']['reach_return']:.1f} | {r['goal']['reach_return']:.1f} |")
     lines += ["", f"Mean goal success: SC {100 * sc_success:.0f}%, GoalTD3 {100 * goal_success:.0f}% "
               f"(target: SC >= 80% of GoalTD3)."]
-    write_text(RESULTS / "zero_shot_maze.md", "\n".join(lines) + "\n")
+    write_text(args.results.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -36,11 +36,13 @@ def _info(data: OfflineDataset, heatmap: Path | None) -> None:
 
 def _train(args: argparse.Namespace) -> Any:
     from sb3_sc import experiment
-    from sb3_sc.zoo import load_preset
+    from sb3_sc.zoo import load_preset, parse_hyperparams
 
-    data = experiment.dataset_for(args.env, load_preset(args.env, args.preset), args.dataset, args.seed)
+    overrides = parse_hyperparams(args.hyperparams)
+    data = experiment.dataset_for(args.env, {**load_preset(args.env, args.preset), **overrides}, args.dataset,
+                                  args.seed)
     model = experiment.train(args.env, data, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
-                             device=args.device)
+                             device=args.device, **overrides)
     print(f"wrote {args.out / 'model.zip'}")
     if args.evaluate:
         experiment.evaluate(model, args.env, args.out, n_episodes=args.episodes, seed=args.seed)
@@ -100,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=None, help="gradient steps (default: the preset's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto")
+    p.add_argument("--hyperparams", nargs="+", metavar="KEY:VALUE",
+                   help="override preset values, e.g. goal_n_step:5 schedule:sequential")
     p.add_argument("--evaluate", action="store_true", help="then evaluate zero-shot on all tasks")
     p.add_argument("--episodes", type=int, default=10)
 

@@ -25,3 +25,19 @@ def load_preset(env_id: str, preset: str = "cpu", algo: str = "sctd3",
     if preset not in config[env_id]:
         raise KeyError(f"{path}: {env_id!r} has no preset {preset!r}; known: {', '.join(config[env_id])}")
     return yaml.safe_load(yaml.safe_dump(config[env_id][preset]))
+
+
+def parse_hyperparams(items: list[str] | None) -> dict[str, Any]:
+    """``key:value`` pairs (rl-zoo's ``--hyperparams``), each value parsed as YAML.
+
+    ``["goal_n_step:5", "phase_steps:[25000, 5000, 1000]"]`` -> ``{"goal_n_step": 5, "phase_steps": [...]}``.
+
+    :raises ValueError: naming the item without a ``key:value`` form
+    """
+    parsed: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition(":")
+        if not sep or not key.strip():
+            raise ValueError(f"hyperparameter {item!r}: expected key:value, e.g. learning_rate:1e-4")
+        parsed[key.strip()] = yaml.safe_load(value)
+    return parsed
