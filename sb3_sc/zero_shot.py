@@ -12,6 +12,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from tqdm.auto import tqdm
 
 import sc_envs
+from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.common.wrappers import TaskConditionedObservation
 
 
@@ -92,6 +93,8 @@ class ZeroShotEvalCallback(EvalCallback):
 
     Logs ``eval/mean_reward`` (and saves the best model with ``best_model_save_path``) as SB3 does.
     """
+
+    model: ConditionedTD3
 
     def __init__(self, env_id: str, task: str, n_reward_samples: int = 10_000, seed: int = 0,
                  **kwargs: Any) -> None:

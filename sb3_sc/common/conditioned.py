@@ -9,9 +9,10 @@ reference to the dataset.
 
 from __future__ import annotations
 
+import io
 import os
 import pathlib
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar, cast
 
 import gymnasium as gym
 import numpy as np
@@ -22,7 +23,11 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 
 from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.common.networks import ConditionedActor
+from sb3_sc.common.policies import ConditionedPolicy
 from sb3_sc.common.sampler import TransitionBatch, TransitionSampler
+
+SelfConditionedTD3 = TypeVar("SelfConditionedTD3", bound="ConditionedTD3")
 
 
 class ConditionedTD3(TD3):
@@ -36,6 +41,12 @@ class ConditionedTD3(TD3):
     """
 
     condition_name: ClassVar[str] = "task"
+    observation_space: gym.spaces.Box
+    action_space: gym.spaces.Box
+    policy_class: type[ConditionedPolicy]
+    # SB3's TD3 declares these as its TD3Policy and Actor, which ours do not derive from
+    policy: ConditionedPolicy  # type: ignore[assignment]
+    actor: ConditionedActor  # type: ignore[assignment]
 
     def __init__(
         self,
@@ -64,7 +75,8 @@ class ConditionedTD3(TD3):
         _init_setup_model: bool = True,
     ) -> None:
         super().__init__(
-            policy, env, learning_rate=learning_rate, buffer_size=buffer_size, learning_starts=learning_starts,
+            policy, env,  # type: ignore[arg-type]  # SB3's TD3 types env without None, but load() passes None
+            learning_rate=learning_rate, buffer_size=buffer_size, learning_starts=learning_starts,
             batch_size=batch_size, tau=tau, gamma=gamma, train_freq=train_freq, gradient_steps=gradient_steps,
             action_noise=action_noise, policy_delay=1, target_policy_noise=policy_noise, target_noise_clip=noise_clip,
             stats_window_size=stats_window_size, tensorboard_log=tensorboard_log, policy_kwargs=policy_kwargs,
@@ -155,6 +167,7 @@ class ConditionedTD3(TD3):
     def _sample_batch(self, batch_size: int) -> TransitionBatch:
         if self.sampler is not None:
             return self.sampler.sample(batch_size)
+        assert self.replay_buffer is not None  # _setup_model always creates it
         data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
         return TransitionBatch(data.observations, data.actions, data.next_observations,
                                1.0 - data.dones.squeeze(-1), data.next_observations)
@@ -214,7 +227,7 @@ class ConditionedTD3(TD3):
 
     def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple:
         plain = self._last_obs
-        self._last_obs = self._conditioned(plain, self._exploration)
+        self._last_obs = self._conditioned(cast(np.ndarray, plain), self._exploration)  # Box spaces: never a dict
         try:
             return super()._sample_action(learning_starts, action_noise, n_envs)
         finally:
@@ -224,6 +237,7 @@ class ConditionedTD3(TD3):
                           reward: np.ndarray, dones: np.ndarray, infos: list[dict]) -> None:
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
         if np.any(dones):  # one exploration task per episode
+            assert self._exploration is not None  # set by learn() before collecting
             self._exploration[dones] = self._exploration_condition(int(np.sum(dones)))
 
     # --- acting ----------------------------------------------------------------------------
@@ -280,10 +294,13 @@ class ConditionedTD3(TD3):
             tmp.unlink(missing_ok=True)
 
     @classmethod
-    def load(cls, path: Any, env: GymEnv | None = None, device: torch.device | str = "auto",
-             dataset: OfflineDataset | None = None, **kwargs: Any) -> Any:
+    def load(cls: type[SelfConditionedTD3], path: str | pathlib.Path | io.BufferedIOBase, env: GymEnv | None = None,
+             device: torch.device | str = "auto", custom_objects: dict[str, Any] | None = None,
+             print_system_info: bool = False, force_reset: bool = True, *, dataset: OfflineDataset | None = None,
+             **kwargs: Any) -> SelfConditionedTD3:
         """SB3 ``load``; the dataset is reloaded from its saved path, or taken from ``dataset=``."""
         if dataset is not None:
             kwargs["dataset"] = dataset
-        return super().load(path, env=env, device=device, **kwargs)
+        return super().load(path, env=env, device=device, custom_objects=custom_objects,
+                            print_system_info=print_system_info, force_reset=force_reset, **kwargs)
 

@@ -57,6 +57,8 @@ class ConditionedCritic(nn.Module):
     :return: (n_heads, B, out_dim)
     """
 
+    optimizer: torch.optim.Optimizer  # set by the network's owner (target copies have none)
+
     def __init__(self, obs_dim: int, cond_dim: int, action_dim: int, out_dim: int, hidden_dim: int,
                  feature_dim: int, n_heads: int = 2) -> None:
         super().__init__()
@@ -75,6 +77,8 @@ class ConditionedCritic(nn.Module):
 
 class ConditionedActor(nn.Module):
     """Deterministic actor mu(s; c) in [-1, 1] over ``[pre(s), pre([s, c])]``; input ``[s, c]``."""
+
+    optimizer: torch.optim.Optimizer  # set by the network's owner (target copies have none)
 
     def __init__(self, obs_dim: int, cond_dim: int, action_dim: int, hidden_dim: int, feature_dim: int) -> None:
         super().__init__()

@@ -9,6 +9,9 @@ from torch import nn
 class Clustering(nn.Module):
     """Centres (K, n) as a buffer (saved with the model) and nearest-centre assignment."""
 
+    centers: torch.Tensor
+    fitted: torch.Tensor
+
     def __init__(self, n_clusters: int, latent_dim: int) -> None:
         super().__init__()
         self.n_clusters = n_clusters
@@ -44,6 +47,8 @@ class OnlineKMeans(Clustering):
         moves far from where the first centres were drawn, and without reseeding a third of the
         clusters can stay empty for good (measured on the maze: 30% of 50 after 1k steps).
     """
+
+    empty_for: torch.Tensor
 
     def __init__(self, n_clusters: int, latent_dim: int, alpha: float = 0.1, reseed_after: int | None = 100) -> None:
         super().__init__(n_clusters, latent_dim)

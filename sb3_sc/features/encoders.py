@@ -26,7 +26,8 @@ class MinpathEncoder(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(obs)
 
-    def train_step(self, batch: TransitionBatch, goal_reacher: GoalReacher) -> dict[str, torch.Tensor]:
+    def train_step(self, batch: TransitionBatch, goal_reacher: GoalReacher | None) -> dict[str, torch.Tensor]:
+        assert goal_reacher is not None, "the minpath encoder learns from a goal reacher's distances"
         obs = batch.observations
         goals = batch.next_observations[torch.randperm(len(obs), device=obs.device)]
         target = goal_reacher.distance(obs, goals)

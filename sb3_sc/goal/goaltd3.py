@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 import torch
@@ -58,11 +58,11 @@ class GoalTD3(ConditionedTD3):
 
     def _exploration_condition(self, n: int) -> np.ndarray:
         """Goals for online exploration: states already in the replay buffer (the first observation before)."""
-        size = self.replay_buffer.size() if self.replay_buffer is not None else 0
-        if size == 0:
+        buffer = self.replay_buffer
+        if buffer is None or buffer.size() == 0:
             return np.repeat(np.asarray(self._last_obs, np.float32).reshape(-1, self.obs_dim)[:1], n, axis=0)
-        idx = np.random.randint(size, size=n)
-        return self.replay_buffer.next_observations[idx, 0].astype(np.float32)
+        idx = np.random.randint(buffer.size(), size=n)
+        return buffer.next_observations[idx, 0].astype(np.float32)
 
     def set_goal(self, goal: np.ndarray) -> None:
         goal = np.asarray(goal, np.float32)
@@ -84,7 +84,8 @@ class GoalTD3(ConditionedTD3):
                 task: np.ndarray | None = None) -> tuple[np.ndarray, Any]:
         """Action of pi(s; g) for ``goal`` (``task`` is an alias, for the shared zero-shot surface)."""
         cond = next((c for c in (goal, task, self._goal) if c is not None), None)
-        return super().predict(self._conditioned(observation, cond), state, episode_start, deterministic)
+        return super().predict(self._conditioned(cast(np.ndarray, observation), cond), state, episode_start,
+                               deterministic)
 
     def distance(self, observations: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Symmetric minimal-path distance of Eq. (5), in steps."""

@@ -69,7 +69,8 @@ class GoalReacher(nn.Module):
         if batch.later_observations is None:
             later, discounts = batch.next_observations[None], batch.discounts[None]
             valid = torch.ones_like(discounts, dtype=torch.bool)
-        else:
+        else:  # the sampler fills the three later_* fields together
+            assert batch.later_discounts is not None and batch.later_valid is not None
             later, discounts, valid = batch.later_observations, batch.later_discounts, batch.later_valid
         reached = (later == goals).all(-1) & valid  # (n, B)
         last = torch.cat([~valid[1:], torch.ones_like(valid[:1])])  # the next step is past the episode or n
@@ -83,8 +84,8 @@ class GoalReacher(nn.Module):
         next_q = self.q_values(self.critic_target, boot_obs, goals, next_actions).min(0).values
         return -(1.0 - decay) / (1.0 - self.gamma) + decay * boot * next_q
 
-    def train_step(self, batch: TransitionBatch) -> dict[str, float]:
-        """One critic step, one actor step, one target update; returns the losses (as tensors' floats)."""
+    def train_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
+        """One critic step, one actor step, one target update; returns the losses (as detached scalar tensors)."""
         obs = batch.observations
         goals = self.sample_goals(batch)
         target = self.td_target(batch, goals)

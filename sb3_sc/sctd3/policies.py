@@ -34,6 +34,8 @@ class SCTD3Policy(ConditionedPolicy):
     :param goal_kwargs: GoalReacher arguments (gamma, goal_mix, max_steps, ...)
     """
 
+    encoder: MinpathEncoder | LaplacianEncoder
+
     def __init__(
         self,
         observation_space: gym.spaces.Box,
@@ -98,7 +100,7 @@ class SCTD3Policy(ConditionedPolicy):
         self.actor.optimizer = adam(self.actor.parameters(), lr)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
-        data = {"observation_space": self.observation_space, "action_space": self.action_space}
+        data: dict[str, Any] = {"observation_space": self.observation_space, "action_space": self.action_space}
         data.update(obs_dim=self.obs_dim, features=self.features_name, clustering=self.clustering_name,
                     n_clusters=self.n_clusters, latent_dim=self.latent_dim, gamma=self.gamma,
                     hidden_dim=self.hidden_dim, feature_dim=self.feature_dim,

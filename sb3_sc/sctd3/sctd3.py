@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 import torch
@@ -10,7 +10,7 @@ from stable_baselines3.common.type_aliases import GymEnv
 
 from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.common.networks import frozen, smoothed_action, soft_update
+from sb3_sc.common.networks import ConditionedCritic, frozen, smoothed_action, soft_update
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.common.tasks import normalize_task, sample_tasks
 from sb3_sc.features.clustering import KCenters, OnlineKMeans
@@ -47,6 +47,9 @@ class SCTD3(ConditionedTD3):
 
     policy_aliases: ClassVar[dict[str, type]] = {"MlpPolicy": SCTD3Policy}
     policy: SCTD3Policy
+    # SB3's TD3 declares these as its ContinuousCritic, which ours does not derive from
+    critic: ConditionedCritic  # type: ignore[assignment]
+    critic_target: ConditionedCritic  # type: ignore[assignment]
 
     def __init__(
         self,
@@ -245,7 +248,8 @@ class SCTD3(ConditionedTD3):
         """Action of pi(s; w) for ``task`` (or the task of :meth:`set_task`); ``observation`` may
         already end in w (as :class:`~sb3_sc.common.wrappers.TaskConditionedObservation` gives it)."""
         cond = task if task is not None else self._task
-        return super().predict(self._conditioned(observation, cond), state, episode_start, deterministic)
+        return super().predict(self._conditioned(cast(np.ndarray, observation), cond), state, episode_start,
+                               deterministic)
 
     def _task_tensor(self, n: int, task: np.ndarray | None) -> torch.Tensor:
         w = self._to_tensor(task) if task is not None else self._task
