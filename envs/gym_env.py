@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -24,6 +24,9 @@ class URLBEnv(DmControlCompatibilityV0):
     Every ``info`` holds ``"physics"``: the dm_control state (qpos, qvel, act) after the step.
     """
 
+    observation_space: gym.spaces.Box
+    action_space: gym.spaces.Box
+
     def __init__(
         self,
         domain: str,
@@ -39,7 +42,8 @@ class URLBEnv(DmControlCompatibilityV0):
             raise ValueError(f"reset='uniform' is only defined for the maze, not for {domain!r}")
         self.default_reset = reset
         super().__init__(dm_env, render_mode=render_mode)
-        obs_dim = int(self.observation_space["observations"].shape[0])
+        dm_spaces = cast(gym.spaces.Dict, self.observation_space)  # shimmy's, from the dm_control spec
+        obs_dim = int(cast(gym.spaces.Box, dm_spaces["observations"]).shape[0])
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
         spec = dm_env.action_spec()
         self._ctrl_low, self._ctrl_high = spec.minimum.astype(np.float64), spec.maximum.astype(np.float64)

@@ -102,7 +102,7 @@ def task_target(task: str | None) -> tuple[float, float]:
     raise ValueError(f"Unknown point_mass_maze task {task!r}; known tasks: {', '.join(TASKS)}")
 
 
-def reach_reward(xy: np.ndarray, target: tuple[float, float]) -> np.ndarray:
+def reach_reward(xy: np.ndarray, target: tuple[float, float] | np.ndarray) -> np.ndarray:
     """``near`` term of the reach tasks (URLB_TASKS.md 1.3): tolerance(dist, (0, .015), margin .015)."""
     dist = np.linalg.norm(np.asarray(xy, dtype=np.float64) - np.asarray(target), axis=-1)
     return tolerance(dist, 0.0, 0.015, margin=0.015)

@@ -17,7 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, SupportsFloat, TypedDict, cast
 
 import gymnasium as gym
 import numpy as np
@@ -30,6 +30,16 @@ from sb3_sc.common.io import atomic_directory, write_json
 META_FILE = "meta.json"
 REQUIRED_KEYS = ("observation", "action", "discount", "physics")
 Policy = Callable[[np.ndarray], np.ndarray]
+
+
+class ExorlEpisode(TypedDict):
+    """One episode as ExORL arrays (see :meth:`OfflineDataset.episode`)."""
+
+    observation: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+    discount: np.ndarray
+    physics: np.ndarray
 
 
 class DatasetError(ValueError):
@@ -225,7 +235,7 @@ class OfflineDataset:
         if reset is None and domain is not None and sc_envs.geometry(domain) is not None:
             reset = "uniform"
         options = None if reset is None else {"reset": reset}
-        act_dim = int(np.prod(env.action_space.shape))
+        act_dim = int(np.prod(cast(gym.spaces.Box, env.action_space).shape))
         rng = np.random.default_rng(seed)
         act = _make_policy(policy, act_dim, rng)
 
@@ -237,7 +247,7 @@ class OfflineDataset:
                 obs, info = env.reset(seed=seed if not lengths else None, options=options)
                 if "physics" not in info:
                     raise ValueError("env must report info['physics'] (use an SC/* env) so data can be relabelled")
-                ep = {k: [] for k in rows}
+                ep: dict[str, list] = {k: [] for k in rows}
                 _append_row(ep, obs, np.zeros(act_dim, np.float32), 0.0, 1.0, info["physics"])
                 act.reset()
                 done = False
@@ -263,7 +273,7 @@ class OfflineDataset:
 
     # --- ExORL files -------------------------------------------------------------------------
 
-    def episode(self, i: int) -> dict[str, np.ndarray]:
+    def episode(self, i: int) -> ExorlEpisode:
         """Episode ``i`` as ExORL arrays (``T + 1`` rows; reward and discount of shape (T + 1, 1))."""
         sl = slice(self.row_starts[i], self.row_starts[i] + self.episode_lengths[i] + 1)
         return {
@@ -473,7 +483,7 @@ class OfflineDataset:
         return out
 
 
-def _append_row(ep: dict[str, list], obs: np.ndarray, action: np.ndarray, reward: float, discount: float,
+def _append_row(ep: dict[str, list], obs: np.ndarray, action: np.ndarray, reward: SupportsFloat, discount: float,
                 physics: np.ndarray) -> None:
     ep["observation"].append(np.asarray(obs, np.float32))
     ep["action"].append(np.asarray(action, np.float32))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -64,7 +64,7 @@ class ClusterRewardWrapper(gym.Wrapper):
         if self.task is not None and self.task.shape != (model.task_dim,):
             raise ValueError(f"task must have shape ({model.task_dim},), got {self.task.shape}")
 
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         if self.model.policy.clusterer is not None:
             info["cluster"] = int(self.model.cluster(obs)[0])
