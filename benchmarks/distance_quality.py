@@ -69,7 +69,8 @@ def plot_curves(rows: dict[str, dict], path: Path) -> Path:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--model", type=Path, nargs="+", required=True, help="SCTD3 or GoalTD3 zip files (GoalTD3 when \"goal\" is in the path)")
+    parser.add_argument("--model", type=Path, nargs="+", required=True,
+                        help='SCTD3 or GoalTD3 zip files (GoalTD3 when "goal" is in the path)')
     parser.add_argument("--dataset", type=Path, default=None, help="default: the model's own dataset")
     parser.add_argument("--pairs", type=int, default=4000)
     parser.add_argument("--seed", type=int, default=0)
