@@ -90,6 +90,8 @@ def main() -> None:
     sc_success = np.mean([r["sc"]["goal_success"] for r in rows.values()])
     goal_success = np.mean([r["goal"]["goal_success"] for r in rows.values()])
     command = f"python benchmarks/zero_shot_maze.py --seeds {' '.join(map(str, args.seeds))} --episodes {args.episodes}"
+    if args.steps:
+        command += f" --steps {steps}"
     if args.goal_steps:
         command += f" --goal-steps {goal_steps}"
     if args.hyperparams:

@@ -11,6 +11,7 @@ from sb3_sc.common.sampler import TransitionBatch, TransitionSampler
 from sb3_sc.common.tasks import normalize_task, sample_tasks
 from sb3_sc.features import KCenters, OnlineKMeans
 from sb3_sc.goal import GoalReacher
+from sb3_sc.sctd3.sctd3 import n_step_features
 
 TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
 
@@ -150,7 +151,8 @@ def test_sampler_n_step_later_states(maze_dataset):
 def test_n_step_td_target():
     """Stops at the goal (exact return), at a terminal (no bootstrap), at the episode's end or after n."""
     gamma = 0.9
-    reacher = GoalReacher(1, 1, hidden_dim=8, feature_dim=4, gamma=gamma, policy_noise=0.0, noise_clip=0.0)
+    reacher = GoalReacher(1, 1, hidden_dim=8, feature_dim=4, gamma=gamma, policy_noise=0.0, noise_clip=0.0,
+                          n_step=4)
     later = torch.tensor([[1.0, 1, 1, 1], [2, 2, 2, 2], [3, 3, 3, 3], [4, 4, 4, 4]]).unsqueeze(-1)  # (n=4, B=4, 1)
     discounts = torch.ones(4, 4)
     discounts[1, 2] = 0.0  # sample 2: s_{t+2} is terminal
@@ -176,6 +178,36 @@ def test_n_step_td_target():
     one_step = reacher.td_target(batch._replace(later_observations=None), goals)  # -1 + gamma Q'(s')
     np.testing.assert_allclose(one_step.numpy(), [-1 + gamma * bootstrap(later[0, b], goals[b]) for b in range(4)],
                                rtol=1e-5)
+
+
+def test_n_step_successor_features():
+    """Discounted features up to n steps, none past a terminal, stopping at the episode's end."""
+    gamma = 0.9
+    phi = torch.arange(18, dtype=torch.float32).reshape(3, 3, 2)  # (m=3, B=3, d=2)
+    later = torch.arange(9, dtype=torch.float32).reshape(3, 3, 1)
+    discounts = torch.ones(3, 3)
+    discounts[1, 1] = 0.0  # sample 1: s_{t+2} is terminal
+    valid = torch.ones(3, 3, dtype=torch.bool)
+    valid[1:, 2] = False  # sample 2: the episode ends at s'
+    summed, boot_obs, boot = n_step_features(phi, later, discounts, valid, gamma)
+    expected = torch.stack([phi[0, 0] + gamma * phi[1, 0] + gamma**2 * phi[2, 0],
+                            phi[0, 1] + gamma * phi[1, 1], phi[0, 2]])
+    torch.testing.assert_close(summed, expected)
+    torch.testing.assert_close(boot, torch.tensor([gamma**3, 0.0, gamma]))
+    torch.testing.assert_close(boot_obs[[0, 2]], torch.stack([later[2, 0], later[0, 2]]))
+    one = n_step_features(phi[:1], later[:1], discounts[:1], valid[:1], gamma)  # Eq. (7): phi(s'), s', gamma d
+    torch.testing.assert_close(one[0], phi[0])
+    torch.testing.assert_close(one[2], gamma * discounts[0])
+
+
+def test_usfa_n_step_learns(maze_dataset):
+    model = SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, usfa_n_step=3, n_clusters=8,
+                  batch_size=32, seed=0, policy_kwargs=TINY)
+    assert model.sampler.n_step == 3
+    model.learn(20)
+    assert np.isfinite(model.logger.name_to_value["train/psi_loss"])
+    with pytest.raises(ValueError, match="usfa_n_step"):
+        SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, usfa_n_step=0)
 
 
 def test_n_step_needs_a_dataset():

@@ -26,6 +26,17 @@ class TransitionBatch(NamedTuple):
     later_discounts: torch.Tensor | None = None
     later_valid: torch.Tensor | None = None
 
+    def window(self, n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(states s_{t+1..t+n}, their discounts, whether each is still in the episode), each (n, B, ...):
+        the first ``n`` later states, or s' alone for ``n == 1`` or a batch without later states."""
+        if n == 1 or self.later_observations is None:
+            return self.next_observations[None], self.discounts[None], torch.ones_like(self.discounts[None],
+                                                                                       dtype=torch.bool)
+        assert self.later_discounts is not None and self.later_valid is not None  # filled together
+        if n > len(self.later_observations):
+            raise ValueError(f"a {n}-step target needs {n} later states; the batch has {len(self.later_observations)}")
+        return self.later_observations[:n], self.later_discounts[:n], self.later_valid[:n]
+
 
 class TransitionSampler:
     """Uniform transitions of an :class:`OfflineDataset`, no numpy <-> torch copy per batch.

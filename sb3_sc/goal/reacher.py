@@ -66,12 +66,7 @@ class GoalReacher(nn.Module):
         """-(1 - gamma^m)/(1 - gamma) + gamma^m Q'(s_{t+m}, pi(s_{t+m}; g); g), the bootstrap dropped
         where s_{t+m} == g or is terminal; m <= n_step stops early at the goal, a terminal or the episode's end.
         With one step (``batch`` without later states) this is the usual -1 + gamma Q'(s', pi(s'; g); g)."""
-        if batch.later_observations is None:
-            later, discounts = batch.next_observations[None], batch.discounts[None]
-            valid = torch.ones_like(discounts, dtype=torch.bool)
-        else:  # the sampler fills the three later_* fields together
-            assert batch.later_discounts is not None and batch.later_valid is not None
-            later, discounts, valid = batch.later_observations, batch.later_discounts, batch.later_valid
+        later, discounts, valid = batch.window(self.n_step)
         reached = (later == goals).all(-1) & valid  # (n, B)
         last = torch.cat([~valid[1:], torch.ones_like(valid[:1])])  # the next step is past the episode or n
         stop = (reached | (discounts == 0) | last).float().argmax(0)  # first stop: m - 1

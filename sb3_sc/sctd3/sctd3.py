@@ -19,6 +19,21 @@ from sb3_sc.sctd3.policies import SCTD3Policy
 SCHEDULES = ("joint", "sequential")
 
 
+def n_step_features(phi: torch.Tensor, later: torch.Tensor, discounts: torch.Tensor, valid: torch.Tensor,
+                    gamma: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The n-step part of a successor-feature target from the window of :meth:`TransitionBatch.window`:
+    sum_{k<m} gamma^k phi(s_{t+k+1}), the bootstrap state s_{t+m} and its weight gamma^m (0 past a
+    terminal), with m <= n stopping at the episode's end. For n = 1: phi(s'), s' and gamma * discount."""
+    m = len(phi)
+    alive = torch.cat([torch.ones_like(discounts[:1]), discounts[:-1]]).cumprod(0) * valid  # (m, B)
+    powers = gamma ** torch.arange(m, device=phi.device, dtype=phi.dtype)
+    summed = (powers[:, None, None] * alive.unsqueeze(-1) * phi).sum(0)
+    last = valid.sum(0) - 1  # valid is a prefix: the last state still in the episode
+    cols = torch.arange(phi.shape[1], device=phi.device)
+    boot = gamma ** (last + 1).to(phi.dtype) * alive[last, cols] * discounts[last, cols]
+    return summed, later[last, cols], boot
+
+
 class SCTD3(ConditionedTD3):
     """Successor Clusters (SCs) with a TD3 actor, or successor features (SFs) when ``clustering=None``.
 
@@ -37,6 +52,9 @@ class SCTD3(ConditionedTD3):
     :param goal_gamma: discount of the goal reacher (None: ``gamma``); its horizon bounds the distances it can measure
     :param goal_mix: goal reacher hindsight mix (s', future state, random state)
     :param goal_n_step: steps of the goal reacher's TD targets (1: the paper's; see :class:`~sb3_sc.goal.GoalReacher`)
+    :param usfa_n_step: steps of the USFA's TD targets (1: Eq. 7). With n > 1 the target sums the
+        discounted features of the next n dataset states before bootstrapping (actions after the
+        first are the dataset's, not the actor's: a bias, traded for n times faster propagation)
     :param kmeans_alpha: smoothing of the online K-Means (Table 1: 0.1)
     :param kmeans_reseed_after: K-Means clusters empty in this many consecutive batches are reseeded
         at a batch point (None: never, as the paper's listing)
@@ -66,6 +84,7 @@ class SCTD3(ConditionedTD3):
         goal_gamma: float | None = None,
         goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
         goal_n_step: int = 1,
+        usfa_n_step: int = 1,
         kmeans_alpha: float = 0.1,
         kmeans_reseed_after: int | None = 100,
         kcenters_interval: int = 1_000,
@@ -73,6 +92,8 @@ class SCTD3(ConditionedTD3):
         feature_steps: int | None = None,
         **kwargs: Any,
     ) -> None:
+        if usfa_n_step < 1:
+            raise ValueError(f"usfa_n_step must be >= 1, got {usfa_n_step}")
         if schedule not in SCHEDULES:
             raise ValueError(f"Unknown schedule {schedule!r}: expected one of {SCHEDULES}")
         init = kwargs.pop("_init_setup_model", True)
@@ -81,7 +102,7 @@ class SCTD3(ConditionedTD3):
         self.feature_learner, self.clustering = features, clustering
         self.schedule, self.phase_steps, self.mix_ratio = schedule, tuple(phase_steps), mix_ratio
         self.goal_gamma, self.goal_mix, self.kmeans_alpha = goal_gamma, tuple(goal_mix), kmeans_alpha
-        self.goal_n_step = goal_n_step
+        self.goal_n_step, self.usfa_n_step = goal_n_step, usfa_n_step
         self.kmeans_reseed_after = kmeans_reseed_after
         self.kcenters_interval, self.kcenters_points = kcenters_interval, kcenters_points
         self.feature_steps = feature_steps
@@ -115,7 +136,7 @@ class SCTD3(ConditionedTD3):
         return names, []
 
     def _n_step(self) -> int:
-        return self.goal_n_step if self.feature_learner == "minpath" else 1
+        return max(self.goal_n_step if self.feature_learner == "minpath" else 1, self.usfa_n_step)
 
     def _exploration_condition(self, n: int) -> np.ndarray:
         w = normalize_task(torch.randn(n, self._condition_dim()), center=self.clustering is not None)
@@ -161,19 +182,21 @@ class SCTD3(ConditionedTD3):
             clusterer.fit(self.policy.encoder(points).float())
 
     def _usfa_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
-        """TD update of psi (Eq. 7, reward features of s' as in ExORL's relabelling) and of the actor."""
+        """TD update of psi (Eq. 7, reward features of s' as in ExORL's relabelling; over ``usfa_n_step``
+        steps) and of the actor."""
         policy = self.policy
-        obs, next_obs, n = batch.observations, batch.next_observations, len(batch.observations)
+        obs, n = batch.observations, len(batch.observations)
         with torch.no_grad():
-            phi_next = policy.reward_features(next_obs)
+            later, discounts, valid = batch.window(self.usfa_n_step)
+            phi = policy.reward_features(later.flatten(0, 1)).unflatten(0, later.shape[:2])  # (m, B, d)
             perm = torch.randperm(n, device=obs.device)
-            w = sample_tasks(n, phi_next[perm], self.mix_ratio, center=policy.clustered)
-            next_sw = torch.cat([next_obs, w], -1)
+            w = sample_tasks(n, phi[0][perm], self.mix_ratio, center=policy.clustered)
+            target, boot_obs, boot = n_step_features(phi, later, discounts, valid, self.gamma)
+            next_sw = torch.cat([boot_obs, w], -1)
             next_actions = smoothed_action(self.actor(next_sw), self.target_policy_noise, self.target_noise_clip)
             psi_next = policy.successor(self.critic_target, next_sw, next_actions)
             pick = (psi_next * w).sum(-1).argmin(0)  # per sample, the twin with the lower Q (BASELINES pitfall 3)
-            psi_bar = psi_next[pick, torch.arange(n, device=obs.device)]
-            target = phi_next + self.gamma * batch.discounts.unsqueeze(-1) * psi_bar
+            target = target + boot.unsqueeze(-1) * psi_next[pick, torch.arange(n, device=obs.device)]
         sw = torch.cat([obs, w], -1)
         psi = policy.successor(self.critic, sw, batch.actions)
         psi_loss = (psi - target).pow(2).mean((1, 2)).sum()
