@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -34,6 +35,39 @@ REACH = list(point_mass_maze.REACH_TARGETS)
 def true_goals(tasks: list[str]) -> dict[str, np.ndarray]:
     """The goal state (x, y, 0, 0) of each maze task, handed to the goal-conditioned reference."""
     return {t: np.array([*point_mass_maze.task_target(t), 0.0, 0.0], np.float32) for t in tasks}
+
+
+def goal_diagnostics(sc: SCTD3, results: dict, data_observations: np.ndarray) -> dict[str, Any]:
+    """Why SC misses goals. Per goal: does the inferred task point at the goal's cluster (its largest
+    entry), how large is that cluster (90th-percentile distance of its dataset states to the goal,
+    against the 0.03 success bound), and do the episodes enter it. Failed episodes that entered the
+    goal's cluster fault the cluster's size; those that never did fault the USFA and actor."""
+    members = sc.cluster(data_observations)
+    per_goal, failed_entered, failed = {}, 0, 0
+    for task, goal in true_goals(GOALS).items():
+        r = results[task]
+        cluster = int(sc.cluster(goal[None])[0])
+        own = np.linalg.norm(data_observations[members == cluster, :2] - goal[:2], axis=1)
+        entered = [bool((sc.cluster(o) == cluster).any()) for o in r["observations"]]
+        failed += sum(not hit for hit in r["reached"])
+        failed_entered += sum(e and not hit for e, hit in zip(entered, r["reached"]))
+        closest = [np.linalg.norm(o[:, :2] - goal[:2], axis=1).min() for o in r["observations"]]
+        per_goal[task] = {"task_points_at_goal_cluster": int(np.argmax(r["condition"])) == cluster,
+                          "goal_cluster_radius": float(np.quantile(own, 0.9)) if len(own) else None,
+                          "entered_goal_cluster": float(np.mean(entered)), "success": r["success"],
+                          "min_distance": float(np.mean(closest))}
+    goals = per_goal.values()
+    radii = [g["goal_cluster_radius"] for g in goals if g["goal_cluster_radius"] is not None]
+    return {"tasks_pointing_at_goal_cluster": float(np.mean([g["task_points_at_goal_cluster"] for g in goals])),
+            "median_goal_cluster_radius": float(np.median(radii)),
+            "failed_episodes_that_entered_goal_cluster": failed_entered / failed if failed else None,
+            "per_goal": per_goal}
+
+
+def public(results: dict) -> dict:
+    """Results without the per-episode arrays (kept only for the diagnostics)."""
+    drop = ("observations", "condition", "reached")
+    return {task: {k: v for k, v in r.items() if k not in drop} for task, r in results.items()}
 
 
 def summary(results: dict) -> dict[str, float]:
@@ -71,7 +105,9 @@ def main() -> None:
             sc = SCTD3.load(sc_path, dataset=data)
         else:
             sc = experiment.train(ENV, data, sc_path.parent, steps=steps, seed=seed, **overrides)
-        sc_results = evaluate_zero_shot(sc, ENV, GOALS + REACH, n_episodes=args.episodes, seed=seed)
+        sc_results = evaluate_zero_shot(sc, ENV, GOALS + REACH, n_episodes=args.episodes, seed=seed,
+                                        keep_observations=True)
+        diagnostics = goal_diagnostics(sc, sc_results, data.observations[::10])
         if args.reuse and goal_path.exists():
             goal = GoalTD3.load(goal_path, dataset=data)
         else:
@@ -83,8 +119,8 @@ def main() -> None:
             goal.save(goal_path)
         goal_results = evaluate_zero_shot(goal, ENV, GOALS + REACH, n_episodes=args.episodes, seed=seed,
                                           conditions=true_goals(GOALS + REACH))
-        rows[seed] = {"sc": summary(sc_results), "goal": summary(goal_results),
-                      "sc_tasks": sc_results, "goal_tasks": goal_results}
+        rows[seed] = {"sc": summary(sc_results), "goal": summary(goal_results), "sc_diagnostics": diagnostics,
+                      "sc_tasks": public(sc_results), "goal_tasks": goal_results}
         write_json(seed_file, rows[seed])
         print(seed, rows[seed]["sc"], rows[seed]["goal"])
     sc_success = np.mean([r["sc"]["goal_success"] for r in rows.values()])
@@ -105,13 +141,19 @@ def main() -> None:
     lines = ["# Zero-shot maze (SC/point_mass_maze-v0, cpu preset)", "",
              f"`{result['command']}`: {steps} SCTD3 and {goal_steps} GoalTD3 gradient steps, {args.episodes} episodes "
              "per task from the URLB start.",
-             "", "| seed | SC goal success | GoalTD3 (true goal) success | SC reach return | GoalTD3 reach return |",
-             "|---|---:|---:|---:|---:|"]
+             "", "| seed | SC goal success | GoalTD3 (true goal) success | SC reach return | GoalTD3 reach return | "
+             "SC task points at the goal's cluster | goal cluster radius (median) | failed SC episodes that entered "
+             "the goal's cluster |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for seed, r in rows.items():
+        d = r.get("sc_diagnostics")
+        why = "| | | " if d is None else (
+            f"| {100 * d['tasks_pointing_at_goal_cluster']:.0f}% | {d['median_goal_cluster_radius']:.3f} | "
+            f"{100 * (d['failed_episodes_that_entered_goal_cluster'] or 0):.0f}% ")
         lines.append(f"| {seed} | {100 * r['sc']['goal_success']:.0f}% | {100 * r['goal']['goal_success']:.0f}% | "
-                     f"{r['sc']['reach_return']:.1f} | {r['goal']['reach_return']:.1f} |")
+                     f"{r['sc']['reach_return']:.1f} | {r['goal']['reach_return']:.1f} " + why + "|")
     lines += ["", f"Mean goal success: SC {100 * sc_success:.0f}%, GoalTD3 {100 * goal_success:.0f}% "
-              f"(target: SC >= 80% of GoalTD3)."]
+              f"(target: SC >= 80% of GoalTD3). The success bound of a goal is 0.03; a failed episode that "
+              "never entered the goal's cluster was not carried there by the USFA and actor."]
     write_text(args.results.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -36,10 +36,14 @@ def evaluate_zero_shot(
     seed: int = 0,
     progress_bar: bool = False,
     conditions: dict[str, np.ndarray] | None = None,
+    keep_observations: bool = False,
 ) -> dict[str, dict[str, Any]]:
     """For each task: relabel reward samples from the model's dataset, infer w, run episodes.
 
     :param conditions: task -> task vector (or goal, for GoalTD3) to use instead of inferring one
+    :param keep_observations: also return each task's task vector (``"condition"``), the
+        observations of its episodes (``"observations"``: one (T, obs_dim) array per episode) and
+        whether each episode reached the goal (``"reached"``)
 
     All (task, episode) pairs run in lockstep, one batched ``predict`` per step. Episodes start
     from the env's standard reset (for the maze: the URLB start in the top-left room).
@@ -60,6 +64,7 @@ def evaluate_zero_shot(
     owner = np.array(owners)
     obs = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(envs)])
     cond = np.stack([vectors[t] for t in owners])
+    visited: list[list[np.ndarray]] = [[] for _ in envs]
     returns = np.zeros(len(envs))
     reached = np.zeros(len(envs), dtype=bool)
     done = np.zeros(len(envs), dtype=bool)
@@ -69,6 +74,8 @@ def evaluate_zero_shot(
             actions, _ = model.predict(np.concatenate([obs[active], cond[active]], -1), deterministic=True)
             for j, i in enumerate(active):
                 obs[i], reward, terminated, truncated, info = envs[i].step(actions[j])
+                if keep_observations:
+                    visited[i].append(obs[i].copy())
                 returns[i] += reward
                 success = success_fns[owner[i]]
                 if success is not None:
@@ -77,14 +84,15 @@ def evaluate_zero_shot(
             bar.update(1)
     for env in envs:
         env.close()
-    return {
-        task: {
-            "return": float(returns[owner == t].mean()),
-            "returns": returns[owner == t].tolist(),
-            "success": None if success_fns[t] is None else float(reached[owner == t].mean()),
-        }
-        for t, task in enumerate(tasks)
-    }
+    results: dict[str, dict[str, Any]] = {}
+    for t, task in enumerate(tasks):
+        results[task] = {"return": float(returns[owner == t].mean()), "returns": returns[owner == t].tolist(),
+                         "success": None if success_fns[t] is None else float(reached[owner == t].mean())}
+        if keep_observations:
+            results[task]["condition"] = vectors[t]
+            results[task]["reached"] = reached[owner == t].tolist()
+            results[task]["observations"] = [np.stack(visited[i]) for i in np.flatnonzero(owner == t)]
+    return results
 
 
 class ZeroShotEvalCallback(EvalCallback):
