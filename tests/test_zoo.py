@@ -3,7 +3,7 @@
 import pytest
 
 import sc_envs
-from sb3_sc.zoo import load_preset
+from sb3_sc.zoo import load_preset, parse_hyperparams
 
 
 @pytest.mark.parametrize("env_id", [spec.env_id for spec in sc_envs.DOMAINS.values()])
@@ -26,3 +26,11 @@ def test_unknown_preset_raises():
         load_preset("SC/walker-v0", "gpu")
     with pytest.raises(KeyError, match="no entry for 'SC/hopper-v0'"):
         load_preset("SC/hopper-v0")
+
+
+def test_hyperparams_parse_as_yaml():
+    parsed = parse_hyperparams(["goal_n_step:5", "learning_rate: 1.0e-4", "phase_steps:[25000, 5000, 1000]",
+                                "clustering:null"])
+    assert parsed == {"goal_n_step": 5, "learning_rate": 1e-4, "phase_steps": [25000, 5000, 1000], "clustering": None}
+    with pytest.raises(ValueError, match="expected key:value"):
+        parse_hyperparams(["goal_n_step=5"])
