@@ -38,29 +38,30 @@ def true_goals(tasks: list[str]) -> dict[str, np.ndarray]:
 
 
 def goal_diagnostics(sc: SCTD3, results: dict, data_observations: np.ndarray) -> dict[str, Any]:
-    """Why SC misses goals. Per goal: does the inferred task point at the goal's cluster (its largest
-    entry), how large is that cluster (90th-percentile distance of its dataset states to the goal,
-    against the 0.03 success bound), and do the episodes enter it. Failed episodes that entered the
-    goal's cluster fault the cluster's size; those that never did fault the USFA and actor."""
+    """Why SC misses goals. Per goal: does the inferred task point at the goal's cluster (the cluster
+    of the goal at rest is its largest entry), how large is the task's target cluster (90th-percentile
+    distance of its dataset states to the goal, against the 0.03 success bound), and do the episodes
+    enter that cluster. Failed episodes that entered it fault the cluster's size; those that never did
+    fault the USFA and actor."""
     members = sc.cluster(data_observations)
     per_goal, failed_entered, failed = {}, 0, 0
     for task, goal in true_goals(GOALS).items():
         r = results[task]
-        cluster = int(sc.cluster(goal[None])[0])
-        own = np.linalg.norm(data_observations[members == cluster, :2] - goal[:2], axis=1)
-        entered = [bool((sc.cluster(o) == cluster).any()) for o in r["observations"]]
+        target = int(np.argmax(r["condition"]))
+        own = np.linalg.norm(data_observations[members == target, :2] - goal[:2], axis=1)
+        entered = [bool((sc.cluster(o) == target).any()) for o in r["observations"]]
         failed += sum(not hit for hit in r["reached"])
         failed_entered += sum(e and not hit for e, hit in zip(entered, r["reached"]))
         closest = [np.linalg.norm(o[:, :2] - goal[:2], axis=1).min() for o in r["observations"]]
-        per_goal[task] = {"task_points_at_goal_cluster": int(np.argmax(r["condition"])) == cluster,
-                          "goal_cluster_radius": float(np.quantile(own, 0.9)) if len(own) else None,
-                          "entered_goal_cluster": float(np.mean(entered)), "success": r["success"],
+        per_goal[task] = {"task_points_at_goal_cluster": target == int(sc.cluster(goal[None])[0]),
+                          "target_cluster_radius": float(np.quantile(own, 0.9)) if len(own) else None,
+                          "entered_target_cluster": float(np.mean(entered)), "success": r["success"],
                           "min_distance": float(np.mean(closest))}
     goals = per_goal.values()
-    radii = [g["goal_cluster_radius"] for g in goals if g["goal_cluster_radius"] is not None]
+    radii = [g["target_cluster_radius"] for g in goals if g["target_cluster_radius"] is not None]
     return {"tasks_pointing_at_goal_cluster": float(np.mean([g["task_points_at_goal_cluster"] for g in goals])),
-            "median_goal_cluster_radius": float(np.median(radii)),
-            "failed_episodes_that_entered_goal_cluster": failed_entered / failed if failed else None,
+            "median_target_cluster_radius": float(np.median(radii)),
+            "failed_episodes_that_entered_target_cluster": failed_entered / failed if failed else None,
             "per_goal": per_goal}
 
 
@@ -142,18 +143,19 @@ def main() -> None:
              f"`{result['command']}`: {steps} SCTD3 and {goal_steps} GoalTD3 gradient steps, {args.episodes} episodes "
              "per task from the URLB start.",
              "", "| seed | SC goal success | GoalTD3 (true goal) success | SC reach return | GoalTD3 reach return | "
-             "SC task points at the goal's cluster | goal cluster radius (median) | failed SC episodes that entered "
-             "the goal's cluster |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+             "SC task points at the goal's cluster | target cluster radius (median) | failed SC episodes that entered "
+             "the target cluster |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for seed, r in rows.items():
         d = r.get("sc_diagnostics")
         why = "| | | " if d is None else (
-            f"| {100 * d['tasks_pointing_at_goal_cluster']:.0f}% | {d['median_goal_cluster_radius']:.3f} | "
-            f"{100 * (d['failed_episodes_that_entered_goal_cluster'] or 0):.0f}% ")
+            f"| {100 * d['tasks_pointing_at_goal_cluster']:.0f}% | {d['median_target_cluster_radius']:.3f} | "
+            f"{100 * (d['failed_episodes_that_entered_target_cluster'] or 0):.0f}% ")
         lines.append(f"| {seed} | {100 * r['sc']['goal_success']:.0f}% | {100 * r['goal']['goal_success']:.0f}% | "
                      f"{r['sc']['reach_return']:.1f} | {r['goal']['reach_return']:.1f} " + why + "|")
     lines += ["", f"Mean goal success: SC {100 * sc_success:.0f}%, GoalTD3 {100 * goal_success:.0f}% "
-              f"(target: SC >= 80% of GoalTD3). The success bound of a goal is 0.03; a failed episode that "
-              "never entered the goal's cluster was not carried there by the USFA and actor."]
+              f"(target: SC >= 80% of GoalTD3). The success bound of a goal is 0.03; the target cluster is the "
+              "task's largest entry, and a failed episode that never entered it was not carried there by the USFA "
+              "and actor."]
     write_text(args.results.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))
 
