@@ -25,7 +25,6 @@ SC/point_mass_maze-v0:
     batch_size: 256
     goal_mix: [0.2, 0.5, 0.3]
     learning_rate: 3.0e-4
-    usfa_n_step: 5  # 5x faster propagation of psi across rooms in a 30k-step budget (README: results)
     policy_kwargs: {hidden_dim: 256, feature_dim: 128, encoder_hidden_dim: 256}
 
 SC/walker-v0:
