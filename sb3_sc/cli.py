@@ -64,8 +64,8 @@ def _demo(args: argparse.Namespace) -> None:
     """Collect the maze dataset, train SCTD3 (cpu preset), evaluate zero-shot on all 24 maze tasks."""
     out = Path(args.out)
     train = argparse.Namespace(env="SC/point_mass_maze-v0", preset="cpu", dataset=out / "dataset", out=out,
-                               steps=args.train_steps, seed=args.seed, device="auto", evaluate=True,
-                               episodes=args.episodes)
+                               steps=args.train_steps, seed=args.seed, device="auto", hyperparams=None,
+                               evaluate=True, episodes=args.episodes)
     model = _train(train)
     _info(OfflineDataset.load(out / "dataset"), out / "coverage.png")
     from sb3_sc.viz import plot_maze_model

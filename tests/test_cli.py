@@ -1,4 +1,4 @@
-"""The sb3-sc command: collect, dataset info, and the demo's data stage."""
+"""The sb3-sc command: collect, dataset info, train, evaluate and the demo."""
 
 import json
 
@@ -50,3 +50,13 @@ def test_train_and_evaluate_commands(maze_dataset, tmp_path, capsys):
     assert main(["evaluate", "--model", str(run / "model.zip"), "--env", "SC/point_mass_maze-v0",
                  "--tasks", "goal_03", "--episodes", "1", "--out", str(tmp_path / "eval")]) == 0
     assert "| goal_03 |" in (tmp_path / "eval" / "report.md").read_text()
+
+
+def test_demo_end_to_end(maze_dataset, tmp_path):
+    """The demo's every stage on a tiny budget (its dataset collected beforehand, as a rerun finds it)."""
+    out = tmp_path / "demo"
+    maze_dataset.save(out / "dataset")
+    assert main(["demo", "--out", str(out), "--train-steps", "10", "--episodes", "1", "--seed", "0"]) == 0
+    for name in ("model.zip", "report.md", "report.json", "training_curves.png", "coverage.png", "maze_model.png"):
+        assert (out / name).exists(), name
+    assert len(json.loads((out / "report.json").read_text())["tasks"]) == 24
