@@ -37,7 +37,7 @@ def true_goals(tasks: list[str]) -> dict[str, np.ndarray]:
     return {t: np.array([*point_mass_maze.task_target(t), 0.0, 0.0], np.float32) for t in tasks}
 
 
-def goal_diagnostics(sc: SCTD3, results: dict, data_observations: np.ndarray) -> dict[str, Any]:
+def goal_diagnostics(sc: SCTD3, results: dict[str, dict[str, Any]], data_observations: np.ndarray) -> dict[str, Any]:
     """Why SC misses goals. Per goal: does the inferred task point at the goal's cluster (the cluster
     of the goal at rest is its largest entry), how large is the task's target cluster (90th-percentile
     distance of its dataset states to the goal, against the 0.03 success bound), and do the episodes
@@ -65,13 +65,13 @@ def goal_diagnostics(sc: SCTD3, results: dict, data_observations: np.ndarray) ->
             "per_goal": per_goal}
 
 
-def public(results: dict) -> dict:
+def public(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Results without the per-episode arrays (kept only for the diagnostics)."""
     drop = ("observations", "condition", "reached")
     return {task: {k: v for k, v in r.items() if k not in drop} for task, r in results.items()}
 
 
-def summary(results: dict) -> dict[str, float]:
+def summary(results: dict[str, dict[str, Any]]) -> dict[str, float]:
     return {"goal_success": float(np.mean([results[g]["success"] for g in GOALS])),
             "reach_return": float(np.mean([results[t]["return"] for t in REACH]))}
 
@@ -94,11 +94,15 @@ def main() -> None:
     preset = {**load_preset(ENV, "cpu"), **overrides}
     steps = args.steps or preset["n_timesteps"]
     goal_steps = args.goal_steps or steps
+    settings = {"steps": steps, "goal_steps": goal_steps, "hyperparams": overrides}
     rows = {}
     for seed in args.seeds:
         seed_file = args.runs / f"seed{seed}.json"
         if args.reuse and seed_file.exists():
             rows[seed] = json.loads(seed_file.read_text())
+            made_with = rows[seed].get("settings", settings)  # files from before settings were recorded
+            if made_with != settings:
+                raise SystemExit(f"{seed_file}: made with {made_with}, not {settings}; use another --runs folder")
             continue
         data = experiment.dataset_for(ENV, preset, Path("data") / f"maze_cpu_seed{seed}", seed)
         sc_path, goal_path = args.runs / f"sc_seed{seed}" / "model.zip", args.runs / f"goal_seed{seed}.zip"
@@ -120,7 +124,8 @@ def main() -> None:
             goal.save(goal_path)
         goal_results = evaluate_zero_shot(goal, ENV, GOALS + REACH, n_episodes=args.episodes, seed=seed,
                                           conditions=true_goals(GOALS + REACH))
-        rows[seed] = {"sc": summary(sc_results), "goal": summary(goal_results), "sc_diagnostics": diagnostics,
+        rows[seed] = {"settings": settings, "sc": summary(sc_results), "goal": summary(goal_results),
+                      "sc_diagnostics": diagnostics,
                       "sc_tasks": public(sc_results), "goal_tasks": goal_results}
         write_json(seed_file, rows[seed])
         print(seed, rows[seed]["sc"], rows[seed]["goal"])
@@ -139,7 +144,8 @@ def main() -> None:
               "ratio": float(sc_success / goal_success) if goal_success > 0 else None,
               "domain": sc_envs.domain_of(ENV)}
     write_json(args.results.with_suffix(".json"), result)
-    lines = ["# Zero-shot maze (SC/point_mass_maze-v0, cpu preset)", "",
+    preset_name = "cpu preset" + (" with overrides" if overrides else "")
+    lines = [f"# Zero-shot maze (SC/point_mass_maze-v0, {preset_name})", "",
              f"`{result['command']}`: {steps} SCTD3 and {goal_steps} GoalTD3 gradient steps, {args.episodes} episodes "
              "per task from the URLB start.",
              "", "| seed | SC goal success | GoalTD3 (true goal) success | SC reach return | GoalTD3 reach return | "

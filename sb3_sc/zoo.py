@@ -39,5 +39,16 @@ def parse_hyperparams(items: list[str] | None) -> dict[str, Any]:
         key, sep, value = item.partition(":")
         if not sep or not key.strip():
             raise ValueError(f"hyperparameter {item!r}: expected key:value, e.g. learning_rate:1e-4")
-        parsed[key.strip()] = yaml.safe_load(value)
+        parsed[key.strip()] = _number_or_yaml(value)
     return parsed
+
+
+def _number_or_yaml(text: str) -> Any:
+    """``text`` as a YAML value, but ``1e-4`` as a float (YAML 1.1 reads it as a string)."""
+    value = yaml.safe_load(text)
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value

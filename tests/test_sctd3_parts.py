@@ -175,7 +175,8 @@ def test_n_step_td_target():
     expected = [ret(3), ret(4) + gamma**4 * bootstrap(later[3, 1], goals[1]), ret(2),
                 ret(2) + gamma**2 * bootstrap(later[1, 3], goals[3])]
     np.testing.assert_allclose(target.numpy(), expected, rtol=1e-5)
-    one_step = reacher.td_target(batch._replace(later_observations=None), goals)  # -1 + gamma Q'(s')
+    reacher.n_step = 1  # the batch still carries 4 later states: only s' may be used
+    one_step = reacher.td_target(batch, goals)  # -1 + gamma Q'(s')
     np.testing.assert_allclose(one_step.numpy(), [-1 + gamma * bootstrap(later[0, b], goals[b]) for b in range(4)],
                                rtol=1e-5)
 
@@ -200,12 +201,20 @@ def test_n_step_successor_features():
     torch.testing.assert_close(one[2], gamma * discounts[0])
 
 
+def test_window_needs_the_later_states():
+    obs = torch.zeros(2, 1)
+    batch = TransitionBatch(obs, obs, obs, torch.ones(2), obs)
+    assert batch.window(1)[0].shape == (1, 2, 1)
+    with pytest.raises(ValueError, match="3-step target needs a batch with later states"):
+        batch.window(3)
+
+
 def test_usfa_n_step_learns(maze_dataset):
     model = SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, usfa_n_step=3, n_clusters=8,
                   batch_size=32, seed=0, policy_kwargs=TINY)
     assert model.sampler.n_step == 3
     model.learn(20)
-    assert np.isfinite(model.logger.name_to_value["train/psi_loss"])
+    assert np.isfinite(float(model._last_logs["psi_loss"]))
     with pytest.raises(ValueError, match="usfa_n_step"):
         SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, usfa_n_step=0)
 

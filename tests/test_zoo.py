@@ -29,8 +29,9 @@ def test_unknown_preset_raises():
 
 
 def test_hyperparams_parse_as_yaml():
-    parsed = parse_hyperparams(["goal_n_step:5", "learning_rate: 1.0e-4", "phase_steps:[25000, 5000, 1000]",
-                                "clustering:null"])
-    assert parsed == {"goal_n_step": 5, "learning_rate": 1e-4, "phase_steps": [25000, 5000, 1000], "clustering": None}
+    parsed = parse_hyperparams(["goal_n_step:5", "learning_rate: 1e-4", "tau:1.0e-2", "phase_steps:[25000, 5000, 1000]",
+                                "clustering:null", "features:laplacian"])
+    assert parsed == {"goal_n_step": 5, "learning_rate": 1e-4, "tau": 0.01, "phase_steps": [25000, 5000, 1000],
+                      "clustering": None, "features": "laplacian"}
     with pytest.raises(ValueError, match="expected key:value"):
         parse_hyperparams(["goal_n_step=5"])

@@ -28,10 +28,14 @@ class TransitionBatch(NamedTuple):
 
     def window(self, n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(states s_{t+1..t+n}, their discounts, whether each is still in the episode), each (n, B, ...):
-        the first ``n`` later states, or s' alone for ``n == 1`` or a batch without later states."""
-        if n == 1 or self.later_observations is None:
-            return self.next_observations[None], self.discounts[None], torch.ones_like(self.discounts[None],
-                                                                                       dtype=torch.bool)
+        the first ``n`` later states, or s' alone for ``n == 1``.
+
+        :raises ValueError: for ``n`` > 1 when the batch carries fewer than ``n`` later states"""
+        if n == 1:
+            discounts = self.discounts[None]
+            return self.next_observations[None], discounts, torch.ones_like(discounts, dtype=torch.bool)
+        if self.later_observations is None:
+            raise ValueError(f"a {n}-step target needs a batch with later states (a sampler with n_step >= {n})")
         assert self.later_discounts is not None and self.later_valid is not None  # filled together
         if n > len(self.later_observations):
             raise ValueError(f"a {n}-step target needs {n} later states; the batch has {len(self.later_observations)}")

@@ -24,9 +24,9 @@ def n_step_features(phi: torch.Tensor, later: torch.Tensor, discounts: torch.Ten
     """The n-step part of a successor-feature target from the window of :meth:`TransitionBatch.window`:
     sum_{k<m} gamma^k phi(s_{t+k+1}), the bootstrap state s_{t+m} and its weight gamma^m (0 past a
     terminal), with m <= n stopping at the episode's end. For n = 1: phi(s'), s' and gamma * discount."""
-    m = len(phi)
+    window = len(phi)
     alive = torch.cat([torch.ones_like(discounts[:1]), discounts[:-1]]).cumprod(0) * valid  # (m, B)
-    powers = gamma ** torch.arange(m, device=phi.device, dtype=phi.dtype)
+    powers = gamma ** torch.arange(window, device=phi.device, dtype=phi.dtype)
     summed = (powers[:, None, None] * alive.unsqueeze(-1) * phi).sum(0)
     last = valid.sum(0) - 1  # valid is a prefix: the last state still in the episode
     cols = torch.arange(phi.shape[1], device=phi.device)
@@ -191,12 +191,12 @@ class SCTD3(ConditionedTD3):
             phi = policy.reward_features(later.flatten(0, 1)).unflatten(0, later.shape[:2])  # (m, B, d)
             perm = torch.randperm(n, device=obs.device)
             w = sample_tasks(n, phi[0][perm], self.mix_ratio, center=policy.clustered)
-            target, boot_obs, boot = n_step_features(phi, later, discounts, valid, self.gamma)
+            summed, boot_obs, boot = n_step_features(phi, later, discounts, valid, self.gamma)
             next_sw = torch.cat([boot_obs, w], -1)
             next_actions = smoothed_action(self.actor(next_sw), self.target_policy_noise, self.target_noise_clip)
             psi_next = policy.successor(self.critic_target, next_sw, next_actions)
             pick = (psi_next * w).sum(-1).argmin(0)  # per sample, the twin with the lower Q (BASELINES pitfall 3)
-            target = target + boot.unsqueeze(-1) * psi_next[pick, torch.arange(n, device=obs.device)]
+            target = summed + boot.unsqueeze(-1) * psi_next[pick, torch.arange(n, device=obs.device)]
         sw = torch.cat([obs, w], -1)
         psi = policy.successor(self.critic, sw, batch.actions)
         psi_loss = (psi - target).pow(2).mean((1, 2)).sum()
