@@ -8,10 +8,10 @@ import torch
 from sb3_sc import SCTD3, GoalTD3, OfflineDataset
 from sb3_sc.common.networks import ConditionedCritic, EnsembleLinear
 from sb3_sc.common.sampler import TransitionBatch, TransitionSampler
+from sb3_sc.common.targets import n_step_return
 from sb3_sc.common.tasks import normalize_task, sample_tasks
 from sb3_sc.features import KCenters, OnlineKMeans
 from sb3_sc.goal import GoalReacher
-from sb3_sc.sctd3.sctd3 import n_step_features
 
 TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
 
@@ -190,13 +190,13 @@ def test_n_step_successor_features():
     discounts[1, 1] = 0.0  # sample 1: s_{t+2} is terminal
     valid = torch.ones(3, 3, dtype=torch.bool)
     valid[1:, 2] = False  # sample 2: the episode ends at s'
-    summed, boot_obs, boot = n_step_features(phi, later, discounts, valid, gamma)
+    summed, boot_obs, boot = n_step_return(phi, later, discounts, valid, gamma)
     expected = torch.stack([phi[0, 0] + gamma * phi[1, 0] + gamma**2 * phi[2, 0],
                             phi[0, 1] + gamma * phi[1, 1], phi[0, 2]])
     torch.testing.assert_close(summed, expected)
     torch.testing.assert_close(boot, torch.tensor([gamma**3, 0.0, gamma]))
     torch.testing.assert_close(boot_obs[[0, 2]], torch.stack([later[2, 0], later[0, 2]]))
-    one = n_step_features(phi[:1], later[:1], discounts[:1], valid[:1], gamma)  # Eq. (7): phi(s'), s', gamma d
+    one = n_step_return(phi[:1], later[:1], discounts[:1], valid[:1], gamma)  # Eq. (7): phi(s'), s', gamma d
     torch.testing.assert_close(one[0], phi[0])
     torch.testing.assert_close(one[2], gamma * discounts[0])
 

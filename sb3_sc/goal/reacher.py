@@ -11,6 +11,7 @@ from torch import nn
 
 from sb3_sc.common.networks import ConditionedActor, ConditionedCritic, adam, frozen, smoothed_action, soft_update
 from sb3_sc.common.sampler import TransitionBatch
+from sb3_sc.common.targets import n_step_return
 
 
 class GoalReacher(nn.Module):
@@ -65,19 +66,16 @@ class GoalReacher(nn.Module):
     def td_target(self, batch: TransitionBatch, goals: torch.Tensor) -> torch.Tensor:
         """-(1 - gamma^m)/(1 - gamma) + gamma^m Q'(s_{t+m}, pi(s_{t+m}; g); g), the bootstrap dropped
         where s_{t+m} == g or is terminal; m <= n_step stops early at the goal, a terminal or the episode's end.
-        With one step (``batch`` without later states) this is the usual -1 + gamma Q'(s', pi(s'; g); g)."""
+        With ``n_step`` 1 this is the usual -1 + gamma Q'(s', pi(s'; g); g)."""
         later, discounts, valid = batch.window(self.n_step)
-        reached = (later == goals).all(-1) & valid  # (n, B)
-        last = torch.cat([~valid[1:], torch.ones_like(valid[:1])])  # the next step is past the episode or n
-        stop = (reached | (discounts == 0) | last).float().argmax(0)  # first stop: m - 1
-        cols = torch.arange(len(goals), device=goals.device)
-        boot_obs = later[stop, cols]
-        boot = (~reached[stop, cols]).float() * discounts[stop, cols]
-        decay = self.gamma ** (stop + 1).float()
+        reached = (later == goals).all(-1) & valid  # (n, B): arriving at the goal ends it like a terminal
+        rewards = torch.full_like(discounts, -1.0).unsqueeze(-1)
+        summed, boot_obs, boot = n_step_return(rewards, later, discounts * (~reached).to(discounts.dtype), valid,
+                                               self.gamma)
         next_actions = smoothed_action(self.actor(torch.cat([boot_obs, goals], -1)), self.policy_noise,
                                        self.noise_clip)
         next_q = self.q_values(self.critic_target, boot_obs, goals, next_actions).min(0).values
-        return -(1.0 - decay) / (1.0 - self.gamma) + decay * boot * next_q
+        return summed.squeeze(-1) + boot * next_q
 
     def train_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
         """One critic step, one actor step, one target update; returns the losses (as detached scalar tensors)."""

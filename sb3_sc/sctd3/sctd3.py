@@ -12,26 +12,12 @@ from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.networks import ConditionedCritic, frozen, smoothed_action, soft_update
 from sb3_sc.common.sampler import TransitionBatch
+from sb3_sc.common.targets import n_step_return
 from sb3_sc.common.tasks import normalize_task, sample_tasks
 from sb3_sc.features.clustering import KCenters, OnlineKMeans
 from sb3_sc.sctd3.policies import SCTD3Policy
 
 SCHEDULES = ("joint", "sequential")
-
-
-def n_step_features(phi: torch.Tensor, later: torch.Tensor, discounts: torch.Tensor, valid: torch.Tensor,
-                    gamma: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """The n-step part of a successor-feature target from the window of :meth:`TransitionBatch.window`:
-    sum_{k<m} gamma^k phi(s_{t+k+1}), the bootstrap state s_{t+m} and its weight gamma^m (0 past a
-    terminal), with m <= n stopping at the episode's end. For n = 1: phi(s'), s' and gamma * discount."""
-    window = len(phi)
-    alive = torch.cat([torch.ones_like(discounts[:1]), discounts[:-1]]).cumprod(0) * valid  # (m, B)
-    powers = gamma ** torch.arange(window, device=phi.device, dtype=phi.dtype)
-    summed = (powers[:, None, None] * alive.unsqueeze(-1) * phi).sum(0)
-    last = valid.sum(0) - 1  # valid is a prefix: the last state still in the episode
-    cols = torch.arange(phi.shape[1], device=phi.device)
-    boot = gamma ** (last + 1).to(phi.dtype) * alive[last, cols] * discounts[last, cols]
-    return summed, later[last, cols], boot
 
 
 class SCTD3(ConditionedTD3):
@@ -191,7 +177,7 @@ class SCTD3(ConditionedTD3):
             phi = policy.reward_features(later.flatten(0, 1)).unflatten(0, later.shape[:2])  # (m, B, d)
             perm = torch.randperm(n, device=obs.device)
             w = sample_tasks(n, phi[0][perm], self.mix_ratio, center=policy.clustered)
-            summed, boot_obs, boot = n_step_features(phi, later, discounts, valid, self.gamma)
+            summed, boot_obs, boot = n_step_return(phi, later, discounts, valid, self.gamma)
             next_sw = torch.cat([boot_obs, w], -1)
             next_actions = smoothed_action(self.actor(next_sw), self.target_policy_noise, self.target_noise_clip)
             psi_next = policy.successor(self.critic_target, next_sw, next_actions)
