@@ -28,7 +28,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from sb3_sc import SCTD3, GoalTD3, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.zoo import load_preset
+from sb3_sc.zoo import goal_td3_kwargs, load_preset
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference_step import ReferenceSCTD3
@@ -72,10 +72,7 @@ def preset(size: str) -> dict[str, Any]:
 
 
 def library(cls: type, size: str, data: OfflineDataset, seed: int, precision: str = "fp32") -> Any:
-    args = preset(size)
-    if cls is GoalTD3:
-        args = {k: v for k, v in args.items() if k in ("batch_size", "learning_rate", "gamma", "tau", "goal_mix")}
-        args["policy_kwargs"] = {k: preset(size)["policy_kwargs"][k] for k in ("hidden_dim", "feature_dim")}
+    args = goal_td3_kwargs(preset(size)) if cls is GoalTD3 else preset(size)
     model = cls("MlpPolicy", gym.make(ENV), dataset=data, seed=seed, precision=precision, **args)
     model.learn(3)  # warm-up: K-Means initialisation, allocator
     return model

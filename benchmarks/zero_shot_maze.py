@@ -23,7 +23,7 @@ import sc_envs
 from sb3_sc import SCTD3, GoalTD3, experiment
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.zero_shot import evaluate_zero_shot
-from sb3_sc.zoo import load_preset, parse_hyperparams
+from sb3_sc.zoo import goal_td3_kwargs, load_preset, parse_hyperparams
 from sc_envs import point_mass_maze
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
@@ -116,10 +116,7 @@ def main() -> None:
         if args.reuse and goal_path.exists():
             goal = GoalTD3.load(goal_path, dataset=data)
         else:
-            goal = GoalTD3("MlpPolicy", gym.make(ENV), dataset=data, seed=seed, batch_size=preset["batch_size"],
-                           learning_rate=preset["learning_rate"], goal_mix=tuple(preset["goal_mix"]),
-                           n_step=preset.get("goal_n_step", 1), gamma=preset.get("goal_gamma") or preset["gamma"],
-                           policy_kwargs={k: preset["policy_kwargs"][k] for k in ("hidden_dim", "feature_dim")})
+            goal = GoalTD3("MlpPolicy", gym.make(ENV), dataset=data, seed=seed, **goal_td3_kwargs(preset))
             goal.learn(goal_steps, progress_bar=True)
             goal.save(goal_path)
         goal_results = evaluate_zero_shot(goal, ENV, GOALS + REACH, n_episodes=args.episodes, seed=seed,

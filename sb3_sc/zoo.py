@@ -27,6 +27,17 @@ def load_preset(env_id: str, preset: str = "cpu", algo: str = "sctd3",
     return yaml.safe_load(yaml.safe_dump(config[env_id][preset]))
 
 
+def goal_td3_kwargs(preset: dict[str, Any]) -> dict[str, Any]:
+    """GoalTD3 arguments that match the goal reacher inside an SCTD3 ``preset`` (the reference agent)."""
+    net = preset["policy_kwargs"]
+    kwargs = {"batch_size": preset["batch_size"], "learning_rate": preset["learning_rate"], "tau": preset["tau"],
+              "gamma": preset.get("goal_gamma") or preset["gamma"], "n_step": preset.get("goal_n_step", 1),
+              "policy_kwargs": {"hidden_dim": net["hidden_dim"], "feature_dim": net["feature_dim"]}}
+    if "goal_mix" in preset:  # else both agents' default
+        kwargs["goal_mix"] = tuple(preset["goal_mix"])
+    return kwargs
+
+
 def parse_hyperparams(items: list[str] | None) -> dict[str, Any]:
     """``key:value`` pairs (rl-zoo's ``--hyperparams``), each value parsed as YAML.
 

@@ -3,7 +3,7 @@
 import pytest
 
 import sc_envs
-from sb3_sc.zoo import load_preset, parse_hyperparams
+from sb3_sc.zoo import goal_td3_kwargs, load_preset, parse_hyperparams
 
 
 @pytest.mark.parametrize("env_id", [spec.env_id for spec in sc_envs.DOMAINS.values()])
@@ -35,3 +35,11 @@ def test_hyperparams_parse_as_yaml():
                       "clustering": None, "features": "laplacian"}
     with pytest.raises(ValueError, match="expected key:value"):
         parse_hyperparams(["goal_n_step=5"])
+
+
+def test_goal_td3_matches_the_presets_goal_reacher():
+    from sb3_sc import GoalTD3
+
+    preset = load_preset("SC/point_mass_maze-v0", "cpu")
+    goal = GoalTD3("MlpPolicy", "SC/point_mass_maze-v0", **goal_td3_kwargs(preset))
+    assert goal.goal_mix == tuple(preset["goal_mix"]) and goal.learning_rate == preset["learning_rate"]
