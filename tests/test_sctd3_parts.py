@@ -219,6 +219,58 @@ def test_usfa_n_step_learns(maze_dataset):
         SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, usfa_n_step=0)
 
 
+class FixedLogits(torch.nn.Module):
+    """A stand-in critic whose twin head logits (2, B, d) are parameters, whatever the input."""
+
+    def __init__(self, logits: torch.Tensor) -> None:
+        super().__init__()
+        self.logits = torch.nn.Parameter(logits)
+
+    def forward(self, sw: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        return self.logits
+
+
+def test_kl_psi_loss_gradient_is_share_error(maze_dataset):
+    """psi_loss='kl': KL(target shares || head shares), zero at a perfect fit, with logit gradient
+    (head share - target share) / B even where the head's share is ~0 (there the MSE's gradient vanishes)."""
+    model = SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, psi_loss="kl", n_clusters=4,
+                  batch_size=32, seed=0, policy_kwargs=TINY)
+    gamma, batch = model.gamma, 3
+    logits = torch.tensor([[0.0, 0.0, 0.0, -12.0]]).expand(2, batch, 4).clone()  # share of cluster 3 ~ 2e-6
+    target_shares = torch.tensor([[0.25, 0.25, 0.0, 0.5]]).expand(batch, 4)
+    target = target_shares / (1 - gamma)  # an Eq. (7) target: rows sum to 1/(1 - gamma)
+    sw, actions = torch.zeros(batch, 1), torch.zeros(batch, 2)
+    model.critic = FixedLogits(logits)
+    loss = model._psi_fit(sw, actions, target)
+    loss.backward()
+    head = torch.softmax(logits, -1)
+    expected = (torch.xlogy(target_shares, target_shares) - target_shares * head.log()).sum(-1).mean(-1).sum()
+    torch.testing.assert_close(loss, expected)
+    torch.testing.assert_close(model.critic.logits.grad, (head - target_shares) / batch)
+    grad = model.critic.logits.grad[0, 0].abs()
+    assert grad[3] == grad.max(), "KL: the far cluster's share gets the largest pull"
+    model.critic = FixedLogits(torch.log(target_shares.clamp_min(1e-30)).expand(2, batch, 4).clone())
+    assert float(model._psi_fit(sw, actions, target).detach()) == pytest.approx(0.0, abs=1e-6)
+    model.psi_loss = "mse"
+    model.critic = FixedLogits(logits)
+    model._psi_fit(sw, actions, target).backward()
+    grad = model.critic.logits.grad[0, 0].abs()
+    assert grad[3] < 0.01 * grad.max(), "MSE: the same share barely moves beside the others"
+
+
+def test_kl_psi_loss_learns_and_checks_its_arguments(maze_dataset):
+    model = SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, psi_loss="kl", n_clusters=8,
+                  batch_size=32, seed=0, policy_kwargs=TINY)
+    model.learn(20)
+    assert float(model._last_logs["psi_loss"]) >= 0
+    psi = model.successor_clusters(maze_dataset.observations[:16], task=np.eye(8, dtype=np.float32)[0])
+    np.testing.assert_allclose(psi.sum(-1), 1 / (1 - model.gamma), rtol=1e-4)
+    with pytest.raises(ValueError, match="Unknown psi_loss"):
+        SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, psi_loss="huber")
+    with pytest.raises(ValueError, match="needs clustering"):
+        SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, psi_loss="kl", clustering=None)
+
+
 def test_n_step_needs_a_dataset():
     with pytest.raises(ValueError, match="need a dataset"):
         GoalTD3("MlpPolicy", "SC/point_mass_maze-v0", n_step=5)

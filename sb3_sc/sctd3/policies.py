@@ -122,3 +122,11 @@ class SCTD3Policy(ConditionedPolicy):
         """Twin psi(s, a; w), shape (2, B, d). SC: a softmax rescaled to sum 1/(1 - gamma) (Section 4.1)."""
         out = critic(obs_task, actions).float()  # fp32 softmax and TD targets under bf16 autocast
         return torch.softmax(out, -1) / (1.0 - self.gamma) if self.clustered else out
+
+    def successor_log_shares(self, critic: ConditionedCritic, obs_task: torch.Tensor,
+                             actions: torch.Tensor) -> torch.Tensor:
+        """log((1 - gamma) psi(s, a; w)) (2, B, d): the log share of the discounted time spent in each
+        cluster, i.e. the log-softmax of the SC head (clustered models only)."""
+        if not self.clustered:
+            raise ValueError("successor_log_shares needs a clustered model (the SF head is linear)")
+        return torch.log_softmax(critic(obs_task, actions).float(), -1)

@@ -18,6 +18,7 @@ from sb3_sc.features.clustering import KCenters, OnlineKMeans
 from sb3_sc.sctd3.policies import SCTD3Policy
 
 SCHEDULES = ("joint", "sequential")
+PSI_LOSSES = ("mse", "kl")
 
 
 class SCTD3(ConditionedTD3):
@@ -41,6 +42,11 @@ class SCTD3(ConditionedTD3):
     :param usfa_n_step: steps of the USFA's TD targets (1: Eq. 7). With n > 1 the target sums the
         discounted features of the next n dataset states before bootstrapping (actions after the
         first are the dataset's, not the actor's: a bias, traded for n times faster propagation)
+    :param psi_loss: how psi is fitted to its TD target. ``"mse"``: the squared error (the paper's).
+        ``"kl"`` (SC only): the target of Eq. (7) rescaled by (1 - gamma) is a distribution over the
+        clusters, as is the softmax head; fit it by KL(target || head). Its gradient in the head's
+        logits is (share - target share), where the squared error's is scaled by the share itself,
+        so under MSE a far cluster, whose share is near 0, barely learns (see README: cross-room goals)
     :param kmeans_alpha: smoothing of the online K-Means (Table 1: 0.1)
     :param kmeans_reseed_after: K-Means clusters empty in this many consecutive batches are reseeded
         at a batch point (None: never, as the paper's listing)
@@ -71,6 +77,7 @@ class SCTD3(ConditionedTD3):
         goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
         goal_n_step: int = 1,
         usfa_n_step: int = 1,
+        psi_loss: str = "mse",
         kmeans_alpha: float = 0.1,
         kmeans_reseed_after: int | None = 100,
         kcenters_interval: int = 1_000,
@@ -82,13 +89,17 @@ class SCTD3(ConditionedTD3):
             raise ValueError(f"usfa_n_step must be >= 1, got {usfa_n_step}")
         if schedule not in SCHEDULES:
             raise ValueError(f"Unknown schedule {schedule!r}: expected one of {SCHEDULES}")
+        if psi_loss not in PSI_LOSSES:
+            raise ValueError(f"Unknown psi_loss {psi_loss!r}: expected one of {PSI_LOSSES}")
+        if psi_loss == "kl" and clustering is None:
+            raise ValueError("psi_loss='kl' needs clustering (SF heads are linear: their psi is no distribution)")
         init = kwargs.pop("_init_setup_model", True)
         super().__init__(policy, env, dataset=dataset, _init_setup_model=False, **kwargs)
         self.n_clusters, self.latent_dim = n_clusters, latent_dim
         self.feature_learner, self.clustering = features, clustering
         self.schedule, self.phase_steps, self.mix_ratio = schedule, tuple(phase_steps), mix_ratio
         self.goal_gamma, self.goal_mix, self.kmeans_alpha = goal_gamma, tuple(goal_mix), kmeans_alpha
-        self.goal_n_step, self.usfa_n_step = goal_n_step, usfa_n_step
+        self.goal_n_step, self.usfa_n_step, self.psi_loss = goal_n_step, usfa_n_step, psi_loss
         self.kmeans_reseed_after = kmeans_reseed_after
         self.kcenters_interval, self.kcenters_points = kcenters_interval, kcenters_points
         self.feature_steps = feature_steps
@@ -184,8 +195,7 @@ class SCTD3(ConditionedTD3):
             pick = (psi_next * w).sum(-1).argmin(0)  # per sample, the twin with the lower Q (BASELINES pitfall 3)
             target = summed + boot.unsqueeze(-1) * psi_next[pick, torch.arange(n, device=obs.device)]
         sw = torch.cat([obs, w], -1)
-        psi = policy.successor(self.critic, sw, batch.actions)
-        psi_loss = (psi - target).pow(2).mean((1, 2)).sum()
+        psi_loss = self._psi_fit(sw, batch.actions, target)
         self.critic.optimizer.zero_grad(set_to_none=True)
         psi_loss.backward()
         self.critic.optimizer.step()
@@ -199,6 +209,15 @@ class SCTD3(ConditionedTD3):
         self.actor.optimizer.step()
         soft_update(self.critic, self.critic_target, self.tau)
         return {"psi_loss": psi_loss.detach(), "actor_loss": actor_loss.detach(), "q": q.detach().mean()}
+
+    def _psi_fit(self, sw: torch.Tensor, actions: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """The twins' loss against the TD target (B, d): squared error, or KL of the target's cluster
+        shares (rows normalised to sum 1: 1 - gamma times the target unless a terminal cut it short)."""
+        if self.psi_loss == "kl":
+            shares = target / target.sum(-1, keepdim=True)
+            log_shares = self.policy.successor_log_shares(self.critic, sw, actions)
+            return (torch.xlogy(shares, shares) - shares * log_shares).sum(-1).mean(-1).sum()
+        return (self.policy.successor(self.critic, sw, actions) - target).pow(2).mean((1, 2)).sum()
 
     def _record_logs(self) -> None:
         super()._record_logs()
