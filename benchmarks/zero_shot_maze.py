@@ -42,27 +42,45 @@ def goal_diagnostics(sc: SCTD3, results: dict[str, dict[str, Any]], data_observa
     of the goal at rest is its largest entry), how large is the task's target cluster (90th-percentile
     distance of its dataset states to the goal, against the 0.03 success bound), and do the episodes
     enter that cluster. Failed episodes that entered it fault the cluster's size; those that never did
-    fault the USFA and actor."""
+    fault the USFA and actor. The USFA's own account: its psi of the target cluster at the start (the
+    discounted time it expects there) beside the Monte Carlo time the episodes spent there."""
     members = sc.cluster(data_observations)
     per_goal, failed_entered, failed = {}, 0, 0
     for task, goal in true_goals(GOALS).items():
         r = results[task]
         target = int(np.argmax(r["condition"]))
         own = np.linalg.norm(data_observations[members == target, :2] - goal[:2], axis=1)
-        entered = [bool((sc.cluster(o) == target).any()) for o in r["observations"]]
+        in_target = [sc.cluster(o) == target for o in r["observations"]]
+        entered = [bool(hit.any()) for hit in in_target]
+        starts = np.stack([o[0] for o in r["observations"]])
+        predicted = sc.successor_clusters(starts, task=r["condition"])[:, target]
+        achieved = [float((sc.gamma ** np.arange(len(hit) - 1) * hit[1:]).sum()) for hit in in_target]
         failed += sum(not hit for hit in r["reached"])
         failed_entered += sum(e and not hit for e, hit in zip(entered, r["reached"]))
         closest = [np.linalg.norm(o[:, :2] - goal[:2], axis=1).min() for o in r["observations"]]
         per_goal[task] = {"task_points_at_goal_cluster": target == int(sc.cluster(goal[None])[0]),
                           "target_cluster_radius": float(np.quantile(own, 0.9)) if len(own) else None,
                           "entered_target_cluster": float(np.mean(entered)), "success": r["success"],
-                          "min_distance": float(np.mean(closest))}
+                          "min_distance": float(np.mean(closest)),
+                          "start_psi_target": float(predicted.mean()), "start_time_in_target": float(np.mean(achieved))}
     goals = per_goal.values()
     radii = [g["target_cluster_radius"] for g in goals if g["target_cluster_radius"] is not None]
     return {"tasks_pointing_at_goal_cluster": float(np.mean([g["task_points_at_goal_cluster"] for g in goals])),
             "median_target_cluster_radius": float(np.median(radii)),
             "failed_episodes_that_entered_target_cluster": failed_entered / failed if failed else None,
+            **occupancy_account(list(goals)),
             "per_goal": per_goal}
+
+
+def occupancy_account(goals: list[dict[str, Any]]) -> dict[str, float]:
+    """Medians of the start psi of the target cluster and of the time the episodes spent there, over
+    the goals reached at least once and over those never reached (nan: no such goal)."""
+    out = {}
+    for name, reached in (("reached", True), ("missed", False)):
+        group = [g for g in goals if (g["success"] > 0) == reached]
+        for key in ("start_psi_target", "start_time_in_target"):
+            out[f"{name}_goals_{key}"] = float(np.median([g[key] for g in group])) if group else float("nan")
+    return out
 
 
 def public(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -147,18 +165,22 @@ def main() -> None:
              "per task from the URLB start.",
              "", "| seed | SC goal success | GoalTD3 (true goal) success | SC reach return | GoalTD3 reach return | "
              "SC task points at the goal's cluster | target cluster radius (median) | failed SC episodes that entered "
-             "the target cluster |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+             "the target cluster | missed goals: start psi of the target, predicted / Monte Carlo |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for seed, r in rows.items():
         d = r.get("sc_diagnostics")
-        why = "| | | " if d is None else (
+        why = "| | | | " if d is None else (
             f"| {100 * d['tasks_pointing_at_goal_cluster']:.0f}% | {d['median_target_cluster_radius']:.3f} | "
-            f"{100 * (d['failed_episodes_that_entered_target_cluster'] or 0):.0f}% ")
+            f"{100 * (d['failed_episodes_that_entered_target_cluster'] or 0):.0f}% | "
+            f"{d.get('missed_goals_start_psi_target', float('nan')):.2f} / "
+            f"{d.get('missed_goals_start_time_in_target', float('nan')):.2f} ")
         lines.append(f"| {seed} | {100 * r['sc']['goal_success']:.0f}% | {100 * r['goal']['goal_success']:.0f}% | "
                      f"{r['sc']['reach_return']:.1f} | {r['goal']['reach_return']:.1f} " + why + "|")
     lines += ["", f"Mean goal success: SC {100 * sc_success:.0f}%, GoalTD3 {100 * goal_success:.0f}% "
               f"(target: SC >= 80% of GoalTD3). The success bound of a goal is 0.03; the target cluster is the "
               "task's largest entry, and a failed episode that never entered it was not carried there by the USFA "
-              "and actor."]
+              "and actor. psi of the target cluster at the start: the discounted time there that the USFA expects "
+              f"(at most 1/(1 - gamma) = {1 / (1 - preset['gamma']):.0f}), beside the time the episodes spent there."]
     write_text(args.results.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -42,7 +42,8 @@ def evaluate_zero_shot(
 
     :param conditions: task -> task vector (or goal, for GoalTD3) to use instead of inferring one
     :param keep_observations: also return each task's task vector (``"condition"``), the
-        observations of its episodes (``"observations"``: one (T, obs_dim) array per episode) and
+        observations of its episodes (``"observations"``: one (T + 1, obs_dim) array per episode, from
+        the reset observation on) and
         whether each episode reached the goal (``"reached"``)
 
     All (task, episode) pairs run in lockstep, one batched ``predict`` per step. Episodes start
@@ -64,7 +65,7 @@ def evaluate_zero_shot(
     owner = np.array(owners)
     obs = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(envs)])
     cond = np.stack([vectors[t] for t in owners])
-    visited: list[list[np.ndarray]] = [[] for _ in envs]
+    visited: list[list[np.ndarray]] = [[o.copy()] for o in obs]
     returns = np.zeros(len(envs))
     reached = np.zeros(len(envs), dtype=bool)
     done = np.zeros(len(envs), dtype=bool)
