@@ -271,6 +271,24 @@ def test_kl_psi_loss_learns_and_checks_its_arguments(maze_dataset):
         SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, psi_loss="kl", clustering=None)
 
 
+def test_hindsight_tasks_come_from_future_states(maze_dataset):
+    """hindsight_ratio=1: every state-derived task is the cluster of the sample's own future state;
+    0: of a random batch state's s' (a permutation of the batch)."""
+    model = SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, hindsight_ratio=1.0, n_clusters=8,
+                  batch_size=32, seed=0, policy_kwargs=TINY)
+    model.learn(5)
+    batch = model.sampler.sample(64)
+    next_features = model.policy.reward_features(batch.next_observations)
+    with torch.no_grad():
+        torch.testing.assert_close(model._task_state_features(batch, next_features),
+                                   model.policy.reward_features(batch.future_observations))
+        model.hindsight_ratio = 0.0
+        shuffled = model._task_state_features(batch, next_features)
+    torch.testing.assert_close(shuffled.sum(0), next_features.sum(0))
+    with pytest.raises(ValueError, match="hindsight_ratio"):
+        SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, hindsight_ratio=1.5)
+
+
 def test_n_step_needs_a_dataset():
     with pytest.raises(ValueError, match="need a dataset"):
         GoalTD3("MlpPolicy", "SC/point_mass_maze-v0", n_step=5)

@@ -36,6 +36,10 @@ class SCTD3(ConditionedTD3):
         ``"sequential"`` (goal reacher, then encoder, then clusters, then USFA; see ``phase_steps``)
     :param phase_steps: gradient steps of the goal-reacher, encoder and clustering phases (sequential)
     :param mix_ratio: share of training tasks taken from the features of random dataset states
+    :param hindsight_ratio: share of those state tasks whose state is instead a geometric future state
+        of the sample's own s' (hindsight tasks, as the goal reacher's future goals; 0: the paper's).
+        A random state's cluster is mostly out of reach, so its occupancy stays 0 and teaches the actor
+        nothing; a cluster the trajectory reaches gives the USFA paths to chain, as HER does for goals
     :param goal_gamma: discount of the goal reacher (None: ``gamma``); its horizon bounds the distances it can measure
     :param goal_mix: goal reacher hindsight mix (s', future state, random state)
     :param goal_n_step: steps of the goal reacher's TD targets (1: the paper's; see :class:`~sb3_sc.goal.GoalReacher`)
@@ -73,6 +77,7 @@ class SCTD3(ConditionedTD3):
         schedule: str = "joint",
         phase_steps: tuple[int, int, int] = (20_000, 10_000, 2_000),
         mix_ratio: float = 0.5,
+        hindsight_ratio: float = 0.0,
         goal_gamma: float | None = None,
         goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
         goal_n_step: int = 1,
@@ -89,6 +94,8 @@ class SCTD3(ConditionedTD3):
             raise ValueError(f"usfa_n_step must be >= 1, got {usfa_n_step}")
         if schedule not in SCHEDULES:
             raise ValueError(f"Unknown schedule {schedule!r}: expected one of {SCHEDULES}")
+        if not 0.0 <= hindsight_ratio <= 1.0:
+            raise ValueError(f"hindsight_ratio must be in [0, 1], got {hindsight_ratio}")
         if psi_loss not in PSI_LOSSES:
             raise ValueError(f"Unknown psi_loss {psi_loss!r}: expected one of {PSI_LOSSES}")
         if psi_loss == "kl" and clustering is None:
@@ -98,6 +105,7 @@ class SCTD3(ConditionedTD3):
         self.n_clusters, self.latent_dim = n_clusters, latent_dim
         self.feature_learner, self.clustering = features, clustering
         self.schedule, self.phase_steps, self.mix_ratio = schedule, tuple(phase_steps), mix_ratio
+        self.hindsight_ratio = hindsight_ratio
         self.goal_gamma, self.goal_mix, self.kmeans_alpha = goal_gamma, tuple(goal_mix), kmeans_alpha
         self.goal_n_step, self.usfa_n_step, self.psi_loss = goal_n_step, usfa_n_step, psi_loss
         self.kmeans_reseed_after = kmeans_reseed_after
@@ -186,8 +194,7 @@ class SCTD3(ConditionedTD3):
         with torch.no_grad():
             later, discounts, valid = batch.window(self.usfa_n_step)
             phi = policy.reward_features(later.flatten(0, 1)).unflatten(0, later.shape[:2])  # (m, B, d)
-            perm = torch.randperm(n, device=obs.device)
-            w = sample_tasks(n, phi[0][perm], self.mix_ratio, center=policy.clustered)
+            w = sample_tasks(n, self._task_state_features(batch, phi[0]), self.mix_ratio, center=policy.clustered)
             summed, boot_obs, boot = n_step_return(phi, later, discounts, valid, self.gamma)
             next_sw = torch.cat([boot_obs, w], -1)
             next_actions = smoothed_action(self.actor(next_sw), self.target_policy_noise, self.target_noise_clip)
@@ -209,6 +216,18 @@ class SCTD3(ConditionedTD3):
         self.actor.optimizer.step()
         soft_update(self.critic, self.critic_target, self.tau)
         return {"psi_loss": psi_loss.detach(), "actor_loss": actor_loss.detach(), "q": q.detach().mean()}
+
+    def _task_state_features(self, batch: TransitionBatch, next_features: torch.Tensor) -> torch.Tensor:
+        """phi of the states that state-derived training tasks come from: a random batch state's s'
+        (a permutation of ``next_features``), or, for a ``hindsight_ratio`` share, the sample's own
+        geometric future state."""
+        n = len(next_features)
+        features = next_features[torch.randperm(n, device=next_features.device)]
+        if self.hindsight_ratio > 0:
+            future = self.policy.reward_features(batch.future_observations)
+            hindsight = torch.rand(n, 1, device=features.device) < self.hindsight_ratio
+            features = torch.where(hindsight, future, features)
+        return features
 
     def _psi_fit(self, sw: torch.Tensor, actions: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         """The twins' loss against the TD target (B, d): squared error, or KL of the target's cluster
