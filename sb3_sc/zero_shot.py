@@ -17,6 +17,7 @@ import sc_envs
 from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.common.datasets import RewardFn
 from sb3_sc.common.wrappers import TaskConditionedObservation
+from sb3_sc.planning import HierarchicalSC
 
 
 def reward_samples(dataset: Any, task: str | RewardFn, n_reward_samples: int = 10_000,
@@ -114,24 +115,9 @@ def evaluate_zero_shot(
     domain = sc_envs.domain_of(env_id)
     success_fns = {task: sc_envs.success_fn(domain, task) for task in tasks}
     owners = np.repeat(np.arange(len(tasks)), n_episodes)
-    if hasattr(model, "set_reward"):  # a hierarchical agent: one task at a time
-        vectors, parts = [], []
-        for task in tasks:
-            vectors.append(model.set_reward(*reward_samples(model.model.dataset, task, n_reward_samples, seed)))
-            parts.append(rollout([gym.make(env_id, task=task) for _ in range(n_episodes)],
-                                 lambda obs, start: model.predict(obs, episode_start=start)[0], seed,
-                                 [success_fns[task]] * n_episodes, keep_observations, progress_bar))
-        episodes = Episodes(np.concatenate([p.returns for p in parts]), np.concatenate([p.reached for p in parts]),
-                            [o for p in parts for o in p.observations])
-    else:
-        vectors = [(conditions or {}).get(task) for task in tasks]
-        vectors = [v if v is not None else infer_from_dataset(model, t, n_reward_samples, seed)
-                   for t, v in zip(tasks, vectors)]
-        cond = np.stack([vectors[t] for t in owners])
-        envs = [gym.make(env_id, task=tasks[t]) for t in owners]
-        episodes = rollout(envs, lambda obs, start: model.predict(np.concatenate([obs, cond], -1),
-                                                                  deterministic=True)[0],
-                           seed, [success_fns[tasks[t]] for t in owners], keep_observations, progress_bar)
+    run = _run_hierarchical if isinstance(model, HierarchicalSC) else _run_conditioned
+    vectors, episodes = run(model, env_id, list(tasks), success_fns, owners, n_reward_samples, seed, conditions,
+                            keep_observations, progress_bar)
     results: dict[str, dict[str, Any]] = {}
     for t, task in enumerate(tasks):
         mine = owners == t
@@ -143,6 +129,38 @@ def evaluate_zero_shot(
             results[task]["observations"] = [episodes.observations[i] for i in np.flatnonzero(mine)]
     return results
 
+
+
+def _run_hierarchical(agent: HierarchicalSC, env_id: str, tasks: list[str], success_fns: dict[str, Any],
+                      owners: np.ndarray, n_reward_samples: int, seed: int, conditions: dict[str, np.ndarray] | None,
+                      keep_observations: bool, progress_bar: bool) -> tuple[list[np.ndarray], Episodes]:
+    """A planning agent holds one task: each task's reward set in turn, its episodes run together."""
+    if conditions:
+        raise ValueError("a HierarchicalSC infers its own task from reward samples (set_reward); "
+                         "conditions= are for conditioned models")
+    vectors, parts = [], []
+    for task in tasks:
+        vectors.append(agent.set_reward(*reward_samples(agent.model.dataset, task, n_reward_samples, seed)))
+        n = int((owners == tasks.index(task)).sum())
+        parts.append(rollout([gym.make(env_id, task=task) for _ in range(n)],
+                             lambda obs, start: agent.predict(obs, episode_start=start)[0], seed,
+                             [success_fns[task]] * n, keep_observations, progress_bar))
+    return vectors, Episodes(np.concatenate([p.returns for p in parts]), np.concatenate([p.reached for p in parts]),
+                             [o for p in parts for o in p.observations])
+
+
+def _run_conditioned(model: Any, env_id: str, tasks: list[str], success_fns: dict[str, Any], owners: np.ndarray,
+                     n_reward_samples: int, seed: int, conditions: dict[str, np.ndarray] | None,
+                     keep_observations: bool, progress_bar: bool) -> tuple[list[np.ndarray], Episodes]:
+    """A conditioned model acts on [obs, condition]: every (task, episode) pair in one lockstep batch."""
+    given = [(conditions or {}).get(task) for task in tasks]
+    vectors = [v if v is not None else infer_from_dataset(model, t, n_reward_samples, seed)
+               for t, v in zip(tasks, given)]
+    cond = np.stack([vectors[t] for t in owners])
+    envs = [gym.make(env_id, task=tasks[t]) for t in owners]
+    episodes = rollout(envs, lambda obs, start: model.predict(np.concatenate([obs, cond], -1), deterministic=True)[0],
+                       seed, [success_fns[tasks[t]] for t in owners], keep_observations, progress_bar)
+    return vectors, episodes
 
 class ZeroShotEvalCallback(EvalCallback):
     """SB3 ``EvalCallback`` on one task, zero-shot: before each evaluation the task vector is

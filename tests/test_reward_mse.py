@@ -108,6 +108,11 @@ def test_reward_mse_command_on_a_tiny_model(maze_dataset, tmp_path, capsys):
     assert all(r["bound_holds"] == 1.0 for r in grid_clusters)
     assert "| wall_gauss | sc |" in (out / "reward_mse.md").read_text()
     assert (out / "reward_mse.png").read_bytes()[:4] == b"\x89PNG"
-    with pytest.raises(ValueError, match="not SC/walker-v0"):
-        main(["experiment", "reward-mse", "--env", "SC/walker-v0", "--model", str(tmp_path / "model.zip"),
-              "--dataset", str(tmp_path / "data")])
+    capsys.readouterr()
+    # usage errors: exit status 2 and one line naming the model and the domain, no traceback
+    assert main(["experiment", "reward-mse", "--env", "SC/walker-v0", "--model", str(tmp_path / "model.zip"),
+                 "--dataset", str(tmp_path / "data")]) == 2
+    assert "not SC/walker-v0" in capsys.readouterr().err
+    assert main(["experiment", "reward-mse", "--model", str(tmp_path / "model.zip"),
+                 "--hyperparams", "features:graph"]) == 2
+    assert "--hyperparams configures the model trained without --model" in capsys.readouterr().err

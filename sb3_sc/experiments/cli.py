@@ -61,6 +61,8 @@ def _add_reward_mse(esub: Any) -> None:
     r.add_argument("--dataset", type=Path, default=None, help="default: the model's own dataset")
     r.add_argument("--preset", default="cpu", help="preset of the model trained without --model")
     r.add_argument("--steps", type=int, default=None, help="gradient steps of that model (default: the preset's)")
+    r.add_argument("--hyperparams", nargs="+", metavar="KEY:VALUE", default=[],
+                   help="preset values to override in that model, e.g. features:graph graph_start:1500")
     r.add_argument("--families", nargs="+", default=list(FAMILIES), choices=FAMILIES, metavar="FAMILY",
                    help=f"of {', '.join(FAMILIES)} (default: all)")
     r.add_argument("--draws", type=int, default=20, help="rewards per family")
@@ -97,16 +99,24 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def _run_reward_mse(args: argparse.Namespace) -> dict[str, Any]:
     from sb3_sc.experiments.reward_mse import reward_mse, study_model, write_results
+    from sb3_sc.zoo import parse_hyperparams
 
     usage.env_id(args.env)
-    model, dataset, source = study_model(args.env, args.model, args.dataset, preset=args.preset, steps=args.steps,
-                                         seed=args.seed, runs=args.runs, data=args.data, device=args.device)
+    if args.model and args.hyperparams:
+        raise usage.UsageError("--hyperparams configures the model trained without --model; drop one of them")
+    with usage.input_errors():  # a wrong preset, override, dataset or model names itself
+        overrides = parse_hyperparams(args.hyperparams)
+        model, dataset, source = study_model(args.env, args.model, args.dataset, preset=args.preset,
+                                             steps=args.steps, seed=args.seed, runs=args.runs, data=args.data,
+                                             device=args.device, overrides=overrides)
     result = reward_mse(model, dataset, args.d, args.families, draws=args.draws, grid=args.grid, states=args.states,
                         fit_states=args.fit_states, laplacian_steps=args.laplacian_steps, seed=args.seed)
     result["model"] = source
     parts = ["sb3-sc experiment reward-mse", f"--env {args.env}", "--d " + " ".join(map(str, args.d)),
              f"--seed {args.seed}", f"--model {args.model}" if args.model else f"--preset {args.preset}"]
     parts += [f"--{k} {v}" for k, v in (("steps", args.steps), ("dataset", args.dataset)) if v is not None]
+    if args.hyperparams:
+        parts.append("--hyperparams " + " ".join(f"'{h}'" for h in args.hyperparams))
     parts += [f"--draws {args.draws} --grid {args.grid} --states {args.states} --fit-states {args.fit_states}",
               f"--laplacian-steps {args.laplacian_steps} --families " + " ".join(args.families)]
     md = write_results(result, args.out, " ".join(parts), args.name)

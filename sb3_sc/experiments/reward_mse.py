@@ -24,6 +24,7 @@ Theorem 1 bound (Eq. 4) is computed on the grid with the geodesic metric.
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -547,11 +548,13 @@ def write_results(result: dict[str, Any], out: str | os.PathLike, command: str, 
 def study_model(env_id: str, model: str | os.PathLike | None = None, dataset: str | os.PathLike | None = None,
                 preset: str = "cpu", steps: int | None = None, seed: int = 0,
                 runs: str | os.PathLike = "runs/reward_mse", data: str | os.PathLike = "data/reward_mse",
-                device: str = "cpu") -> tuple[Any, OfflineDataset, str]:
+                device: str = "cpu", overrides: dict[str, Any] | None = None) -> tuple[Any, OfflineDataset, str]:
     """The SCTD3 whose latent is studied, its dataset and where it came from.
 
     :param model: a trained SCTD3 zip (any features); None: train one at ``preset`` (``steps`` gradient steps,
-        None: the preset's) into ``runs/<domain>_<preset>_seed<seed>``, or reuse the one trained there
+        None: the preset's) into ``runs/<domain>_<preset>_seed<seed>`` (tagged by ``steps`` and ``overrides``),
+        or reuse the one trained there
+    :param overrides: preset values to override in the model trained here (e.g. ``{"features": "graph"}``)
     :param dataset: the dataset to use (default: the model's own; when training, collected into ``data``)
     :raises ValueError: when the dataset is not ``env_id``'s
     """
@@ -564,11 +567,14 @@ def study_model(env_id: str, model: str | os.PathLike | None = None, dataset: st
     path = Path(model) if model is not None else None
     if path is None:
         tag = f"{domain}_{preset}_seed{seed}" + (f"_{steps}steps" if steps else "")
+        tag += "".join(f"_{key}-{re.sub(r'[^A-Za-z0-9.-]+', '', str(value))}"
+                       for key, value in sorted((overrides or {}).items()))
         path = Path(runs) / tag / "model.zip"
         if not path.exists():
             if data_set is None:
                 data_set = experiment.dataset_for(env_id, load_preset(env_id, preset), Path(data) / tag, seed)
-            experiment.train(env_id, data_set, path.parent, preset=preset, steps=steps, seed=seed, device=device)
+            experiment.train(env_id, data_set, path.parent, preset=preset, steps=steps, seed=seed, device=device,
+                             **(overrides or {}))
     loaded = SCTD3.load(path, dataset=data_set, device=device)
     study_data = loaded.dataset
     if study_data is None or study_data.domain != domain:
