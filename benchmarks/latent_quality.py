@@ -35,21 +35,25 @@ MEASURES = ("latent_cross_room", "latent_all", "model_cross_room", "euclidean_cr
 
 
 def sequential(env_id: str, dataset: OfflineDataset, features: str, reacher_steps: int, encoder_steps: int,
-               seed: int, graph_kwargs: dict[str, Any] | None = None) -> SCTD3:
-    """An SCTD3 whose sequential schedule trains the goal reacher, then the encoder, then fits the clusters once."""
-    policy_kwargs = {**CPU["policy_kwargs"], **({"graph_kwargs": graph_kwargs} if graph_kwargs else {})}
+               seed: int, encoder_kwargs: dict[str, Any] | None = None) -> SCTD3:
+    """An SCTD3 whose sequential schedule trains the goal reacher, then the encoder, then fits the clusters once.
+
+    :param encoder_kwargs: the encoder's arguments (``graph_kwargs`` or ``temporal_kwargs`` of the policy)"""
+    policy_kwargs = {**CPU["policy_kwargs"], **({f"{features}_kwargs": encoder_kwargs} if encoder_kwargs else {})}
     return SCTD3("MlpPolicy", gym.make(env_id), dataset=dataset, seed=seed, features=features,
                  experimental={"phase_steps": (reacher_steps, encoder_steps, 0)},
                  **{**CPU, "policy_kwargs": policy_kwargs})
 
 
 def train_encoder(base: SCTD3, env_id: str, dataset: OfflineDataset, features: str, encoder_steps: int, seed: int,
-                  graph_kwargs: dict[str, Any] | None) -> SCTD3:
-    """A fresh ``features`` encoder trained for ``encoder_steps`` on ``base``'s goal reacher (copied, frozen)."""
+                  encoder_kwargs: dict[str, Any] | None) -> SCTD3:
+    """A fresh ``features`` encoder trained for ``encoder_steps`` on ``base``'s goal reacher (copied, frozen;
+    ``"temporal"`` has none and learns from the data alone)."""
     reacher_steps = base._n_updates
-    model = sequential(env_id, dataset, features, reacher_steps, encoder_steps, seed, graph_kwargs)
-    model.policy.goal_reacher.load_state_dict(base.policy.goal_reacher.state_dict())
-    model._n_updates = reacher_steps  # the goal-reacher phase is done: go on with the encoder's
+    model = sequential(env_id, dataset, features, reacher_steps, encoder_steps, seed, encoder_kwargs)
+    if model.policy.goal_reacher is not None:
+        model.policy.goal_reacher.load_state_dict(base.policy.goal_reacher.state_dict())
+        model._n_updates = reacher_steps  # the goal-reacher phase is done: go on with the encoder's
     model.learn(encoder_steps)
     return model
 
@@ -68,14 +72,17 @@ def main() -> None:
     parser.add_argument("--rebuild-every", type=int, default=2_000, help="GraphEncoder rebuild_every")
     parser.add_argument("--n-cells", type=int, default=300, help="GraphEncoder n_cells")
     parser.add_argument("--graph-transitions", type=int, default=1_000_000, help="GraphEncoder max_transitions")
+    parser.add_argument("--expectile", type=float, default=0.9, help="TemporalEncoder expectile")
+    parser.add_argument("--temporal-tau", type=float, default=0.005, help="TemporalEncoder target Polyak rate")
     parser.add_argument("--pairs", type=int, default=4000)
     parser.add_argument("--seed", type=int, default=0, help="seeds the evaluation pairs")
     parser.add_argument("--out", default="latent_quality")
     args = parser.parse_args()
     if len(args.datasets) != len(args.seeds) or (args.models and len(args.models) != len(args.seeds)):
         raise SystemExit("--datasets (and --models) need one entry per seed")
-    graph_kwargs = {"graph_start": args.graph_start, "rebuild_every": args.rebuild_every, "n_cells": args.n_cells,
-                    "max_transitions": args.graph_transitions}
+    encoder_kwargs = {"graph": {"graph_start": args.graph_start, "rebuild_every": args.rebuild_every,
+                                "n_cells": args.n_cells, "max_transitions": args.graph_transitions},
+                      "temporal": {"expectile": args.expectile, "tau": args.temporal_tau}}
     rows: dict[str, dict[str, dict[str, Any]]] = {}
     for i, seed in enumerate(args.seeds):
         data = OfflineDataset.load(args.datasets[i])
@@ -91,7 +98,7 @@ def main() -> None:
         for features in args.features:
             start = time.perf_counter()
             model = train_encoder(base, args.env, data, features, args.encoder_steps, seed,
-                                  graph_kwargs if features == "graph" else None)
+                                  encoder_kwargs.get(features))
             row = {**distance_quality(model, data, pairs=pairs), "seconds": time.perf_counter() - start}
             rows.setdefault(features, {})[str(seed)] = row
             print(seed, features, {k: round(row[k], 3) for k in MEASURES}, flush=True)
@@ -101,7 +108,10 @@ def main() -> None:
                   f" --reacher-steps {args.reacher_steps}")
                + f" --encoder-steps {args.encoder_steps} --features {' '.join(args.features)} --graph-start "
                f"{args.graph_start} --rebuild-every {args.rebuild_every} --n-cells {args.n_cells} --graph-transitions "
-               f"{args.graph_transitions} --pairs {args.pairs}")
+               f"{args.graph_transitions}"
+               + (f" --expectile {args.expectile} --temporal-tau {args.temporal_tau}" if "temporal" in args.features
+                  else "")
+               + f" --pairs {args.pairs}")
     write_json(RESULTS / f"{args.out}.json", {"command": command, "results": rows})
     lines = [f"# Latent quality on {args.env} (Spearman rho with the geodesic distance)", "", f"`{command}`", "",
              "Each learner's encoder trained alone on the same frozen goal reacher per seed (no USFA). latent: "

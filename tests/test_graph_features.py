@@ -1,5 +1,5 @@
-"""The minpath and data-graph feature learners on a corridor with a wall, the shared cell graph, and
-SCTD3(features="graph") end to end."""
+"""The minpath, data-graph and temporal-distance feature learners on a corridor with a wall, the
+expectile regression on a chain, the shared cell graph, and SCTD3(features="graph" / "temporal") end to end."""
 
 import gymnasium as gym
 import numpy as np
@@ -10,7 +10,7 @@ from scipy.stats import spearmanr
 from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
 from sb3_sc.common.buffers import OfflineReplayBuffer
 from sb3_sc.common.sampler import TransitionSampler
-from sb3_sc.features import GraphEncoder, MinpathEncoder
+from sb3_sc.features import GraphEncoder, MinpathEncoder, TemporalEncoder
 from sb3_sc.planning import TransitionGraph
 from sb3_sc.planning.cells import latent_cells
 
@@ -88,19 +88,55 @@ def check_knows_the_wall(encoder) -> None:
     assert across > 3 * beside, (across, beside)
 
 
-@pytest.mark.parametrize("learner", ["minpath", "graph"])
+@pytest.mark.parametrize("learner", ["minpath", "graph", "temporal"])
 def test_each_learner_knows_the_wall_of_a_corridor(learner):
     """The minpath encoder learns the wall from a goal reacher that knows it; the graph encoder learns it
-    from the data's transitions, with a goal reacher that is trusted over one edge and knows no wall."""
+    from the data's transitions, with a goal reacher that is trusted over one edge and knows no wall; the
+    temporal encoder from the data's trajectories alone (no goal reacher)."""
     torch.manual_seed(0)
     sampler = corridor_sampler(u_corridor())
+    encoder: MinpathEncoder | TemporalEncoder
     if learner == "minpath":
         encoder, reacher = MinpathEncoder(2, 8, 64, 1e-3), StepReacher(along_corridor)
-    else:
+    elif learner == "graph":
         encoder = GraphEncoder(2, 8, 64, 1e-3, n_cells=200, graph_start=0, rebuild_every=500, min_count=1)
         reacher = StepReacher(euclidean)
+    else:  # a faster target than HILP's 0.005, for 800 steps
+        encoder, reacher = TemporalEncoder(2, 8, 64, 1e-3, gamma=0.99, expectile=0.9, tau=0.05), None
     train(encoder, reacher, sampler)
     check_knows_the_wall(encoder)
+
+
+def chain_sampler(n: int) -> TransitionSampler:
+    """n one-hot states in a line, walked end to end both ways (4 episodes each way)."""
+    eye = np.eye(n, dtype=np.float32)
+    obs = np.concatenate([eye, eye[::-1]] * 4)
+    data = OfflineDataset(obs, np.zeros((len(obs), 1), np.float32), np.ones(len(obs), np.float32), obs,
+                          np.full(8, n - 1))
+    space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float32)
+    return TransitionSampler(OfflineReplayBuffer(data, space, gym.spaces.Box(-1, 1, (1,), np.float32), device="cpu"),
+                             future=0.8, seed=0)
+
+
+def test_expectile_regression_on_a_chain_converges_to_the_step_count():
+    """Every pair of a 6-state chain: the temporal latent, read as steps, is the chain's step count. The
+    data holds both directions from every state, so only an upper expectile takes the shorter one: at
+    tau = 0.5 the regression is the mean over the data's continuations, and too long."""
+    n = 6
+    states = torch.eye(n)
+    true_steps = np.abs(np.arange(n)[:, None] - np.arange(n)[None])
+    errors = {}
+    for expectile in (0.9, 0.5):
+        torch.manual_seed(0)
+        sampler = chain_sampler(n)
+        encoder = TemporalEncoder(n, 8, 32, 1e-3, gamma=0.9, expectile=expectile, tau=0.05)
+        for _ in range(700):
+            logs = encoder.train_step(sampler.sample(128))
+        assert set(logs) == {"latent_loss", "temporal_distance"}
+        steps = encoder.steps(states.repeat_interleave(n, 0), states.repeat(n, 1)).reshape(n, n).numpy()
+        errors[expectile] = np.abs(steps - true_steps).max()
+    assert errors[0.9] < 0.35, errors
+    assert errors[0.5] > 1.0, errors
 
 
 def test_graph_routes_follow_the_corridor():
@@ -156,6 +192,33 @@ def test_sctd3_with_graph_features_learns_saves_and_resumes(maze_dataset, tmp_pa
     assert loaded.policy.encoder.rebuild_due()  # no graph after a load: the next encoder step draws one
     loaded.learn(3, reset_num_timesteps=False)
     assert loaded.policy.encoder._table is not None
+
+
+def test_sctd3_with_temporal_features_learns_without_a_goal_reacher(maze_dataset, tmp_path):
+    model = SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, features="temporal", n_clusters=6, latent_dim=4,
+                  batch_size=32, seed=0, gamma=0.98, policy_kwargs={**TINY, "temporal_kwargs": {"expectile": 0.8}})
+    model.learn(20)
+    encoder = model.policy.encoder
+    assert isinstance(encoder, TemporalEncoder) and model.policy.goal_reacher is None
+    assert (encoder.gamma, encoder.expectile) == (0.98, 0.8)  # the model's discount, the given expectile
+    assert "latent_loss" in model._last_logs and "psi_loss" in model._last_logs
+    obs = maze_dataset.observations[:50]
+    steps = model.distance(obs[:5], obs[5:10])
+    assert steps.shape == (5,) and (steps >= 0).all()
+    np.testing.assert_allclose(model.distance(obs[:5], obs[:5]), 0.0, atol=1e-5)
+    model.save(tmp_path / "model")
+    loaded = SCTD3.load(tmp_path / "model", env=gym.make(MAZE))
+    np.testing.assert_array_equal(loaded.latent(obs), model.latent(obs))
+    assert loaded.policy.encoder.expectile == 0.8
+    with pytest.raises(ValueError, match="HierarchicalSC needs a model with a goal reacher"):
+        HierarchicalSC(model)
+    with pytest.raises(ValueError, match="features='temporal' learns offline"):
+        SCTD3("MlpPolicy", gym.make(MAZE), features="temporal", policy_kwargs=TINY)
+    with pytest.raises(ValueError, match="expectile must be in"):
+        TemporalEncoder(4, expectile=1.0)
+    with pytest.raises(ValueError, match="temporal_kwargs are TemporalEncoder arguments"):
+        SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset,
+              policy_kwargs={**TINY, "temporal_kwargs": {"expectile": 0.8}})
 
 
 def test_graph_features_reject_bad_arguments(maze_dataset):

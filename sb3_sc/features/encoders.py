@@ -1,5 +1,5 @@
-"""Latent-space learners: the minpath encoder (Eq. 9), its data-graph variant and the Laplacian
-encoder (Wu et al., 2019)."""
+"""Latent-space learners: the minpath encoder (Eq. 9), its data-graph variant, an offline
+temporal-distance encoder (expectile regression, as HILP) and the Laplacian encoder (Wu et al., 2019)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from sb3_sc.common.networks import adam, feature_mlp, l2_normalize, orthogonal_init
+from sb3_sc.common.networks import adam, feature_mlp, l2_normalize, orthogonal_init, soft_update
 from sb3_sc.common.sampler import TransitionBatch, TransitionSampler
 from sb3_sc.goal.reacher import GoalReacher
 from sb3_sc.planning.cells import latent_cells
@@ -144,6 +144,85 @@ class GraphEncoder(MinpathEncoder):
         logs = super().train_step(batch, goal_reacher)
         self.updates.add_(1)
         return logs
+
+
+class TemporalEncoder(nn.Module):
+    """varphi(s) whose distances are temporal distances learned offline, with no actor (HILP's phi).
+
+    V(s, g) = -||varphi(s) - varphi(g)|| is the value of reaching g with reward -1 per step until
+    s = g, discount ``gamma``, learned by expectile regression on the dataset's transitions (IQL's
+    in-sample maximisation): with ``expectile`` near 1 the regression approaches the best action
+    the data shows, so ||varphi(s) - varphi(g)|| approaches the discounted minimal path
+    (1 - gamma^d) / (1 - gamma) of d steps (:meth:`steps` reads it back in steps). Goals are future
+    states of the same trajectory, or random dataset states with probability ``random_goal_ratio``.
+    Two value networks, each with a Polyak target; the latent is the first.
+
+    :param gamma: discount of the temporal distance (None: the model's); its horizon 1 / (1 - gamma)
+        bounds the distances it can tell apart
+    :param expectile: tau of the expectile loss, in (0, 1): 0.5 is the data's own (mean) hitting time,
+        higher leans to the shortest one (HILP: 0.5 for its features, 0.9 for goal reaching)
+    :param random_goal_ratio: fraction of goals drawn among random dataset states (HILP: 0.375)
+    :param tau: Polyak rate of the target networks (HILP: 0.005)
+    """
+
+    def __init__(self, obs_dim: int, latent_dim: int = 50, hidden_dim: int = 256, learning_rate: float = 5e-4,
+                 gamma: float = 0.99, expectile: float = 0.9, random_goal_ratio: float = 0.375,
+                 tau: float = 0.005) -> None:
+        super().__init__()
+        for name, value in (("gamma", gamma), ("expectile", expectile)):
+            if not 0.0 < value < 1.0:
+                raise ValueError(f"{name} must be in (0, 1), got {value}")
+        if not 0.0 <= random_goal_ratio <= 1.0:
+            raise ValueError(f"random_goal_ratio must be in [0, 1], got {random_goal_ratio}")
+        if not 0.0 < tau <= 1.0:
+            raise ValueError(f"tau must be in (0, 1], got {tau}")
+        self.gamma, self.expectile, self.random_goal_ratio, self.tau = gamma, expectile, random_goal_ratio, tau
+        self.nets = nn.ModuleList(feature_mlp(obs_dim, hidden_dim, latent_dim) for _ in range(2))
+        self.nets.apply(orthogonal_init)
+        self.targets = copy.deepcopy(self.nets).requires_grad_(False)
+        self.optimizer = adam(self.nets.parameters(), learning_rate)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.nets[0](obs)
+
+    @torch.no_grad()
+    def steps(self, obs: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """The latent distance read as steps: d with (1 - gamma^d) / (1 - gamma) = ||varphi(s) - varphi(g)||
+        (inf beyond the horizon 1 / (1 - gamma))."""
+        latent = self(torch.cat([obs, goals]))
+        discounted = torch.linalg.vector_norm(latent[: len(obs)] - latent[len(obs):], dim=-1)
+        return torch.log1p(-(1.0 - self.gamma) * discounted) / np.log(self.gamma)
+
+    @staticmethod
+    def _values(nets: nn.ModuleList, obs: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+        """(2, B) V_k(s, g) = -||phi_k(s) - phi_k(g)||, the root kept off 0 for its gradient (as HILP)."""
+        values = []
+        for net in nets:
+            latent = net(torch.cat([obs, goals]))
+            squared = (latent[: len(obs)] - latent[len(obs):]).pow(2).sum(-1)
+            values.append(-squared.clamp_min(1e-6).sqrt())
+        return torch.stack(values)
+
+    def train_step(self, batch: TransitionBatch, goal_reacher: GoalReacher | None = None) -> dict[str, torch.Tensor]:
+        obs, next_obs = batch.observations, batch.next_observations
+        n = len(obs)
+        random_goals = next_obs[torch.randperm(n, device=obs.device)]
+        use_random = torch.rand(n, 1, device=obs.device) < self.random_goal_ratio
+        goals = torch.where(use_random, random_goals, batch.future_observations)
+        with torch.no_grad():
+            not_there = (obs - goals).norm(dim=-1).gt(1e-6).float()  # s = g: reward 0 and no bootstrap
+            next_values = self._values(self.targets, next_obs, goals)
+            reward, discount = -not_there, self.gamma * not_there
+            advantage = reward + discount * next_values.min(0).values - self._values(self.targets, obs, goals).mean(0)
+            targets = reward + discount * next_values
+            weight = torch.where(advantage >= 0, self.expectile, 1.0 - self.expectile)
+        values = self._values(self.nets, obs, goals)
+        loss = (weight * (targets - values).pow(2)).mean(-1).sum()
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        soft_update(self.nets, self.targets, self.tau)
+        return {"latent_loss": loss.detach(), "temporal_distance": -values[0].mean().detach()}
 
 
 class LaplacianEncoder(nn.Module):

@@ -118,7 +118,8 @@ class HierarchicalSC:
     def _check_model(model: Any) -> None:
         policy = getattr(model, "policy", None)
         if getattr(policy, "goal_reacher", None) is None:
-            raise ValueError("HierarchicalSC needs a model with a goal reacher (SCTD3 with features='minpath')")
+            raise ValueError("HierarchicalSC needs a model with a goal reacher (SCTD3 with features='minpath' or "
+                             "'graph')")
         clusterer = getattr(policy, "clusterer", None)
         if clusterer is None or not bool(clusterer.fitted):
             raise ValueError("HierarchicalSC needs a trained clustered model (SCTD3 with clustering='kmeans' or "

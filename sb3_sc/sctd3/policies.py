@@ -11,11 +11,11 @@ from stable_baselines3.common.type_aliases import Schedule
 from sb3_sc.common.networks import optimizer_factory, split_net_arch
 from sb3_sc.common.policies import ConditionedPolicy
 from sb3_sc.features.clustering import Clustering, KCenters, OnlineKMeans
-from sb3_sc.features.encoders import GraphEncoder, LaplacianEncoder, MinpathEncoder
+from sb3_sc.features.encoders import GraphEncoder, LaplacianEncoder, MinpathEncoder, TemporalEncoder
 from sb3_sc.goal.reacher import GoalReacher
 from sb3_sc.sctd3.usfa import USFA
 
-FEATURES = ("minpath", "graph", "laplacian")
+FEATURES = ("minpath", "graph", "temporal", "laplacian")
 GOAL_FEATURES = ("minpath", "graph")  # the feature learners fed by a goal reacher
 CLUSTERINGS = ("kmeans", "kcenters", None)
 
@@ -24,7 +24,8 @@ class SCTD3Policy(ConditionedPolicy):
     """All networks of Algorithm 1. Observations are ``[s, w]`` (the task appended).
 
     :param features: ``"minpath"`` (latent of Eq. 9, fed by a goal reacher), ``"graph"`` (Eq. 9 with the
-        route length through the data's graph of cells, :class:`~sb3_sc.features.GraphEncoder`) or ``"laplacian"``
+        route length through the data's graph of cells, :class:`~sb3_sc.features.GraphEncoder`), ``"temporal"``
+        (an offline temporal distance, :class:`~sb3_sc.features.TemporalEncoder`: no goal reacher) or ``"laplacian"``
     :param clustering: ``"kmeans"``, ``"kcenters"`` or None (SF: the latent itself is the reward feature)
     :param n_clusters: number of clusters d (the task dim when clustered)
     :param latent_dim: latent dim n (the task dim when not clustered)
@@ -35,6 +36,8 @@ class SCTD3Policy(ConditionedPolicy):
     :param kmeans_reseed_after: see :class:`~sb3_sc.features.OnlineKMeans`
     :param goal_kwargs: GoalReacher arguments (gamma, goal_mix, max_steps, ...)
     :param graph_kwargs: GraphEncoder arguments (n_cells, graph_start, rebuild_every, ...; ``features="graph"``)
+    :param temporal_kwargs: TemporalEncoder arguments (gamma, default the model's; expectile, ...;
+        ``features="temporal"``)
     :param net_arch: SB3's: hidden widths of the heads after the two input branches, one list for every
         actor and critic (the USFA's and the goal reacher's), or ``dict(pi=[...], qf=[...])`` (default: one
         layer of ``hidden_dim``, the paper's)
@@ -43,7 +46,7 @@ class SCTD3Policy(ConditionedPolicy):
     :param usfa_kwargs: USFA arguments (tau, target_policy_noise, target_noise_clip)
     """
 
-    encoder: MinpathEncoder | LaplacianEncoder
+    encoder: MinpathEncoder | TemporalEncoder | LaplacianEncoder
 
     def __init__(
         self,
@@ -64,6 +67,7 @@ class SCTD3Policy(ConditionedPolicy):
         kmeans_reseed_after: int | None = 100,
         goal_kwargs: dict[str, Any] | None = None,
         graph_kwargs: dict[str, Any] | None = None,
+        temporal_kwargs: dict[str, Any] | None = None,
         net_arch: list[int] | dict[str, list[int]] | None = None,
         optimizer_class: type[torch.optim.Optimizer] = torch.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -82,10 +86,14 @@ class SCTD3Policy(ConditionedPolicy):
                                                                              kmeans_reseed_after)
         self.goal_kwargs = dict(goal_kwargs or {})
         self.graph_kwargs = dict(graph_kwargs or {})
+        self.temporal_kwargs = dict(temporal_kwargs or {})
         self.net_arch = net_arch
         self.usfa_kwargs = dict(usfa_kwargs or {})
         if self.graph_kwargs and features != "graph":
             raise ValueError(f"graph_kwargs are GraphEncoder arguments (features='graph'), not for {features!r}")
+        if self.temporal_kwargs and features != "temporal":
+            raise ValueError(f"temporal_kwargs are TemporalEncoder arguments (features='temporal'), "
+                             f"not for {features!r}")
         self.task_dim = n_clusters if clustering else latent_dim
         expected = obs_dim + self.task_dim
         if observation_space.shape != (expected,):
@@ -110,6 +118,9 @@ class SCTD3Policy(ConditionedPolicy):
             else:
                 self.encoder = MinpathEncoder(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
                                               lr * self.feature_lr_coef)
+        elif self.features_name == "temporal":
+            self.encoder = TemporalEncoder(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
+                                           lr * self.feature_lr_coef, **{"gamma": self.gamma, **self.temporal_kwargs})
         else:
             self.encoder = LaplacianEncoder(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
                                             lr * self.feature_lr_coef)
@@ -134,7 +145,8 @@ class SCTD3Policy(ConditionedPolicy):
                     hidden_dim=self.hidden_dim, feature_dim=self.feature_dim,
                     encoder_hidden_dim=self.encoder_hidden_dim, feature_lr_coef=self.feature_lr_coef,
                     kmeans_alpha=self.kmeans_alpha, kmeans_reseed_after=self.kmeans_reseed_after,
-                    goal_kwargs=self.goal_kwargs, graph_kwargs=self.graph_kwargs, net_arch=self.net_arch,
+                    goal_kwargs=self.goal_kwargs, graph_kwargs=self.graph_kwargs,
+                    temporal_kwargs=self.temporal_kwargs, net_arch=self.net_arch,
                     optimizer_class=self.optimizer_class, optimizer_kwargs=self.optimizer_kwargs,
                     usfa_kwargs=self.usfa_kwargs, lr_schedule=self._dummy_schedule)
         return data

@@ -14,7 +14,7 @@ from sb3_sc.common.networks import ConditionedCritic
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.common.tasks import cluster_mean_task, normalize_task, sample_tasks
 from sb3_sc.features.clustering import KCenters, OnlineKMeans
-from sb3_sc.features.encoders import GraphEncoder
+from sb3_sc.features.encoders import GraphEncoder, TemporalEncoder
 from sb3_sc.sctd3.explain import Explanation, explain
 from sb3_sc.sctd3.policies import GOAL_FEATURES, SCTD3Policy
 
@@ -27,12 +27,15 @@ class SCTD3(TaskConditionedTD3):
     ``features`` x ``clustering`` gives the paper's variants: SC+Minpath (default), SC+Laplacian
     (``features="laplacian"``), SF+Minpath and SF+Laplacian (``clustering=None``); ``features="graph"``
     fits the latent of Eq. (9) to route lengths through the data's graph of cells instead of the goal
-    reacher's distances (:class:`~sb3_sc.features.GraphEncoder`).
+    reacher's distances (:class:`~sb3_sc.features.GraphEncoder`); ``features="temporal"`` learns it
+    as an offline temporal distance by expectile regression, with no goal reacher
+    (:class:`~sb3_sc.features.TemporalEncoder`, HILP's phi).
 
     :param dataset: reward-free :class:`OfflineDataset`; ``learn()`` is then offline
     :param n_clusters: d, the number of clusters (= task dim for SC)
     :param latent_dim: n, the latent dim (= task dim for SF)
-    :param features: ``"minpath"``, ``"graph"`` or ``"laplacian"`` (``"graph"`` learns offline only)
+    :param features: ``"minpath"``, ``"graph"``, ``"temporal"`` or ``"laplacian"`` (``"graph"`` and
+        ``"temporal"`` learn offline only)
     :param clustering: ``"kmeans"`` (online non-stationary), ``"kcenters"`` (farthest-first) or None
     :param mix_ratio: share of training tasks taken from the features of random dataset states
     :param goal_gamma: discount of the goal reacher (None: ``gamma``); its horizon bounds the distances it can measure
@@ -109,6 +112,9 @@ class SCTD3(TaskConditionedTD3):
         init = kwargs.pop("_init_setup_model", True)
         if init and features == "graph" and dataset is None:
             raise ValueError("features='graph' learns offline: its graph is drawn from a dataset (pass dataset=)")
+        if init and features == "temporal" and dataset is None:
+            raise ValueError("features='temporal' learns offline: its goals are future states of the dataset's "
+                             "trajectories (pass dataset=)")
         super().__init__(policy, env, dataset=dataset, _init_setup_model=False, **kwargs)
         self.n_clusters, self.latent_dim = n_clusters, latent_dim
         self.feature_learner, self.clustering = features, clustering
@@ -153,7 +159,7 @@ class SCTD3(TaskConditionedTD3):
         return self.goal_n_step if self.feature_learner in GOAL_FEATURES else 1
 
     def _offline_options(self) -> list[str]:
-        future = self.feature_learner != "laplacian" and self.goal_mix[1] > 0  # a goal reacher's
+        future = self.feature_learner in GOAL_FEATURES and self.goal_mix[1] > 0  # a goal reacher's
         return [*super()._offline_options(), *(["future-state goals (goal_mix[1] > 0)"] if future else [])]
 
     def _exploration_condition(self, n: int) -> np.ndarray:
@@ -278,9 +284,13 @@ class SCTD3(TaskConditionedTD3):
             self._states(observations))).cpu().numpy()
 
     def distance(self, observations: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        """Minimal-path distance estimate of Eq. (5) in steps, from the goal reacher (minpath models)."""
+        """Minimal-path distance estimate in steps: Eq. (5) from the goal reacher (``features="minpath"`` or
+        ``"graph"``), or the temporal latent's distance read as steps (``features="temporal"``)."""
+        if isinstance(self.policy.encoder, TemporalEncoder):
+            return self.policy.encoder.steps(self._states(observations), self._states(goals)).cpu().numpy()
         if self.policy.goal_reacher is None:
-            raise ValueError("distance() needs a goal reacher (features='minpath' or 'graph')")
+            raise ValueError("distance() needs a goal reacher (features='minpath' or 'graph') or "
+                             "features='temporal'")
         return self._minpath_distance(self.policy.goal_reacher, observations, goals)
 
     def task_from_occupancy(self, observation: np.ndarray, desired_visits: np.ndarray, steps: int = 300,
