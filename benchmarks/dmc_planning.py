@@ -1,0 +1,103 @@
+"""The planning agent beyond the maze: HierarchicalSC's modes against the plain SC policy on a DMC domain.
+
+Issue 11 asks whether ``"switch"`` and ``"plan"`` help on the locomotion tasks, where a reward is not a
+place to reach: where a mode is worse than ``"sc"``, paired over seeds with an interval, ``"sc"`` is
+the default there. Per seed: the cpu SC model (trained here on the grid's dataset, the domain's cpu
+preset, or reused from ``--runs``), then each task inferred from 10,000 relabelled reward samples and
+run from the env's reset by the plain SC policy and by HierarchicalSC in each other mode (its default
+settings). Paired over seeds: each mode's return minus sc's, per task and in the mean over tasks, with
+95% bootstrap intervals over seeds (:func:`~sb3_sc.experiments.scores.stratified_bootstrap`).
+Writes ``results/<out>.{json,md}``.
+
+Run: ``python benchmarks/dmc_planning.py --env SC/walker-v0 --seeds 0 1 2`` (about 45 min per seed on
+one core: 20,000 gradient steps, then 3 modes x 4 tasks x 10 episodes of 1,000 steps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import sc_envs
+from sb3_sc import SCTD3, HierarchicalSC, experiment
+from sb3_sc.common.io import write_json, write_text
+from sb3_sc.experiments.scores import aggregate_mean, stratified_bootstrap
+from sb3_sc.experiments.zero_shot import DATASET_SEED
+from sb3_sc.zero_shot import evaluate_zero_shot
+from sb3_sc.zoo import load_preset
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+MODES = ("sc", "switch", "plan")
+
+
+def mode_returns(model: SCTD3, env_id: str, tasks: list[str], episodes: int, seed: int) -> dict[str, dict[str, float]]:
+    """Mode -> task -> mean episode return: the SC policy itself, then the planning agent in each other mode."""
+    out = {"sc": evaluate_zero_shot(model, env_id, tasks, n_episodes=episodes, seed=seed)}
+    for mode in MODES[1:]:
+        out[mode] = evaluate_zero_shot(HierarchicalSC(model, mode=mode, seed=seed), env_id, tasks,
+                                       n_episodes=episodes, seed=seed)
+    return {mode: {task: r["return"] for task, r in results.items()} for mode, results in out.items()}
+
+
+def paired(rows: dict[int, dict[str, dict[str, float]]], mode: str, tasks: list[str]) -> dict[str, Any]:
+    """``mode`` minus sc over seeds: per task and in the mean over tasks, each with a 95% interval."""
+    diff = np.array([[rows[s][mode][t] - rows[s]["sc"][t] for t in tasks] for s in sorted(rows)])
+    per_task = {t: stratified_bootstrap(aggregate_mean, diff[:, [i]]).as_dict() for i, t in enumerate(tasks)}
+    return {"mean": stratified_bootstrap(aggregate_mean, diff).as_dict(), "tasks": per_task}
+
+
+def report(env_id: str, rows: dict[int, dict[str, dict[str, float]]], tasks: list[str], command: str) -> str:
+    seeds = sorted(rows)
+    lines = [f"# Planning modes on {env_id} (cpu preset)", "", f"`{command}`", "",
+             f"Mean return over seeds {', '.join(map(str, seeds))} (10,000 relabelled reward samples per task, "
+             "from the env's reset). Paired differences from `sc` (the plain SC policy): mean over seeds and "
+             "95% stratified bootstrap interval over seeds.", "",
+             "| mode | " + " | ".join(tasks) + " | mean | mean - sc [95% CI] |", "|---|" + "---:|" * (len(tasks) + 2)]
+    for mode in MODES:
+        means = [np.mean([rows[s][mode][t] for s in seeds]) for t in tasks]
+        gap = "" if mode == "sc" else "{value:.1f} [{low:.1f}, {high:.1f}]".format(**paired(rows, mode, tasks)["mean"])
+        lines.append(f"| {mode} | " + " | ".join(f"{m:.1f}" for m in means) + f" | {np.mean(means):.1f} | {gap} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--env", default="SC/walker-v0")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--runs", type=Path, default=Path("runs/dmc_planning"),
+                        help="models (<domain>_seed<N>/model.zip) and per-seed results, reused when there")
+    parser.add_argument("--data", type=Path, default=Path("data/zero_shot"), help="datasets, one per env (the grid's)")
+    parser.add_argument("--out", default=None, help="results/<out>.{json,md} (default: dmc_planning_<domain>)")
+    args = parser.parse_args()
+    domain = sc_envs.domain_of(args.env)
+    tasks = list(sc_envs.tasks(domain))
+    preset = load_preset(args.env, "cpu")
+    data = experiment.dataset_for(args.env, preset, args.data / domain, DATASET_SEED)
+    rows: dict[int, dict[str, dict[str, float]]] = {}
+    for seed in args.seeds:
+        run = args.runs / f"{domain}_seed{seed}"
+        seed_file = run / "returns.json"
+        if seed_file.exists():
+            rows[seed] = json.loads(seed_file.read_text())
+            continue
+        path = run / "model.zip"
+        model = SCTD3.load(path, dataset=data) if path.exists() else experiment.train(args.env, data, run, seed=seed)
+        rows[seed] = mode_returns(model, args.env, tasks, args.episodes, seed)
+        write_json(seed_file, rows[seed])
+        print(seed, rows[seed], flush=True)
+    command = f"python benchmarks/dmc_planning.py --env {args.env} --seeds {' '.join(map(str, args.seeds))}"
+    name = args.out or f"dmc_planning_{domain}"
+    write_json(RESULTS / f"{name}.json", {"command": command, "env_id": args.env, "episodes": args.episodes,
+                                          "seeds": rows, "paired": {m: paired(rows, m, tasks) for m in MODES[1:]}})
+    text = report(args.env, rows, tasks, command)
+    write_text(RESULTS / f"{name}.md", text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
