@@ -137,6 +137,9 @@ def test_expectile_regression_on_a_chain_converges_to_the_step_count():
         errors[expectile] = np.abs(steps - true_steps).max()
     assert errors[0.9] < 0.35, errors
     assert errors[0.5] > 1.0, errors
+    encoder.nets[0] = torch.nn.Identity()  # latent distances 1, 10, 20 at gamma 0.9: 1 step, then the horizon
+    far = encoder.steps(torch.zeros(3, 1), torch.tensor([[1.0], [10.0], [20.0]]))
+    assert far[0] == pytest.approx(1.0) and torch.isinf(far[1:]).all()
 
 
 def test_graph_routes_follow_the_corridor():

@@ -191,7 +191,8 @@ class TemporalEncoder(nn.Module):
         (inf beyond the horizon 1 / (1 - gamma))."""
         latent = self(torch.cat([obs, goals]))
         discounted = torch.linalg.vector_norm(latent[: len(obs)] - latent[len(obs):], dim=-1)
-        return torch.log1p(-(1.0 - self.gamma) * discounted) / np.log(self.gamma)
+        horizon_share = ((1.0 - self.gamma) * discounted).clamp(max=1.0)  # 1: at or beyond the horizon
+        return torch.log1p(-horizon_share) / np.log(self.gamma)
 
     @staticmethod
     def _values(nets: nn.ModuleList, obs: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
