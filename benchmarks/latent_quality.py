@@ -74,6 +74,8 @@ def main() -> None:
     parser.add_argument("--graph-transitions", type=int, default=1_000_000, help="GraphEncoder max_transitions")
     parser.add_argument("--expectile", type=float, default=0.9, help="TemporalEncoder expectile")
     parser.add_argument("--temporal-tau", type=float, default=0.005, help="TemporalEncoder target Polyak rate")
+    parser.add_argument("--temporal-gamma", type=float, default=None,
+                        help="TemporalEncoder discount (default: the model's, 0.99); its horizon 1 / (1 - gamma)")
     parser.add_argument("--pairs", type=int, default=4000)
     parser.add_argument("--seed", type=int, default=0, help="seeds the evaluation pairs")
     parser.add_argument("--out", default="latent_quality")
@@ -82,7 +84,8 @@ def main() -> None:
         raise SystemExit("--datasets (and --models) need one entry per seed")
     encoder_kwargs = {"graph": {"graph_start": args.graph_start, "rebuild_every": args.rebuild_every,
                                 "n_cells": args.n_cells, "max_transitions": args.graph_transitions},
-                      "temporal": {"expectile": args.expectile, "tau": args.temporal_tau}}
+                      "temporal": {"expectile": args.expectile, "tau": args.temporal_tau,
+                                   **({"gamma": args.temporal_gamma} if args.temporal_gamma else {})}}
     rows: dict[str, dict[str, dict[str, Any]]] = {}
     for i, seed in enumerate(args.seeds):
         data = OfflineDataset.load(args.datasets[i])
@@ -109,8 +112,9 @@ def main() -> None:
                + f" --encoder-steps {args.encoder_steps} --features {' '.join(args.features)} --graph-start "
                f"{args.graph_start} --rebuild-every {args.rebuild_every} --n-cells {args.n_cells} --graph-transitions "
                f"{args.graph_transitions}"
-               + (f" --expectile {args.expectile} --temporal-tau {args.temporal_tau}" if "temporal" in args.features
-                  else "")
+               + (f" --expectile {args.expectile} --temporal-tau {args.temporal_tau}"
+                  + (f" --temporal-gamma {args.temporal_gamma}" if args.temporal_gamma else "")
+                  if "temporal" in args.features else "")
                + f" --pairs {args.pairs}")
     write_json(RESULTS / f"{args.out}.json", {"command": command, "results": rows})
     lines = [f"# Latent quality on {args.env} (Spearman rho with the geodesic distance)", "", f"`{command}`", "",
