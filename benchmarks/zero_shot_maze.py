@@ -251,7 +251,8 @@ def main() -> None:
         goal_cells = ("—", "—") if g is None else (f"{100 * g['goal_success']:.0f}%", f"{g['reach_return']:.1f}")
         lines.append(f"| {seed} | {100 * r['sc']['goal_success']:.0f}% | {goal_cells[0]} | "
                      f"{r['sc']['reach_return']:.1f} | {goal_cells[1]} " + why + "|")
-    lines += ["", f"Mean goal success: SC {100 * sc_success:.0f}%, GoalTD3 {100 * goal_success:.0f}% over the "
+    goal_mean = "—" if np.isnan(goal_success) else f"{100 * goal_success:.0f}%"
+    lines += ["", f"Mean goal success: SC {100 * sc_success:.0f}%, GoalTD3 {goal_mean} over the "
               "seeds that ran it (—: not run, `--no-goal-td3`; target: SC >= 80% of GoalTD3). "
               "The success bound of a goal is 0.03; the target cluster is the "
               "task's largest entry, and a failed episode that never entered it was not carried there by the USFA "
