@@ -45,13 +45,15 @@ def sequential(env_id: str, dataset: OfflineDataset, features: str, reacher_step
                  **{**CPU, "policy_kwargs": policy_kwargs})
 
 
-def train_encoder(base: SCTD3, env_id: str, dataset: OfflineDataset, features: str, encoder_steps: int, seed: int,
-                  encoder_kwargs: dict[str, Any] | None) -> SCTD3:
+def train_encoder(base: SCTD3 | None, env_id: str, dataset: OfflineDataset, features: str, encoder_steps: int,
+                  seed: int, encoder_kwargs: dict[str, Any] | None) -> SCTD3:
     """A fresh ``features`` encoder trained for ``encoder_steps`` on ``base``'s goal reacher (copied, frozen;
-    ``"temporal"`` has none and learns from the data alone)."""
-    reacher_steps = base._n_updates
+    ``"temporal"`` has none and learns from the data alone: ``base`` may be None)."""
+    reacher_steps = base._n_updates if base is not None else 0
     model = sequential(env_id, dataset, features, reacher_steps, encoder_steps, seed, encoder_kwargs)
     if model.policy.goal_reacher is not None:
+        if base is None:
+            raise ValueError(f"features={features!r} trains on a goal reacher: pass --models or --reacher-steps > 0")
         model.policy.goal_reacher.load_state_dict(base.policy.goal_reacher.state_dict())
         model._n_updates = reacher_steps  # the goal-reacher phase is done: go on with the encoder's
     model.learn(encoder_steps)
@@ -65,7 +67,8 @@ def main() -> None:
     parser.add_argument("--datasets", type=Path, nargs="+", required=True, help="one dataset folder per seed")
     parser.add_argument("--models", type=Path, nargs="+", default=None,
                         help="trained SC models whose goal reachers to use, one per seed (default: train one)")
-    parser.add_argument("--reacher-steps", type=int, default=20_000)
+    parser.add_argument("--reacher-steps", type=int, default=20_000,
+                        help="goal-reacher steps when there are no --models (0: none, for 'temporal' alone)")
     parser.add_argument("--encoder-steps", type=int, default=10_000)
     parser.add_argument("--features", nargs="+", default=["minpath", "graph"])
     parser.add_argument("--graph-start", type=int, default=2_000, help="GraphEncoder graph_start")
@@ -79,6 +82,8 @@ def main() -> None:
     parser.add_argument("--pairs", type=int, default=4000)
     parser.add_argument("--seed", type=int, default=0, help="seeds the evaluation pairs")
     parser.add_argument("--out", default="latent_quality")
+    parser.add_argument("--save-models", type=Path, default=None, metavar="DIR",
+                        help="save each learner's model as DIR/<features>_seed<N>.zip (for reward-mse --model)")
     args = parser.parse_args()
     if len(args.datasets) != len(args.seeds) or (args.models and len(args.models) != len(args.seeds)):
         raise SystemExit("--datasets (and --models) need one entry per seed")
@@ -94,15 +99,19 @@ def main() -> None:
         if args.models:
             base = SCTD3.load(args.models[i], dataset=data)
             rows.setdefault("reference model", {})[str(seed)] = distance_quality(base, data, pairs=pairs)
-        else:
+        elif args.reacher_steps > 0:
             base = sequential(args.env, data, "minpath", args.reacher_steps, 0, seed)
             base.learn(args.reacher_steps)
+        else:  # learners without a goal reacher ("temporal") only
+            base = None
         print(seed, "goal reacher", f"{time.perf_counter() - start:.0f} s", flush=True)
         for features in args.features:
             start = time.perf_counter()
             model = train_encoder(base, args.env, data, features, args.encoder_steps, seed,
                                   encoder_kwargs.get(features))
             row = {**distance_quality(model, data, pairs=pairs), "seconds": time.perf_counter() - start}
+            if args.save_models:
+                model.save(args.save_models / f"{features}_seed{seed}.zip")
             rows.setdefault(features, {})[str(seed)] = row
             print(seed, features, {k: round(row[k], 3) for k in MEASURES}, flush=True)
     command = (f"python benchmarks/latent_quality.py --env {args.env} --seeds {' '.join(map(str, args.seeds))} "
