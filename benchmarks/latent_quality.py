@@ -127,7 +127,8 @@ def main() -> None:
                + f" --pairs {args.pairs}")
     write_json(RESULTS / f"{args.out}.json", {"command": command, "results": rows})
     lines = [f"# Latent quality on {args.env} (Spearman rho with the geodesic distance)", "", f"`{command}`", "",
-             "Each learner's encoder trained alone on the same frozen goal reacher per seed (no USFA). latent: "
+             "Each learner's encoder trained alone (no USFA), on the same frozen goal reacher per seed where it uses one "
+             "(`temporal` has none). latent: "
              "||varphi(s) - varphi(g)||; model: the goal reacher's Eq. (5) distance; cross-room: pairs in different "
              "rooms (four-room maze) or whose straight segment crosses a wall (PointMaze). Mean (min-max) over seeds.",
              "", "| learner | " + " | ".join(MEASURES) + " |", "|---|" + "---:|" * len(MEASURES)]

@@ -157,12 +157,15 @@ class TemporalEncoder(nn.Module):
     states of the same trajectory, or random dataset states with probability ``random_goal_ratio``.
     Two value networks, each with a Polyak target; the latent is the first.
 
-    :param gamma: discount of the temporal distance (None: the model's); its horizon 1 / (1 - gamma)
-        bounds the distances it can tell apart
+    :param gamma: discount of the temporal distance (SCTD3 passes the model's unless ``temporal_kwargs``
+        sets it); its horizon 1 / (1 - gamma) must cover the distances to rank. On the four-room maze
+        (100-400 steps across rooms) 0.99 saturates and the latent folds (cross-room Spearman rho with
+        the geodesic below 0), 0.999 ranks them (0.92, ``results/latent_quality_maze_temporal.md``)
     :param expectile: tau of the expectile loss, in (0, 1): 0.5 is the data's own (mean) hitting time,
         higher leans to the shortest one (HILP: 0.5 for its features, 0.9 for goal reaching)
     :param random_goal_ratio: fraction of goals drawn among random dataset states (HILP: 0.375)
-    :param tau: Polyak rate of the target networks (HILP: 0.005)
+    :param tau: Polyak rate of the target networks (HILP: 0.005, over 1M steps; the maze measurement
+        uses 0.05 for the cpu budget of 12k steps)
     """
 
     def __init__(self, obs_dim: int, latent_dim: int = 50, hidden_dim: int = 256, learning_rate: float = 5e-4,
