@@ -52,8 +52,7 @@ def train_encoder(base: SCTD3 | None, env_id: str, dataset: OfflineDataset, feat
     reacher_steps = base._n_updates if base is not None else 0
     model = sequential(env_id, dataset, features, reacher_steps, encoder_steps, seed, encoder_kwargs)
     if model.policy.goal_reacher is not None:
-        if base is None:
-            raise ValueError(f"features={features!r} trains on a goal reacher: pass --models or --reacher-steps > 0")
+        assert base is not None, f"features={features!r} trains on a goal reacher"  # main() checks it
         model.policy.goal_reacher.load_state_dict(base.policy.goal_reacher.state_dict())
         model._n_updates = reacher_steps  # the goal-reacher phase is done: go on with the encoder's
     model.learn(encoder_steps)
@@ -87,6 +86,9 @@ def main() -> None:
     args = parser.parse_args()
     if len(args.datasets) != len(args.seeds) or (args.models and len(args.models) != len(args.seeds)):
         raise SystemExit("--datasets (and --models) need one entry per seed")
+    if not args.models and args.reacher_steps <= 0 and set(args.features) != {"temporal"}:
+        raise SystemExit("--reacher-steps 0 trains no goal reacher: only --features temporal learns without one "
+                         "(or pass --models)")
     encoder_kwargs = {"graph": {"graph_start": args.graph_start, "rebuild_every": args.rebuild_every,
                                 "n_cells": args.n_cells, "max_transitions": args.graph_transitions},
                       "temporal": {"expectile": args.expectile, "tau": args.temporal_tau,
@@ -127,8 +129,8 @@ def main() -> None:
                + f" --pairs {args.pairs}")
     write_json(RESULTS / f"{args.out}.json", {"command": command, "results": rows})
     lines = [f"# Latent quality on {args.env} (Spearman rho with the geodesic distance)", "", f"`{command}`", "",
-             "Each learner's encoder trained alone (no USFA), on the same frozen goal reacher per seed where it uses one "
-             "(`temporal` has none). latent: "
+             "Each learner's encoder trained alone (no USFA), on the same frozen goal reacher per seed where it "
+             "uses one (`temporal` has none). latent: "
              "||varphi(s) - varphi(g)||; model: the goal reacher's Eq. (5) distance; cross-room: pairs in different "
              "rooms (four-room maze) or whose straight segment crosses a wall (PointMaze). Mean (min-max) over seeds.",
              "", "| learner | " + " | ".join(MEASURES) + " |", "|---|" + "---:|" * len(MEASURES)]

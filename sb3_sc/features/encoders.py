@@ -160,7 +160,7 @@ class TemporalEncoder(nn.Module):
     :param gamma: discount of the temporal distance (SCTD3 passes the model's unless ``temporal_kwargs``
         sets it); its horizon 1 / (1 - gamma) must cover the distances to rank. On the four-room maze
         (100-400 steps across rooms) 0.99 saturates and the latent folds (cross-room Spearman rho with
-        the geodesic below 0), 0.999 ranks them (0.92, ``results/latent_quality_maze_temporal.md``)
+        the geodesic below 0), 0.999 ranks them (0.907 over 3 seeds, ``results/latent_quality_maze_temporal.md``)
     :param expectile: tau of the expectile loss, in (0, 1): 0.5 is the data's own (mean) hitting time,
         higher leans to the shortest one (HILP: 0.5 for its features, 0.9 for goal reaching)
     :param random_goal_ratio: fraction of goals drawn among random dataset states (HILP: 0.375)
