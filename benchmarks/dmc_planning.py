@@ -2,14 +2,16 @@
 
 Issue 11 asks whether ``"switch"`` and ``"plan"`` help on the locomotion tasks, where a reward is not a
 place to reach: where a mode is worse than ``"sc"``, paired over seeds with an interval, ``"sc"`` is
-the default there. Per seed: the cpu SC model (trained here on the grid's dataset, the domain's cpu
-preset, or reused from ``--runs``), then each task inferred from 10,000 relabelled reward samples and
-run from the env's reset by the plain SC policy and by HierarchicalSC in each other mode (its default
-settings). Paired over seeds: each mode's return minus sc's, per task and in the mean over tasks, with
-95% bootstrap intervals over seeds (:func:`~sb3_sc.experiments.scores.stratified_bootstrap`).
-Writes ``results/<out>.{json,md}``.
+the default there. Per seed: the zero-shot grid's own ``sc`` job (``sb3-sc experiment zero-shot``:
+the domain's cpu preset on the grid's dataset; run and stored in the grid's folders first if it is not
+finished there or its model is gone, so this benchmark also fills the grid), whose evaluation is the
+``sc`` row, then each task inferred from 10,000 relabelled reward samples and run from the env's reset
+by HierarchicalSC in each other mode (its default settings). Paired over seeds: each mode's return
+minus sc's, per task and in the mean over tasks, with 95% bootstrap intervals over seeds
+(:func:`~sb3_sc.experiments.scores.stratified_bootstrap`).
+Writes ``results/<out>.{json,md}`` after each seed.
 
-Run: ``python benchmarks/dmc_planning.py --env SC/walker-v0 --seeds 0 1 2`` (about 45 min per seed on
+Run: ``python benchmarks/dmc_planning.py --env SC/walker-v0 --seeds 0 1 2`` (about an hour per seed on
 one core: 20,000 gradient steps, then 3 modes x 4 tasks x 10 episodes of 1,000 steps).
 """
 
@@ -23,24 +25,43 @@ from typing import Any
 import numpy as np
 
 import sc_envs
-from sb3_sc import SCTD3, HierarchicalSC, experiment
+from sb3_sc import SCTD3, HierarchicalSC
 from sb3_sc.common.io import write_json, write_text
+from sb3_sc.experiments.jobs import execute
 from sb3_sc.experiments.scores import aggregate_mean, stratified_bootstrap
-from sb3_sc.experiments.zero_shot import DATASET_SEED
+from sb3_sc.experiments.zero_shot import git_revision, make_jobs, prepare_datasets, result_path, store
 from sb3_sc.zero_shot import evaluate_zero_shot
-from sb3_sc.zoo import load_preset
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 MODES = ("sc", "switch", "plan")
 
 
-def mode_returns(model: SCTD3, env_id: str, tasks: list[str], episodes: int, seed: int) -> dict[str, dict[str, float]]:
-    """Mode -> task -> mean episode return: the SC policy itself, then the planning agent in each other mode."""
-    out = {"sc": evaluate_zero_shot(model, env_id, tasks, n_episodes=episodes, seed=seed)}
+def grid_sc(env_id: str, seed: int, episodes: int, grid_out: Path, grid_runs: Path,
+            grid_data: Path) -> tuple[SCTD3, dict[str, float]]:
+    """The grid's ``sc`` job for ``seed``: its model and its returns per task (the job run and stored first,
+    in-process, if its result or its model is missing)."""
+    (job,) = make_jobs([env_id], ["sc"], [seed], episodes=episodes)
+    (data,) = prepare_datasets([job], grid_data).values()
+    model_path, result = grid_runs / job.name / "model.zip", result_path(grid_out, job)
+    if not (result.exists() and model_path.exists()):
+        output = execute(job, data)
+        store(output, grid_out, grid_runs, git_revision())
+        if output.error is not None:
+            raise RuntimeError(f"the grid's job {job.name} failed:\n{output.error}")
+    returns = {task: r["return"] for task, r in json.loads(result.read_text())["tasks"].items()}
+    return SCTD3.load(model_path, dataset=data), returns
+
+
+def mode_returns(model: SCTD3, sc_returns: dict[str, float], env_id: str, tasks: list[str], episodes: int,
+                 seed: int) -> dict[str, dict[str, float]]:
+    """Mode -> task -> mean episode return: the SC policy's (the grid job's), then the planning agent's in each
+    other mode, evaluated as the grid evaluates (same tasks, episodes and seed)."""
+    out = {"sc": sc_returns}
     for mode in MODES[1:]:
-        out[mode] = evaluate_zero_shot(HierarchicalSC(model, mode=mode, seed=seed), env_id, tasks,
-                                       n_episodes=episodes, seed=seed)
-    return {mode: {task: r["return"] for task, r in results.items()} for mode, results in out.items()}
+        results = evaluate_zero_shot(HierarchicalSC(model, mode=mode, seed=seed), env_id, tasks,
+                                     n_episodes=episodes, seed=seed)
+        out[mode] = {task: r["return"] for task, r in results.items()}
+    return out
 
 
 def paired(rows: dict[int, dict[str, dict[str, float]]], mode: str, tasks: list[str]) -> dict[str, Any]:
@@ -70,33 +91,30 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--runs", type=Path, default=Path("runs/dmc_planning"),
-                        help="models (<domain>_seed<N>/model.zip) and per-seed results, reused when there")
-    parser.add_argument("--data", type=Path, default=Path("data/zero_shot"), help="datasets, one per env (the grid's)")
+                        help="per-seed returns (<domain>_seed<N>.json), reused when there")
+    parser.add_argument("--grid-out", type=Path, default=Path("results/zero_shot"), help="the grid's --out")
+    parser.add_argument("--grid-runs", type=Path, default=Path("runs/zero_shot"), help="the grid's --runs")
+    parser.add_argument("--grid-data", type=Path, default=Path("data/zero_shot"), help="the grid's --data")
     parser.add_argument("--out", default=None, help="results/<out>.{json,md} (default: dmc_planning_<domain>)")
     args = parser.parse_args()
     domain = sc_envs.domain_of(args.env)
     tasks = list(sc_envs.tasks(domain))
-    preset = load_preset(args.env, "cpu")
-    data = experiment.dataset_for(args.env, preset, args.data / domain, DATASET_SEED)
-    rows: dict[int, dict[str, dict[str, float]]] = {}
-    for seed in args.seeds:
-        run = args.runs / f"{domain}_seed{seed}"
-        seed_file = run / "returns.json"
-        if seed_file.exists():
-            rows[seed] = json.loads(seed_file.read_text())
-            continue
-        path = run / "model.zip"
-        model = SCTD3.load(path, dataset=data) if path.exists() else experiment.train(args.env, data, run, seed=seed)
-        rows[seed] = mode_returns(model, args.env, tasks, args.episodes, seed)
-        write_json(seed_file, rows[seed])
-        print(seed, rows[seed], flush=True)
     command = f"python benchmarks/dmc_planning.py --env {args.env} --seeds {' '.join(map(str, args.seeds))}"
     name = args.out or f"dmc_planning_{domain}"
-    write_json(RESULTS / f"{name}.json", {"command": command, "env_id": args.env, "episodes": args.episodes,
-                                          "seeds": rows, "paired": {m: paired(rows, m, tasks) for m in MODES[1:]}})
-    text = report(args.env, rows, tasks, command)
-    write_text(RESULTS / f"{name}.md", text)
-    print(text)
+    rows: dict[int, dict[str, dict[str, float]]] = {}
+    for seed in args.seeds:
+        seed_file = args.runs / f"{domain}_seed{seed}.json"
+        if seed_file.exists():
+            rows[seed] = json.loads(seed_file.read_text())
+        else:
+            model, sc_returns = grid_sc(args.env, seed, args.episodes, args.grid_out, args.grid_runs, args.grid_data)
+            rows[seed] = mode_returns(model, sc_returns, args.env, tasks, args.episodes, seed)
+            write_json(seed_file, rows[seed])
+        write_json(RESULTS / f"{name}.json", {"command": command, "env_id": args.env, "episodes": args.episodes,
+                                              "seeds": rows, "paired": {m: paired(rows, m, tasks) for m in MODES[1:]}})
+        text = report(args.env, rows, tasks, command)
+        write_text(RESULTS / f"{name}.md", text)
+        print(text, flush=True)
 
 
 if __name__ == "__main__":
