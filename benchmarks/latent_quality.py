@@ -15,6 +15,8 @@ Run: ``python benchmarks/latent_quality.py --env SC/point_mass_maze-v0 --seeds 1
 from __future__ import annotations
 
 import argparse
+import shlex
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -116,17 +118,7 @@ def main() -> None:
                 model.save(args.save_models / f"{features}_seed{seed}.zip")
             rows.setdefault(features, {})[str(seed)] = row
             print(seed, features, {k: round(row[k], 3) for k in MEASURES}, flush=True)
-    command = (f"python benchmarks/latent_quality.py --env {args.env} --seeds {' '.join(map(str, args.seeds))} "
-               f"--datasets {' '.join(map(str, args.datasets))}"
-               + (f" --models {' '.join(map(str, args.models))}" if args.models else
-                  f" --reacher-steps {args.reacher_steps}")
-               + f" --encoder-steps {args.encoder_steps} --features {' '.join(args.features)} --graph-start "
-               f"{args.graph_start} --rebuild-every {args.rebuild_every} --n-cells {args.n_cells} --graph-transitions "
-               f"{args.graph_transitions}"
-               + (f" --expectile {args.expectile} --temporal-tau {args.temporal_tau}"
-                  + (f" --temporal-gamma {args.temporal_gamma}" if args.temporal_gamma else "")
-                  if "temporal" in args.features else "")
-               + f" --pairs {args.pairs}")
+    command = "python benchmarks/latent_quality.py " + shlex.join(sys.argv[1:])  # as run: no option left out
     write_json(RESULTS / f"{args.out}.json", {"command": command, "results": rows})
     lines = [f"# Latent quality on {args.env} (Spearman rho with the geodesic distance)", "", f"`{command}`", "",
              "Each learner's encoder trained alone (no USFA), on the same frozen goal reacher per seed where it "
