@@ -80,6 +80,8 @@ def main() -> None:
     parser.add_argument("--temporal-tau", type=float, default=0.005, help="TemporalEncoder target Polyak rate")
     parser.add_argument("--temporal-gamma", type=float, default=None,
                         help="TemporalEncoder discount (default: the model's, 0.99); its horizon 1 / (1 - gamma)")
+    parser.add_argument("--goal-dims", type=int, nargs="+", default=None,
+                        help="TemporalEncoder goal_dims: the coordinates its latent reads (mazes: 0 1, the place)")
     parser.add_argument("--pairs", type=int, default=4000)
     parser.add_argument("--seed", type=int, default=0, help="seeds the evaluation pairs")
     parser.add_argument("--out", default="latent_quality")
@@ -94,7 +96,8 @@ def main() -> None:
     encoder_kwargs = {"graph": {"graph_start": args.graph_start, "rebuild_every": args.rebuild_every,
                                 "n_cells": args.n_cells, "max_transitions": args.graph_transitions},
                       "temporal": {"expectile": args.expectile, "tau": args.temporal_tau,
-                                   **({"gamma": args.temporal_gamma} if args.temporal_gamma else {})}}
+                                   **({"gamma": args.temporal_gamma} if args.temporal_gamma else {}),
+                                   **({"goal_dims": args.goal_dims} if args.goal_dims else {})}}
     rows: dict[str, dict[str, dict[str, Any]]] = {}
     for i, seed in enumerate(args.seeds):
         data = OfflineDataset.load(args.datasets[i])

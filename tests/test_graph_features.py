@@ -29,8 +29,11 @@ def u_corridor() -> np.ndarray:
     return np.concatenate([lower, side, upper])
 
 
-def corridor_sampler(points: np.ndarray, episodes: int = 8, length: int = 400, seed: int = 0) -> TransitionSampler:
-    """Random walks (one step either way) along the corridor, as a sampler over an ExORL-shaped dataset."""
+def corridor_sampler(points: np.ndarray, episodes: int = 8, length: int = 400, seed: int = 0,
+                     speed: bool = False) -> TransitionSampler:
+    """Random walks (one step either way) along the corridor, as a sampler over an ExORL-shaped dataset;
+    ``speed``: each state gets a third coordinate, uniform in [-1, 1] at every step (a speed the place
+    does not depend on)."""
     rng = np.random.default_rng(seed)
     rows = []
     for _ in range(episodes):
@@ -39,9 +42,11 @@ def corridor_sampler(points: np.ndarray, episodes: int = 8, length: int = 400, s
             k.append(int(np.clip(k[-1] + rng.choice([-1, 1]), 0, len(points) - 1)))
         rows.append(points[k])
     obs = np.concatenate(rows).astype(np.float32)
+    if speed:
+        obs = np.concatenate([obs, rng.uniform(-1, 1, (len(obs), 1)).astype(np.float32)], 1)
     data = OfflineDataset(obs, np.zeros((len(obs), 1), np.float32), np.ones(len(obs), np.float32), obs,
                           np.full(episodes, length))
-    space = gym.spaces.Box(-np.inf, np.inf, (2,), np.float32)
+    space = gym.spaces.Box(-np.inf, np.inf, obs.shape[1:], np.float32)
     buffer = OfflineReplayBuffer(data, space, gym.spaces.Box(-1, 1, (1,), np.float32), device="cpu")
     return TransitionSampler(buffer, seed=seed)
 
@@ -107,6 +112,22 @@ def test_each_learner_knows_the_wall_of_a_corridor(learner):
     check_knows_the_wall(encoder)
 
 
+def test_temporal_latent_in_goal_space_knows_the_wall_whatever_the_speed():
+    """goal_dims=[0, 1] on the corridor with a random speed coordinate: the latent reads (x, y) only, so
+    a state's speed does not move it, and its distances still follow the corridor."""
+    torch.manual_seed(0)
+    encoder = TemporalEncoder(3, 8, 64, 1e-3, gamma=0.99, expectile=0.9, tau=0.05, goal_dims=[0, 1])
+    train(encoder, None, corridor_sampler(u_corridor(), speed=True))
+    check_knows_the_wall(encoder)  # fed (x, y) points: the latent never reads a third coordinate
+    place = torch.as_tensor(u_corridor()[:5], dtype=torch.float32)
+    slow, fast = (torch.cat([place, torch.full((5, 1), v)], 1) for v in (0.0, 0.9))
+    with torch.no_grad():
+        torch.testing.assert_close(encoder(slow), encoder(fast))
+    for bad in ([], [0, 0], [3]):
+        with pytest.raises(ValueError, match="goal_dims must be distinct observation coordinates"):
+            TemporalEncoder(3, goal_dims=bad)
+
+
 def chain_sampler(n: int) -> TransitionSampler:
     """n one-hot states in a line, walked end to end both ways (4 episodes each way)."""
     eye = np.eye(n, dtype=np.float32)
@@ -138,7 +159,7 @@ def test_expectile_regression_on_a_chain_converges_to_the_step_count():
     assert errors[0.9] < 0.35, errors
     assert errors[0.5] > 1.0, errors
     encoder.nets[0] = torch.nn.Identity()  # latent distances 1, 10, 20 at gamma 0.9: 1 step, then the horizon
-    far = encoder.steps(torch.zeros(3, 1), torch.tensor([[1.0], [10.0], [20.0]]))
+    far = encoder.steps(torch.zeros(3, n), torch.tensor([1.0, 10.0, 20.0])[:, None] * states[:1])
     assert far[0] == pytest.approx(1.0) and torch.isinf(far[1:]).all()
 
 

@@ -4,6 +4,7 @@ temporal-distance encoder (expectile regression, as HILP) and the Laplacian enco
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -166,11 +167,17 @@ class TemporalEncoder(nn.Module):
     :param random_goal_ratio: fraction of goals drawn among random dataset states (HILP: 0.375)
     :param tau: Polyak rate of the target networks (HILP: 0.005, over 1M steps; the maze measurement
         uses 0.05 for the cpu budget of 12k steps)
+    :param goal_dims: the observation coordinates that say where a state is, its goal space (as
+        gymnasium-robotics' ``achieved_goal``; the mazes' (x, y): ``[0, 1]``): the latent reads only
+        these, so its distance is the time to reach a place whatever the speed, and a goal is reached
+        when they match. None: the whole observation (the time to reach a state, speed included)
     """
+
+    goal_dims: torch.Tensor
 
     def __init__(self, obs_dim: int, latent_dim: int = 50, hidden_dim: int = 256, learning_rate: float = 5e-4,
                  gamma: float = 0.99, expectile: float = 0.9, random_goal_ratio: float = 0.375,
-                 tau: float = 0.005) -> None:
+                 tau: float = 0.005, goal_dims: Sequence[int] | None = None) -> None:
         super().__init__()
         for name, value in (("gamma", gamma), ("expectile", expectile)):
             if not 0.0 < value < 1.0:
@@ -180,13 +187,23 @@ class TemporalEncoder(nn.Module):
         if not 0.0 < tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {tau}")
         self.gamma, self.expectile, self.random_goal_ratio, self.tau = gamma, expectile, random_goal_ratio, tau
-        self.nets = nn.ModuleList(feature_mlp(obs_dim, hidden_dim, latent_dim) for _ in range(2))
+        dims = list(range(obs_dim)) if goal_dims is None else [int(d) for d in goal_dims]
+        if not dims or len(set(dims)) != len(dims) or not all(0 <= d < obs_dim for d in dims):
+            raise ValueError(f"goal_dims must be distinct observation coordinates in [0, {obs_dim}), got "
+                             f"{list(goal_dims or [])}")
+        self._whole_observation = dims == list(range(obs_dim))
+        self.register_buffer("goal_dims", torch.tensor(dims, dtype=torch.long), persistent=False)  # from kwargs
+        self.nets = nn.ModuleList(feature_mlp(len(dims), hidden_dim, latent_dim) for _ in range(2))
         self.nets.apply(orthogonal_init)
         self.targets = copy.deepcopy(self.nets).requires_grad_(False)
         self.optimizer = adam(self.nets.parameters(), learning_rate)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.nets[0](obs)
+        return self.nets[0](self.place(obs))
+
+    def place(self, obs: torch.Tensor) -> torch.Tensor:
+        """The goal-space coordinates of ``obs`` (``goal_dims``), what the latent reads."""
+        return obs if self._whole_observation else obs.index_select(-1, self.goal_dims)
 
     @torch.no_grad()
     def steps(self, obs: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
@@ -197,12 +214,11 @@ class TemporalEncoder(nn.Module):
         horizon_share = ((1.0 - self.gamma) * discounted).clamp(max=1.0)  # 1: at or beyond the horizon
         return torch.log1p(-horizon_share) / np.log(self.gamma)
 
-    @staticmethod
-    def _values(nets: nn.ModuleList, obs: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
+    def _values(self, nets: nn.ModuleList, obs: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:
         """(2, B) V_k(s, g) = -||phi_k(s) - phi_k(g)||, the root kept off 0 for its gradient (as HILP)."""
-        values = []
+        values, places = [], self.place(torch.cat([obs, goals]))
         for net in nets:
-            latent = net(torch.cat([obs, goals]))
+            latent = net(places)
             squared = (latent[: len(obs)] - latent[len(obs):]).pow(2).sum(-1)
             values.append(-squared.clamp_min(1e-6).sqrt())
         return torch.stack(values)
@@ -214,7 +230,8 @@ class TemporalEncoder(nn.Module):
         use_random = torch.rand(n, 1, device=obs.device) < self.random_goal_ratio
         goals = torch.where(use_random, random_goals, batch.future_observations)
         with torch.no_grad():
-            not_there = (obs - goals).norm(dim=-1).gt(1e-6).float()  # s = g: reward 0 and no bootstrap
+            # at the goal (in goal space): reward 0 and no bootstrap
+            not_there = (self.place(obs) - self.place(goals)).norm(dim=-1).gt(1e-6).float()
             next_values = self._values(self.targets, next_obs, goals)
             reward, discount = -not_there, self.gamma * not_there
             advantage = reward + discount * next_values.min(0).values - self._values(self.targets, obs, goals).mean(0)
