@@ -96,6 +96,12 @@ def occupancy_account(goals: list[dict[str, Any]]) -> dict[str, float]:
     return out
 
 
+def has_goal_reacher(sc: SCTD3) -> bool:
+    """The planning agent drives with the model's goal reacher: a latent learned without one
+    (``features="temporal"``) has only the plain SC policy."""
+    return sc.policy.goal_reacher is not None
+
+
 def planning_rows(sc: SCTD3, episodes: int, seed: int) -> dict[str, Any]:
     """The planning agent's switch and plan modes (plan also on goals drawn in the free space), and the
     SC model's goal reacher handed the true goal, straight and planned, on the 20 evaluation goals."""
@@ -117,7 +123,10 @@ def planning_rows(sc: SCTD3, episodes: int, seed: int) -> dict[str, Any]:
 
 def planning_table(rows: dict[int, dict[str, Any]]) -> list[str]:
     """Markdown: per seed, goal success and reach return of every agent, and the planner's speed."""
-    lines = ["", "## The planning agent (HierarchicalSC) and the goal reacher", "",
+    title = "## The planning agent (HierarchicalSC) and the goal reacher"
+    if all(r.get("planning") is None for r in rows.values()):
+        return ["", title, "", "Not run: the model has no goal reacher to drive the planning agent."]
+    lines = ["", title, "",
              "Success on the 20 evaluation goals (the plan mode also on 20 goals drawn uniformly in the free space) "
              "and the mean return of the 4 reach tasks. `sc` is the plain SC policy (the table above); the goal "
              "reacher is the SC model's own, handed the true goal at rest: straight to it, or driven through the "
@@ -210,7 +219,8 @@ def main() -> None:
                                               conditions=true_goals(GOALS + REACH))
         rows[seed] = {"settings": settings, "sc": summary(sc_results),
                       "goal": None if goal_results is None else summary(goal_results),
-                      "planning": planning_rows(sc, args.episodes, seed), "sc_diagnostics": diagnostics,
+                      "planning": planning_rows(sc, args.episodes, seed) if has_goal_reacher(sc) else None,
+                      "sc_diagnostics": diagnostics,
                       "sc_tasks": public(sc_results), "goal_tasks": goal_results}
         write_json(seed_file, rows[seed])
         print(seed, rows[seed]["sc"], rows[seed]["goal"])
