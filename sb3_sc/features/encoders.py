@@ -170,7 +170,10 @@ class TemporalEncoder(nn.Module):
     :param goal_dims: the observation coordinates that say where a state is, its goal space (as
         gymnasium-robotics' ``achieved_goal``; the mazes' (x, y): ``[0, 1]``): the latent reads only
         these, so its distance is the time to reach a place whatever the speed, and a goal is reached
-        when they match. None: the whole observation (the time to reach a state, speed included)
+        when they match. None: the whole observation (the time to reach a state, speed included).
+        Measure before choosing: the place alone ranks PointMaze large's cross-wall pairs better (Spearman
+        0.953 against 0.891, seed 0) and the four-room maze's cross-room pairs far worse (0.380 against
+        0.907, 3 seeds; ``results/latent_quality_*_temporal_place.md``)
     """
 
     goal_dims: torch.Tensor
