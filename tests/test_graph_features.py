@@ -245,6 +245,29 @@ def test_sctd3_with_temporal_features_learns_without_a_goal_reacher(maze_dataset
               policy_kwargs={**TINY, "temporal_kwargs": {"expectile": 0.8}})
 
 
+def test_temporal_latent_with_a_goal_reacher_drives_the_planning_agent(maze_dataset, tmp_path):
+    """with_goal_reacher=True: the latent is the temporal one (no reacher feeds it), the reacher trains
+    beside it (its TD3 logs), and the planning agent cuts its cells in that latent and drives with it."""
+    model = SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, features="temporal", with_goal_reacher=True,
+                  n_clusters=6, latent_dim=4, batch_size=32, seed=0, goal_mix=(0.2, 0.5, 0.3), policy_kwargs=TINY)
+    model.learn(20)
+    assert isinstance(model.policy.encoder, TemporalEncoder) and model.policy.goal_reacher is not None
+    assert {"latent_loss", "goal_q_loss", "psi_loss"} <= set(model._last_logs), sorted(model._last_logs)
+    obs = maze_dataset.observations[:50]
+    np.testing.assert_allclose(model.distance(obs[:5], obs[:5]), 0.0, atol=1e-5)  # the latent's, in steps
+    agent = HierarchicalSC(model, n_cells=40)
+    agent.set_goal(obs[40])
+    assert agent.predict(obs[:3], episode_start=np.ones(3, bool))[0].shape == (3, 2)
+    model.save(tmp_path / "model")
+    loaded = SCTD3.load(tmp_path / "model", dataset=maze_dataset)
+    assert loaded.with_goal_reacher and loaded.policy.goal_reacher is not None
+    goal_obs = np.concatenate([obs[:5], obs[5:10]], 1)
+    np.testing.assert_array_equal(loaded.policy.goal_reacher.actor(torch.as_tensor(goal_obs)).detach().numpy(),
+                                  model.policy.goal_reacher.actor(torch.as_tensor(goal_obs)).detach().numpy())
+    with pytest.raises(ValueError, match="with_goal_reacher=False is only for 'temporal' and 'laplacian'"):
+        SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, with_goal_reacher=False, policy_kwargs=TINY)
+
+
 def test_graph_features_reject_bad_arguments(maze_dataset):
     with pytest.raises(ValueError, match="n_cells must be >= 1"):
         GraphEncoder(4, n_cells=0)

@@ -119,7 +119,7 @@ class HierarchicalSC:
         policy = getattr(model, "policy", None)
         if getattr(policy, "goal_reacher", None) is None:
             raise ValueError("HierarchicalSC needs a model with a goal reacher (SCTD3 with features='minpath' or "
-                             "'graph')")
+                             "'graph', or with_goal_reacher=True)")
         clusterer = getattr(policy, "clusterer", None)
         if clusterer is None or not bool(clusterer.fitted):
             raise ValueError("HierarchicalSC needs a trained clustered model (SCTD3 with clustering='kmeans' or "

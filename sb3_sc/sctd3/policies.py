@@ -17,6 +17,12 @@ from sb3_sc.sctd3.usfa import USFA
 
 FEATURES = ("minpath", "graph", "temporal", "laplacian")
 GOAL_FEATURES = ("minpath", "graph")  # the feature learners fed by a goal reacher
+
+
+def trains_goal_reacher(features: str, with_goal_reacher: bool | None) -> bool:
+    """Whether a model with these ``features`` trains a goal reacher: always for those fed by one, else when
+    asked (``with_goal_reacher=True``: for the planning agent)."""
+    return features in GOAL_FEATURES or bool(with_goal_reacher)
 CLUSTERINGS = ("kmeans", "kcenters", None)
 
 
@@ -38,6 +44,10 @@ class SCTD3Policy(ConditionedPolicy):
     :param graph_kwargs: GraphEncoder arguments (n_cells, graph_start, rebuild_every, ...; ``features="graph"``)
     :param temporal_kwargs: TemporalEncoder arguments (gamma, default the model's; expectile, ...;
         ``features="temporal"``)
+    :param with_goal_reacher: train a goal reacher (Eq. 5's goal-conditioned TD3) beside the latent. None:
+        where the feature learner needs one (``"minpath"``, ``"graph"``); True with ``"temporal"`` or
+        ``"laplacian"``: for the planning agent (:class:`~sb3_sc.HierarchicalSC`) to drive, the latent
+        learned without it
     :param net_arch: SB3's: hidden widths of the heads after the two input branches, one list for every
         actor and critic (the USFA's and the goal reacher's), or ``dict(pi=[...], qf=[...])`` (default: one
         layer of ``hidden_dim``, the paper's)
@@ -68,6 +78,7 @@ class SCTD3Policy(ConditionedPolicy):
         goal_kwargs: dict[str, Any] | None = None,
         graph_kwargs: dict[str, Any] | None = None,
         temporal_kwargs: dict[str, Any] | None = None,
+        with_goal_reacher: bool | None = None,
         net_arch: list[int] | dict[str, list[int]] | None = None,
         optimizer_class: type[torch.optim.Optimizer] = torch.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -94,6 +105,10 @@ class SCTD3Policy(ConditionedPolicy):
         if self.temporal_kwargs and features != "temporal":
             raise ValueError(f"temporal_kwargs are TemporalEncoder arguments (features='temporal'), "
                              f"not for {features!r}")
+        if with_goal_reacher is False and features in GOAL_FEATURES:
+            raise ValueError(f"features={features!r} learns its latent from a goal reacher: "
+                             "with_goal_reacher=False is only for 'temporal' and 'laplacian'")
+        self.with_goal_reacher = with_goal_reacher
         self.task_dim = n_clusters if clustering else latent_dim
         expected = obs_dim + self.task_dim
         if observation_space.shape != (expected,):
@@ -107,17 +122,17 @@ class SCTD3Policy(ConditionedPolicy):
         pi_arch, qf_arch = split_net_arch(self.net_arch)
         make_optimizer = optimizer_factory(self.optimizer_class, self.optimizer_kwargs)
         self.goal_reacher = None
-        if self.features_name in GOAL_FEATURES:
+        if trains_goal_reacher(self.features_name, self.with_goal_reacher):
             kwargs = {"gamma": self.gamma, **self.goal_kwargs}
             self.goal_reacher = GoalReacher(self.obs_dim, act_dim, self.hidden_dim, self.feature_dim,
                                             learning_rate=lr, actor_arch=pi_arch, critic_arch=qf_arch,
                                             optimizer=make_optimizer, **kwargs)
-            if self.features_name == "graph":
-                self.encoder = GraphEncoder(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
-                                            lr * self.feature_lr_coef, **self.graph_kwargs)
-            else:
-                self.encoder = MinpathEncoder(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
-                                              lr * self.feature_lr_coef)
+        if self.features_name == "graph":
+            self.encoder = GraphEncoder(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
+                                        lr * self.feature_lr_coef, **self.graph_kwargs)
+        elif self.features_name == "minpath":
+            self.encoder = MinpathEncoder(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
+                                          lr * self.feature_lr_coef)
         elif self.features_name == "temporal":
             self.encoder = TemporalEncoder(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
                                            lr * self.feature_lr_coef, **{"gamma": self.gamma, **self.temporal_kwargs})
@@ -146,7 +161,8 @@ class SCTD3Policy(ConditionedPolicy):
                     encoder_hidden_dim=self.encoder_hidden_dim, feature_lr_coef=self.feature_lr_coef,
                     kmeans_alpha=self.kmeans_alpha, kmeans_reseed_after=self.kmeans_reseed_after,
                     goal_kwargs=self.goal_kwargs, graph_kwargs=self.graph_kwargs,
-                    temporal_kwargs=self.temporal_kwargs, net_arch=self.net_arch,
+                    temporal_kwargs=self.temporal_kwargs, with_goal_reacher=self.with_goal_reacher,
+                    net_arch=self.net_arch,
                     optimizer_class=self.optimizer_class, optimizer_kwargs=self.optimizer_kwargs,
                     usfa_kwargs=self.usfa_kwargs, lr_schedule=self._dummy_schedule)
         return data

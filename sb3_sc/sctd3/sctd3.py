@@ -16,7 +16,7 @@ from sb3_sc.common.tasks import cluster_mean_task, normalize_task, sample_tasks
 from sb3_sc.features.clustering import KCenters, OnlineKMeans
 from sb3_sc.features.encoders import GraphEncoder, TemporalEncoder
 from sb3_sc.sctd3.explain import Explanation, explain
-from sb3_sc.sctd3.policies import GOAL_FEATURES, SCTD3Policy
+from sb3_sc.sctd3.policies import SCTD3Policy, trains_goal_reacher
 
 EXPERIMENTAL = ("phase_steps",)
 
@@ -46,6 +46,9 @@ class SCTD3(TaskConditionedTD3):
         at a batch point (None: never, as the paper's listing)
     :param kcenters_interval: K-Centers refit period (gradient steps) while features are learned
     :param kcenters_points: latent points per K-Centers fit
+    :param with_goal_reacher: train a goal reacher with a latent learned without one (``"temporal"``,
+        ``"laplacian"``), for the planning agent (:class:`~sb3_sc.HierarchicalSC`) to drive; None: only where
+        the features need one (``"minpath"``, ``"graph"``)
     :param feature_steps: after this many steps the goal reacher, encoder and clusters freeze (None: never)
     :param experimental: options for studies, measured to give nothing on the maze
         (results/zero_shot_maze_variants.md). One so far: ``{"phase_steps": (g, e, c)}``, the sequential
@@ -91,6 +94,7 @@ class SCTD3(TaskConditionedTD3):
         kmeans_reseed_after: int | None = 100,
         kcenters_interval: int = 1_000,
         kcenters_points: int = 10_000,
+        with_goal_reacher: bool | None = None,
         feature_steps: int | None = None,
         experimental: dict[str, Any] | None = None,
         **kwargs: Any,
@@ -123,6 +127,7 @@ class SCTD3(TaskConditionedTD3):
         self.goal_n_step = goal_n_step
         self.kmeans_reseed_after = kmeans_reseed_after
         self.kcenters_interval, self.kcenters_points = kcenters_interval, kcenters_points
+        self.with_goal_reacher = with_goal_reacher
         self.feature_steps, self.experimental = feature_steps, experimental
         self._task: torch.Tensor | None = None
         if init:
@@ -140,9 +145,9 @@ class SCTD3(TaskConditionedTD3):
         return {"obs_dim": self.obs_dim, "features": self.feature_learner, "clustering": self.clustering,
                 "n_clusters": self.n_clusters, "latent_dim": self.latent_dim, "gamma": self.gamma,
                 "kmeans_alpha": self.kmeans_alpha, "kmeans_reseed_after": self.kmeans_reseed_after,
-                "goal_kwargs": goal_kwargs, "usfa_kwargs": {"tau": self.tau, "target_policy_noise":
-                                                            self.target_policy_noise,
-                                                            "target_noise_clip": self.target_noise_clip}}
+                "with_goal_reacher": self.with_goal_reacher, "goal_kwargs": goal_kwargs,
+                "usfa_kwargs": {"tau": self.tau, "target_policy_noise": self.target_policy_noise,
+                                "target_noise_clip": self.target_noise_clip}}
 
     def _create_aliases(self) -> None:
         self.actor = self.policy.actor
@@ -155,11 +160,14 @@ class SCTD3(TaskConditionedTD3):
             names += ["policy.goal_reacher.actor.optimizer", "policy.goal_reacher.critic.optimizer"]
         return names, []
 
+    def _trains_goal_reacher(self) -> bool:
+        return trains_goal_reacher(self.feature_learner, self.with_goal_reacher)
+
     def _n_step(self) -> int:
-        return self.goal_n_step if self.feature_learner in GOAL_FEATURES else 1
+        return self.goal_n_step if self._trains_goal_reacher() else 1
 
     def _offline_options(self) -> list[str]:
-        future = self.feature_learner in GOAL_FEATURES and self.goal_mix[1] > 0  # a goal reacher's
+        future = self._trains_goal_reacher() and self.goal_mix[1] > 0  # a goal reacher's
         return [*super()._offline_options(), *(["future-state goals (goal_mix[1] > 0)"] if future else [])]
 
     def _exploration_condition(self, n: int) -> np.ndarray:
