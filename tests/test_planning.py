@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
-from sb3_sc.planning import TransitionGraph, value_iteration
+from sb3_sc.planning import TransitionGraph, default_mode, value_iteration
 from sb3_sc.planning.cells import nearest
 from sb3_sc.zero_shot import evaluate_zero_shot
 
@@ -222,6 +222,12 @@ def test_bad_use_gets_a_clear_error(model, maze_dataset):
                         policy_kwargs=TINY)
     with pytest.raises(ValueError, match="clustered"):
         HierarchicalSC(unclustered)
+
+
+def test_default_mode_plans_on_mazes_and_acts_plainly_on_robots(model):
+    assert HierarchicalSC(model, n_cells=20).mode == "plan"  # the maze dataset's domain
+    assert [default_mode(d) for d in ("point_mass_maze", "pointmaze-large", None, "my_env")] == ["plan"] * 4
+    assert [default_mode(d) for d in ("walker", "cheetah", "quadruped")] == ["sc"] * 3
 
 
 @pytest.mark.parametrize("mode", ["plan", "switch", "sc"])

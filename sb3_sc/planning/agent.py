@@ -27,6 +27,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 
+import sc_envs
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import atomic_path
 from sb3_sc.common.tasks import normalize_task
@@ -85,7 +86,8 @@ class HierarchicalSC:
     :param model: a trained :class:`~sb3_sc.SCTD3` with a goal reacher (``features="minpath"``)
         and clusters (``clustering`` not None)
     :param dataset: the data whose transitions draw the graphs (default: ``model.dataset``)
-    :param mode: ``"plan"``, ``"switch"`` or ``"sc"`` (see the module docstring)
+    :param mode: ``"plan"``, ``"switch"`` or ``"sc"`` (see the module docstring); None: the default for the
+        dataset's domain (:func:`default_mode`: ``"sc"`` on the DMC robots, ``"plan"`` elsewhere)
     :param n_cells: cells of the fine navigation graph, seeded by dataset states drawn at random (so
         cells are dense where the data is): every state belongs to the cell whose seed is nearest in the
         latent, and a cell's state (the goal reacher's waypoint) is the mean of its members
@@ -97,18 +99,18 @@ class HierarchicalSC:
     :param seed: seeds the choice of cells and of the transitions used
     """
 
-    def __init__(self, model: Any, dataset: OfflineDataset | None = None, mode: str = "plan",
+    def __init__(self, model: Any, dataset: OfflineDataset | None = None, mode: str | None = None,
                  n_cells: int = 1000, lookahead: int = 3, patience: int = 20, min_count: int = 2,
                  max_transitions: int = 1_000_000, seed: int = 0) -> None:
         self._check_model(model)
         self.model = model
-        self.mode, self.lookahead = _check_mode(mode), _positive("lookahead", lookahead)
-        self.patience = _positive("patience", patience)
-        self.n_cells, self.min_count = _positive("n_cells", n_cells), _positive("min_count", min_count)
         data = dataset if dataset is not None else model.dataset
         if data is None:
             raise ValueError("HierarchicalSC needs a dataset to draw its graphs: pass dataset= or give the model "
                              "one (or load a saved agent with HierarchicalSC.load)")
+        self.mode = _check_mode(default_mode(data.domain) if mode is None else mode)
+        self.lookahead, self.patience = _positive("lookahead", lookahead), _positive("patience", patience)
+        self.n_cells, self.min_count = _positive("n_cells", n_cells), _positive("min_count", min_count)
         self._build(data, _positive("max_transitions", max_transitions), seed)
         self._after_build()
 
@@ -403,6 +405,15 @@ class HierarchicalSC:
                             arrays[f"{name}_steps"]) for name in ("cell", "cluster"))
         agent._after_build()
         return agent
+
+
+def default_mode(domain: str | None) -> str:
+    """The mode for a domain: ``"sc"`` on the DMC robots, whose rewards are ways of moving rather than
+    places (on walker, plan and switch return far less than the plain SC policy:
+    ``results/dmc_planning_walker.md``); ``"plan"`` on the mazes and wherever the domain is unknown."""
+    if domain in sc_envs.DOMAINS and sc_envs.geometry(domain) is None:
+        return "sc"
+    return "plan"
 
 
 def _check_mode(mode: str) -> str:
