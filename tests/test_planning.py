@@ -173,7 +173,7 @@ def test_plan_replans_after_a_detour(model, maze_dataset):
         assert plan.goal is not None and plan.clusters[-1] == agent._plan.destination[plan.clusters[0]]
 
 
-def test_plan_commits_to_a_waypoint_and_aims_closer_when_stalled(model, maze_dataset):
+def test_plan_commits_to_a_waypoint_aims_closer_when_stalled_and_past_a_hop_it_cannot_make(model, maze_dataset):
     agent = HierarchicalSC(model, n_cells=80, lookahead=3, patience=2, min_count=1)
     agent.set_goal(maze_dataset.next_observations[900])  # the first episode passes there: a route exists
     start = maze_dataset.observations[0]
@@ -186,8 +186,11 @@ def test_plan_commits_to_a_waypoint_and_aims_closer_when_stalled(model, maze_dat
     _, state = agent.predict(start)  # no progress for `patience` steps: commit to the next cell instead
     assert state.stalled[0] == 0 and state.waypoint[0] == route[1]
     assert np.array_equal(agent.plan.goal, agent.cell_states[route[1]])
+    agent.predict(start)
+    _, state = agent.predict(start)  # stuck on that very hop too: aim past it, `lookahead` hops ahead
+    assert state.stalled[0] == 0 and state.waypoint[0] == route[3]
     _, state = agent.predict(start, episode_start=np.array([True]))
-    assert state.waypoint[0] == route[3]
+    assert state.waypoint[0] == route[3] and state.stalled[0] == 0
 
 
 def test_targets_are_the_mean_of_the_best_samples(model, maze_dataset):

@@ -291,7 +291,9 @@ class HierarchicalSC:
         target and keeps it until it is reached (a cell no farther from the target), so that flickering
         between neighbouring cells does not make the goal flicker; the target itself once it is that
         close. An env whose cost to go has not fallen for ``patience`` steps (a straight drive to a cell
-        several hops ahead can cut a wall's corner) commits to the next cell on its route instead.
+        several hops ahead can cut a wall's corner) commits to the next cell on its route instead; if that
+        is the cell it is already stuck on (a hop the goal reacher does not make, e.g. from rest against a
+        wall), to the cell ``lookahead`` hops ahead.
         """
         assert self._plan is not None and self._targets is not None
         destination = int(self._plan.destination[cluster])
@@ -308,6 +310,8 @@ class HierarchicalSC:
         reached = envs.waypoint[i] < 0 or cost <= routes.cost[envs.waypoint[i]]
         if reached or stuck:
             path = routes.path(cell, 1 if stuck else self.lookahead)
+            if stuck and path[-1] == envs.waypoint[i]:  # stuck on that very hop: aim past it
+                path = routes.path(cell, self.lookahead)
             envs.waypoint[i] = path[-1]
             if stuck:
                 envs.stalled[i] = 0
