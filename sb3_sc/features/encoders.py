@@ -176,7 +176,7 @@ class TemporalEncoder(nn.Module):
         0.907, 3 seeds; ``results/latent_quality_*_temporal_place.md``)
     """
 
-    goal_dims: torch.Tensor
+    goal_dims: torch.Tensor | None
 
     def __init__(self, obs_dim: int, latent_dim: int = 50, hidden_dim: int = 256, learning_rate: float = 5e-4,
                  gamma: float = 0.99, expectile: float = 0.9, random_goal_ratio: float = 0.375,
@@ -194,8 +194,9 @@ class TemporalEncoder(nn.Module):
         if not dims or len(set(dims)) != len(dims) or not all(0 <= d < obs_dim for d in dims):
             raise ValueError(f"goal_dims must be distinct observation coordinates in [0, {obs_dim}), got "
                              f"{list(goal_dims or [])}")
-        self._whole_observation = dims == list(range(obs_dim))
-        self.register_buffer("goal_dims", torch.tensor(dims, dtype=torch.long), persistent=False)  # from kwargs
+        whole = dims == list(range(obs_dim))  # None: no selection to make
+        self.register_buffer("goal_dims", None if whole else torch.tensor(dims, dtype=torch.long),
+                             persistent=False)  # rebuilt from the constructor's arguments
         self.nets = nn.ModuleList(feature_mlp(len(dims), hidden_dim, latent_dim) for _ in range(2))
         self.nets.apply(orthogonal_init)
         self.targets = copy.deepcopy(self.nets).requires_grad_(False)
@@ -206,7 +207,7 @@ class TemporalEncoder(nn.Module):
 
     def place(self, obs: torch.Tensor) -> torch.Tensor:
         """The goal-space coordinates of ``obs`` (``goal_dims``), what the latent reads."""
-        return obs if self._whole_observation else obs.index_select(-1, self.goal_dims)
+        return obs if self.goal_dims is None else obs.index_select(-1, self.goal_dims)
 
     @torch.no_grad()
     def steps(self, obs: torch.Tensor, goals: torch.Tensor) -> torch.Tensor:

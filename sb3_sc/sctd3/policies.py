@@ -17,13 +17,13 @@ from sb3_sc.sctd3.usfa import USFA
 
 FEATURES = ("minpath", "graph", "temporal", "laplacian")
 GOAL_FEATURES = ("minpath", "graph")  # the feature learners fed by a goal reacher
+CLUSTERINGS = ("kmeans", "kcenters", None)
 
 
 def trains_goal_reacher(features: str, with_goal_reacher: bool | None) -> bool:
     """Whether a model with these ``features`` trains a goal reacher: always for those fed by one, else when
     asked (``with_goal_reacher=True``: for the planning agent)."""
     return features in GOAL_FEATURES or bool(with_goal_reacher)
-CLUSTERINGS = ("kmeans", "kcenters", None)
 
 
 class SCTD3Policy(ConditionedPolicy):
