@@ -9,7 +9,7 @@ tabulates the oracle / random ratio per task.
 Run: ``OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs walker cheetah quadruped
 --data-steps 200000 --grad-steps 20000 --seed 0``. Resumable: each budget's jobs live under
 ``runs/oracle_sizing/d<steps>_g<grad>/`` (the runner skips finished ones); the table merges every
-budget found there into ``results/oracle_sizing.{json,md}``.
+budget found there into ``results/oracle_sizing.{json,md}``, keeping the committed budgets that are not.
 """
 
 from __future__ import annotations
@@ -49,6 +49,25 @@ def finished_returns(out: Path) -> dict[str, dict[str, dict[str, float]]]:
         for task, scores in result["tasks"].items():
             table.setdefault(domain, {}).setdefault(task, {})[result["job"]["algo"]] = scores["return"]
     return table
+
+
+def merged_budgets(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
+    """The committed table's budgets, updated with every budget's finished jobs under :data:`RUNS`.
+
+    A budget keeps the command it was first run with; rows that are no longer on disk stay as committed.
+    """
+    path = RESULTS / "oracle_sizing.json"
+    budgets: dict[str, dict[str, Any]] = json.loads(path.read_text()) if path.exists() else {}
+    for folder in sorted(RUNS.glob("d*_g*")):
+        data_steps, grad_steps = (int(part[1:]) for part in folder.name.split("_"))
+        budget = budgets.setdefault(folder.name, {
+            "data_steps": data_steps, "grad_steps": grad_steps, "returns": {},
+            "command": f"OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs {' '.join(args.envs)} "
+                       f"--data-steps {data_steps} --grad-steps {grad_steps} --seed {args.seed}"})
+        for domain, tasks in finished_returns(folder).items():
+            for task, scores in tasks.items():
+                budget["returns"].setdefault(domain, {}).setdefault(task, {}).update(scores)
+    return dict(sorted(budgets.items(), key=lambda item: (item[1]["data_steps"], item[1]["grad_steps"])))
 
 
 def share_random_returns(budgets: dict[str, dict[str, Any]]) -> None:
@@ -98,13 +117,7 @@ def main() -> None:
         for data_steps in args.data_steps:
             for grad_steps in args.grad_steps:
                 run_budget(args.envs, data_steps, grad_steps, args.seed, args.episodes)
-    budgets = {}
-    for folder in sorted(RUNS.glob("d*_g*")):
-        data_steps, grad_steps = (int(part[1:]) for part in folder.name.split("_"))
-        budgets[folder.name] = {
-            "data_steps": data_steps, "grad_steps": grad_steps, "returns": finished_returns(folder),
-            "command": f"OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs {' '.join(args.envs)} "
-                       f"--data-steps {data_steps} --grad-steps {grad_steps} --seed {args.seed}"}
+    budgets = merged_budgets(args)
     share_random_returns(budgets)
     write_json(RESULTS / "oracle_sizing.json", budgets)
     with atomic_path(RESULTS / "oracle_sizing.md") as tmp:
