@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 import sc_envs
-from sb3_sc import SCTD3, HierarchicalSC
+from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.experiments.jobs import execute
+from sb3_sc.experiments.jobs import Job, execute
 from sb3_sc.experiments.scores import aggregate_mean, stratified_bootstrap
 from sb3_sc.experiments.zero_shot import git_revision, make_jobs, prepare_datasets, result_path, store
 from sb3_sc.zero_shot import evaluate_zero_shot
@@ -36,12 +36,9 @@ RESULTS = Path(__file__).resolve().parents[1] / "results"
 MODES = ("sc", "switch", "plan")
 
 
-def grid_sc(env_id: str, seed: int, episodes: int, grid_out: Path, grid_runs: Path,
-            grid_data: Path) -> tuple[SCTD3, dict[str, float]]:
-    """The grid's ``sc`` job for ``seed``: its model and its returns per task (the job run and stored first,
-    in-process, if its result or its model is missing)."""
-    (job,) = make_jobs([env_id], ["sc"], [seed], episodes=episodes)
-    (data,) = prepare_datasets([job], grid_data).values()
+def grid_sc(job: Job, data: OfflineDataset, grid_out: Path, grid_runs: Path) -> tuple[SCTD3, dict[str, float]]:
+    """The grid's ``sc`` job: its model and its returns per task (the job run and stored first, in-process, if
+    its result or its model is missing)."""
     model_path, result = grid_runs / job.name / "model.zip", result_path(grid_out, job)
     if not (result.exists() and model_path.exists()):
         output = execute(job, data)
@@ -102,12 +99,16 @@ def main() -> None:
     command = f"python benchmarks/dmc_planning.py --env {args.env} --seeds {' '.join(map(str, args.seeds))}"
     name = args.out or f"dmc_planning_{domain}"
     rows: dict[int, dict[str, dict[str, float]]] = {}
+    jobs = {job.seed: job for job in make_jobs([args.env], ["sc"], args.seeds, episodes=args.episodes)}
+    data = None  # the grid's dataset, shared by the seeds' jobs: loaded once, when a seed first needs it
     for seed in args.seeds:
         seed_file = args.runs / f"{domain}_seed{seed}.json"
         if seed_file.exists():
             rows[seed] = json.loads(seed_file.read_text())
         else:
-            model, sc_returns = grid_sc(args.env, seed, args.episodes, args.grid_out, args.grid_runs, args.grid_data)
+            if data is None:
+                (data,) = prepare_datasets([jobs[seed]], args.grid_data).values()
+            model, sc_returns = grid_sc(jobs[seed], data, args.grid_out, args.grid_runs)
             rows[seed] = mode_returns(model, sc_returns, args.env, tasks, args.episodes, seed)
             write_json(seed_file, rows[seed])
         write_json(RESULTS / f"{name}.json", {"command": command, "env_id": args.env, "episodes": args.episodes,

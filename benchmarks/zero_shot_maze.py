@@ -96,12 +96,6 @@ def occupancy_account(goals: list[dict[str, Any]]) -> dict[str, float]:
     return out
 
 
-def has_goal_reacher(sc: SCTD3) -> bool:
-    """The planning agent drives with the model's goal reacher: a latent learned without one
-    (``features="temporal"``) has only the plain SC policy."""
-    return sc.policy.goal_reacher is not None
-
-
 def planning_rows(sc: SCTD3, episodes: int, seed: int) -> dict[str, Any]:
     """The planning agent's switch and plan modes (plan also on goals drawn in the free space), and the
     SC model's goal reacher handed the true goal, straight and planned, on the 20 evaluation goals."""
@@ -219,7 +213,7 @@ def main() -> None:
                                               conditions=true_goals(GOALS + REACH))
         rows[seed] = {"settings": settings, "sc": summary(sc_results),
                       "goal": None if goal_results is None else summary(goal_results),
-                      "planning": planning_rows(sc, args.episodes, seed) if has_goal_reacher(sc) else None,
+                      "planning": planning_rows(sc, args.episodes, seed) if HierarchicalSC.supports(sc) else None,
                       "sc_diagnostics": diagnostics,
                       "sc_tasks": public(sc_results), "goal_tasks": goal_results}
         write_json(seed_file, rows[seed])

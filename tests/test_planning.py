@@ -221,6 +221,7 @@ def test_bad_use_gets_a_clear_error(model, maze_dataset):
                       latent_dim=4, policy_kwargs=TINY)
     with pytest.raises(ValueError, match="goal reacher"):
         HierarchicalSC(laplacian)
+    assert HierarchicalSC.supports(model) and not HierarchicalSC.supports(laplacian)
     unclustered = SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, clustering=None, latent_dim=4,
                         policy_kwargs=TINY)
     with pytest.raises(ValueError, match="clustered"):

@@ -117,15 +117,28 @@ class HierarchicalSC:
     # --- construction ------------------------------------------------------------------------
 
     @staticmethod
-    def _check_model(model: Any) -> None:
+    def unsupported_reason(model: Any) -> str | None:
+        """Why ``model`` cannot drive a planning agent, or None when it can."""
         policy = getattr(model, "policy", None)
         if getattr(policy, "goal_reacher", None) is None:
-            raise ValueError("HierarchicalSC needs a model with a goal reacher (SCTD3 with features='minpath' or "
-                             "'graph', or with_goal_reacher=True)")
+            return ("HierarchicalSC needs a model with a goal reacher (SCTD3 with features='minpath' or 'graph', "
+                    "or with_goal_reacher=True)")
         clusterer = getattr(policy, "clusterer", None)
         if clusterer is None or not bool(clusterer.fitted):
-            raise ValueError("HierarchicalSC needs a trained clustered model (SCTD3 with clustering='kmeans' or "
-                             "'kcenters', after learn())")
+            return ("HierarchicalSC needs a trained clustered model (SCTD3 with clustering='kmeans' or 'kcenters', "
+                    "after learn())")
+        return None
+
+    @classmethod
+    def supports(cls, model: Any) -> bool:
+        """Whether ``model`` can drive a planning agent: a trained, clustered SCTD3 with a goal reacher."""
+        return cls.unsupported_reason(model) is None
+
+    @classmethod
+    def _check_model(cls, model: Any) -> None:
+        reason = cls.unsupported_reason(model)
+        if reason is not None:
+            raise ValueError(reason)
 
     @torch.no_grad()
     def _build(self, data: OfflineDataset, max_transitions: int, seed: int) -> None:
