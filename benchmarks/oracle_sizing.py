@@ -10,6 +10,10 @@ Run: ``OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs walker cheeta
 --data-steps 200000 --grad-steps 20000 --seed 0``. Resumable: each budget's jobs live under
 ``runs/oracle_sizing/d<steps>_g<grad>/`` (the runner skips finished ones); the table merges every
 budget found there into ``results/oracle_sizing.{json,md}``, keeping the committed budgets that are not.
+
+``--curve`` trains one oracle per task to the largest ``--grad-steps`` and evaluates it at each of them on the
+way (a learning curve: several budgets for the price of the largest); each task's curve is written to
+``runs/oracle_sizing/curves/d<steps>/`` as it finishes, and the random returns come from the runner's jobs.
 """
 
 from __future__ import annotations
@@ -21,9 +25,13 @@ from typing import Any
 
 import sc_envs
 from sb3_sc.common.io import atomic_path, write_json
-from sb3_sc.experiments import run_zero_shot
+from sb3_sc.experiments import fit_oracle, make_jobs, oracle_model, run_zero_shot
+from sb3_sc.experiments.jobs import evaluate_job
+from sb3_sc.experiments.zero_shot import git_revision, prepare_datasets
 
 RUNS = Path("runs/oracle_sizing")
+CURVES = RUNS / "curves"
+DATA = Path("data/zero_shot")
 RESULTS = Path("results")
 TARGET = 2.0  # the oracle's return over the random policy's, on every task
 
@@ -32,12 +40,40 @@ def budget_folder(data_steps: int, grad_steps: int) -> Path:
     return RUNS / f"d{data_steps}_g{grad_steps}"
 
 
+def rnd_data(data_steps: int) -> dict[str, Any]:
+    return {"dataset": {"steps": data_steps, "policy": "rnd"}}
+
+
 def run_budget(envs: list[str], data_steps: int, grad_steps: int, seed: int, episodes: int) -> None:
     """The oracle (one job per task) and the random policy on every env, at one budget."""
     out = budget_folder(data_steps, grad_steps)
     run_zero_shot(envs, ["oracle", "random"], [seed], episodes=episodes, out=out / "out", runs=out / "runs",
-                  data=Path("data/zero_shot"),
-                  overrides={"dataset": {"steps": data_steps, "policy": "rnd"}, "n_timesteps": grad_steps})
+                  data=DATA, overrides={**rnd_data(data_steps), "n_timesteps": grad_steps})
+
+
+def run_curves(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, episodes: int,
+               command: str) -> None:
+    """Per task, one oracle trained to ``max(grad_steps)`` and evaluated (as the grid evaluates) at each budget;
+    the random policy as the runner's jobs, at the smallest budget's folder."""
+    run_zero_shot(envs, ["random"], [seed], episodes=episodes, out=budget_folder(data_steps, min(grad_steps)) / "out",
+                  runs=budget_folder(data_steps, min(grad_steps)) / "runs", data=DATA, overrides=rnd_data(data_steps))
+    jobs = make_jobs(envs, ["oracle"], [seed], overrides=rnd_data(data_steps), episodes=episodes)
+    datasets = None
+    for job in jobs:
+        path = CURVES / f"d{data_steps}" / f"{job.name}.json"
+        if path.exists():
+            continue
+        datasets = datasets or prepare_datasets(jobs, DATA)
+        task = str(job.task)
+        model = oracle_model(job.env_id, datasets[job.env_id], task, job.config, seed, path.with_suffix(""))
+        returns, done = {}, 0
+        for steps in sorted(grad_steps):
+            fit_oracle(model, steps - done)
+            done = steps
+            returns[str(steps)] = evaluate_job(job, model)[task]["return"]
+            print(f"{job.name}: {steps} gradient steps, return {returns[str(steps)]:.1f}", flush=True)
+        write_json(path, {"env_id": job.env_id, "task": task, "data_steps": data_steps, "seed": seed,
+                          "returns": returns, "command": command, "commit": git_revision()})
 
 
 def finished_returns(out: Path) -> dict[str, dict[str, dict[str, float]]]:
@@ -67,6 +103,14 @@ def merged_budgets(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
         for domain, tasks in finished_returns(folder).items():
             for task, scores in tasks.items():
                 budget["returns"].setdefault(domain, {}).setdefault(task, {}).update(scores)
+    for path in sorted(CURVES.rglob("*.json")):
+        curve = json.loads(path.read_text())
+        for steps, value in curve["returns"].items():
+            budget = budgets.setdefault(f"d{curve['data_steps']}_g{steps}", {
+                "data_steps": curve["data_steps"], "grad_steps": int(steps), "returns": {},
+                "command": curve["command"]})
+            domain = sc_envs.domain_of(curve["env_id"])
+            budget["returns"].setdefault(domain, {}).setdefault(curve["task"], {})["oracle"] = value
     return dict(sorted(budgets.items(), key=lambda item: (item[1]["data_steps"], item[1]["grad_steps"])))
 
 
@@ -111,9 +155,16 @@ def main() -> None:
     parser.add_argument("--grad-steps", type=int, nargs="+", default=[20_000])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--curve", action="store_true",
+                        help="one oracle per task trained to the largest --grad-steps, evaluated at each")
     parser.add_argument("--report-only", action="store_true", help="tabulate what is finished, run nothing")
     args = parser.parse_args()
-    if not args.report_only:
+    if args.curve and not args.report_only:
+        command = (f"OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs {' '.join(args.envs)} "
+                   f"--data-steps {{}} --grad-steps {' '.join(map(str, args.grad_steps))} --seed {args.seed} --curve")
+        for data_steps in args.data_steps:
+            run_curves(args.envs, data_steps, args.grad_steps, args.seed, args.episodes, command.format(data_steps))
+    elif not args.report_only:
         for data_steps in args.data_steps:
             for grad_steps in args.grad_steps:
                 run_budget(args.envs, data_steps, grad_steps, args.seed, args.episodes)

@@ -79,6 +79,9 @@ def test_fb_losses_match_hand_computation(trained):
     assert float(logs["fb_offdiag"]) == pytest.approx(off_diagonal, rel=1e-5)
     assert float(logs["fb_diag"]) == pytest.approx(diagonal, rel=1e-5)
     assert float(logs["ortho_loss"]) == pytest.approx(float(orthonormality_loss(torch.tensor(backward))), rel=1e-5)
+    m = forward @ backward.T  # (twins, n, n): the mass diagnostic is the mean of its off-diagonal entries
+    assert float(logs["fb_mass"]) == pytest.approx((m.sum((1, 2)) - np.trace(m, axis1=1, axis2=2)).mean() / (12 * 11),
+                                                   rel=1e-5)
     # the pure function, on tensors where every choice (twin, row, column) matters
     g = torch.Generator().manual_seed(1)
     f, tf = torch.randn(2, 2, 7, 3, generator=g)

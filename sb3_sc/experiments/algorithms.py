@@ -157,26 +157,38 @@ def _train_random(job: Job, data: OfflineDataset, out: Path, device: str) -> Uni
     return UniformRandomAgent(cast(gym.spaces.Box, gym.make(job.env_id).action_space), job.seed)
 
 
-def train_oracle(env_id: str, data: OfflineDataset, task: str, config: dict[str, Any], seed: int,
+def oracle_model(env_id: str, data: OfflineDataset, task: str, config: dict[str, Any], seed: int,
                  out: str | os.PathLike, device: str = "auto") -> TD3:
-    """SB3's ``TD3`` trained offline on ``data`` relabelled with ``task``'s true reward (ExORL's oracle).
+    """SB3's ``TD3``, untrained, whose replay buffer is ``data`` relabelled with ``task``'s true reward
+    (ExORL's oracle); it logs to ``out/progress.csv``.
 
-    :param config: :func:`oracle_kwargs` (``n_timesteps`` gradient steps on the replay buffer, no env steps)
-    :param out: writes ``progress.csv`` (every 1,000 steps) and ``model.zip`` there
+    :param config: :func:`oracle_kwargs` (its ``n_timesteps`` is not used here)
     """
-    out = Path(out)
-    steps, kwargs = _without_steps(config)
+    _, kwargs = _without_steps(config)
     env = gym.make(env_id, task=task)
     spaces = cast(gym.spaces.Box, env.observation_space), cast(gym.spaces.Box, env.action_space)
     model = TD3("MlpPolicy", env, buffer_size=1, learning_starts=0, seed=seed, device=device, verbose=0, **kwargs)
     model.replay_buffer = data.to_replay_buffer(*spaces, rewards=data.relabel(task),
                                                 device=str(model.device))
     model.set_logger(configure(str(out), ["csv"]))
+    return model
+
+
+def fit_oracle(model: TD3, steps: int) -> None:
+    """``steps`` more offline gradient steps on the model's replay buffer, logged every 1,000."""
     for done in range(0, steps, ORACLE_LOG_INTERVAL):
         model.train(gradient_steps=min(ORACLE_LOG_INTERVAL, steps - done), batch_size=model.batch_size)
         model.logger.record("time/gradient_steps", model._n_updates)
         model.logger.dump(step=model._n_updates)
-    model.save(out / "model.zip")
+
+
+def train_oracle(env_id: str, data: OfflineDataset, task: str, config: dict[str, Any], seed: int,
+                 out: str | os.PathLike, device: str = "auto") -> TD3:
+    """The oracle of ``task`` (:func:`oracle_model`) trained for the config's ``n_timesteps`` gradient steps
+    (no env steps), saved to ``out/model.zip``."""
+    model = oracle_model(env_id, data, task, config, seed, out, device)
+    fit_oracle(model, int(config["n_timesteps"]))
+    model.save(Path(out) / "model.zip")
     return model
 
 

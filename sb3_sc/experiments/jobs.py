@@ -92,6 +92,15 @@ def _load(path: str) -> OfflineDataset:
     return OfflineDataset.load(path)
 
 
+def evaluate_job(job: Job, model: Any) -> dict[str, dict[str, Any]]:
+    """``model`` evaluated as the grid evaluates ``job``: its tasks, episodes and seed, handed what its
+    algorithm is handed (a task vector, a goal, nothing)."""
+    algo = ALGORITHMS[job.algo]
+    conditions = algo.conditions(job.env_id, job.tasks) if algo.conditions else None
+    return evaluate_zero_shot(model, job.env_id, list(job.tasks), n_episodes=job.episodes, seed=job.seed,
+                              conditions=conditions)
+
+
 def execute(job: Job, data: OfflineDataset | str, device: str = "auto", threads: int = 1) -> JobOutput:
     """Train and evaluate ``job``; never raises: a failure comes back with its traceback.
 
@@ -106,10 +115,7 @@ def execute(job: Job, data: OfflineDataset | str, device: str = "auto", threads:
                 _torch_threads(threads):
             try:
                 dataset = _load(data) if isinstance(data, str) else data
-                model = algo.train(job, dataset, out, device)
-                conditions = algo.conditions(job.env_id, job.tasks) if algo.conditions else None
-                tasks = evaluate_zero_shot(model, job.env_id, list(job.tasks), n_episodes=job.episodes,
-                                           seed=job.seed, conditions=conditions)
+                tasks = evaluate_job(job, algo.train(job, dataset, out, device))
             except Exception:  # any failure is the job's result: reported, not raised
                 error = traceback.format_exc()
                 (out / ERROR_FILE).write_text(error)

@@ -125,7 +125,10 @@ class FBTD3(TaskConditionedTD3):
     def fb_losses(self, batch: TransitionBatch, z: torch.Tensor) -> dict[str, torch.Tensor]:
         """The FB loss terms of ``batch`` for tasks ``z``: ``fb_offdiag`` and ``fb_diag`` (:func:`fb_loss`,
         the target from the target networks at a' = pi(s', z) with clipped noise, under no_grad) and
-        ``ortho_loss`` (:func:`orthonormality_loss` of the online B(s'))."""
+        ``ortho_loss`` (:func:`orthonormality_loss` of the online B(s')); and ``fb_mass``, the diagnostic
+        mean_{i != j} M_k[i, j] over twins: the successor measure's total mass E_rho[F^T B], 1 / (1 - gamma) for
+        every (s, a) once F has converged. Until it has, the mass varies with the action and the reward-mean part
+        of z_r (mean r times E_rho[B]) moves the greedy action."""
         policy, next_obs = self.policy, batch.next_observations
         with torch.no_grad():
             next_oz = torch.cat([next_obs, z], -1)
@@ -134,7 +137,9 @@ class FBTD3(TaskConditionedTD3):
         forward = self.critic(torch.cat([batch.observations, z], -1), batch.actions)
         backward = policy.backward_net(next_obs)
         off_diagonal, diagonal = fb_loss(forward, backward, target_m, self.gamma * batch.discounts)
-        return {"fb_offdiag": off_diagonal, "fb_diag": diagonal, "ortho_loss": orthonormality_loss(backward)}
+        mass = _off_diagonal_mean((forward @ backward.T).detach()).mean()
+        return {"fb_offdiag": off_diagonal, "fb_diag": diagonal, "ortho_loss": orthonormality_loss(backward),
+                "fb_mass": mass}
 
     def _gradient_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
         """One TD3 update (:func:`~sb3_sc.common.networks.td3_update`): F and B on the FB loss with B's
