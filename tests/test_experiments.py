@@ -120,6 +120,9 @@ def test_job_keys_follow_the_whole_configuration():
     assert scoped[0].config["n_clusters"] == 7 and scoped[1].config["n_clusters"] != 7
     assert scoped[2].config["z_dim"] == 5 and "n_clusters" not in scoped[2].config  # from zoo_configs/fbtd3.yml
     assert [j.algo for j in make_jobs(["walker"], ["goal", "sc"], [0])] == ["sc"]  # goal states: mazes only
+    graph, temporal = make_jobs([MAZE], ["sc-graph", "sc-temporal"], [0], tasks=["goal_00"])
+    assert (graph.config["features"], graph.config["clustering"]) == ("graph", "kmeans")
+    assert temporal.config["features"] == "temporal" and temporal.config["temporal_kwargs"]["gamma"] == 0.999
 
 
 def _start_ray(ray):
@@ -159,6 +162,8 @@ def test_cli_parses_the_grid():
         "experiment", "zero-shot", ["walker", "SC/cheetah-v0"], ["sc", "oracle"], [0, 1])
     assert (args.backend, args.address, args.cpus_per_job, args.gpus_per_job, args.jobs) == ("ray", "auto", 2, 0.5, 2)
     assert str(args.out) == "results/zero_shot" and args.preset == "cpu" and args.episodes == 10
+    default = cli.build_parser().parse_args(["experiment", "zero-shot", "--envs", "walker"])
+    assert default.algos == ["sc", "sc-lap", "sf-minpath", "sf-lap", "fb", "goal", "oracle", "random"]
     with pytest.raises(SystemExit):
         cli.build_parser().parse_args(["experiment", "zero-shot", "--envs", "walker", "--algos", "nope"])
 

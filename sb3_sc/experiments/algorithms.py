@@ -35,6 +35,8 @@ Train = Callable[["Job", OfflineDataset, Path, str], Any]
 Conditions = Callable[[str, Sequence[str]], dict[str, np.ndarray]]
 
 ORACLE_LOG_INTERVAL = 1_000  # gradient steps between the oracle's progress.csv rows
+# the temporal latent's horizon and target rate that rank the four-room maze's distances (results/latent_quality_*)
+TEMPORAL_KWARGS = {"gamma": 0.999, "tau": 0.05}
 
 
 @dataclass(frozen=True)
@@ -231,12 +233,19 @@ ALGORITHMS: dict[str, Algorithm] = {
     "sc-lap": Algorithm(sctd3_config(features="laplacian"), _train_sctd3),
     "sf-minpath": Algorithm(sctd3_config(clustering=None), _train_sctd3),
     "sf-lap": Algorithm(sctd3_config(features="laplacian", clustering=None), _train_sctd3),
+    "sc-graph": Algorithm(sctd3_config(features="graph", clustering="kmeans"), _train_sctd3),
+    "sc-temporal": Algorithm(sctd3_config(features="temporal", clustering="kmeans", temporal_kwargs=TEMPORAL_KWARGS),
+                             _train_sctd3),
     "fb": Algorithm(preset_config("fbtd3"), zero_shot_class(FBTD3)),
     "goal": Algorithm(_goal_config, _train_goal, conditions=_true_goals, reference=True, applies=_is_maze),
     "oracle": Algorithm(_oracle_config, _train_oracle_job, conditions=_no_condition, per_task=True, reference=True),
     "random": Algorithm(lambda env_id, preset, overrides: {"n_timesteps": 0}, _train_random,
                         conditions=_no_condition, reference=True),
 }
-"""Name -> algorithm. sc/sc-lap/sf-minpath/sf-lap: SCTD3's 2x2 grid of features x clustering;
+"""Name -> algorithm. sc/sc-lap/sf-minpath/sf-lap: SCTD3's 2x2 grid of features x clustering; sc-graph,
+sc-temporal: SC on the latents that know the walls (``features="graph"``, ``"temporal"``; not in the paper's grid);
 fb: FBTD3 (Touati et al. 2023) from zoo_configs/fbtd3.yml; goal: GoalTD3 handed the true goal
 (mazes only); oracle: SB3 TD3 given the true reward, one per task; random: uniform actions (the floor)."""
+
+PAPER_GRID = ("sc", "sc-lap", "sf-minpath", "sf-lap", "fb", "goal", "oracle", "random")
+"""The paper's comparison (Figures 5-6, Appendix C.3) with its references: the grid's default."""

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_sc.common import usage
-from sb3_sc.experiments.algorithms import ALGORITHMS
+from sb3_sc.experiments.algorithms import ALGORITHMS, PAPER_GRID
 from sb3_sc.experiments.backends import BACKENDS
 from sb3_sc.experiments.scores import REPS
 
@@ -22,8 +22,9 @@ def add_parser(sub: Any) -> None:
                           "--backend ray --address auto",
                           description="Jobs already finished under --out (same configuration) are skipped.")
     z.add_argument("--envs", nargs="+", required=True, help="env ids or domains, e.g. SC/walker-v0 cheetah")
-    z.add_argument("--algos", nargs="+", default=list(ALGORITHMS), choices=list(ALGORITHMS), metavar="ALGO",
-                   help=f"of {', '.join(ALGORITHMS)} (default: all; goal runs on the mazes only)")
+    z.add_argument("--algos", nargs="+", default=list(PAPER_GRID), choices=list(ALGORITHMS), metavar="ALGO",
+                   help=f"of {', '.join(ALGORITHMS)} (default: the paper's, {' '.join(PAPER_GRID)}; goal runs on "
+                        "the mazes only)")
     z.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     z.add_argument("--preset", default="cpu",
                    help="cpu (zoo_configs/<algo>.yml) or paper (zoo_configs/<algo>_paper.yml)")
