@@ -38,24 +38,27 @@ from sb3_sc.zero_shot import evaluate_zero_shot, reward_samples
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 N_SAMPLES = 10_000  # the grid's reward samples per task
+N_MASS_STATES = 1_000  # of the reward samples' states, where the mass is measured
 N_ACTIONS = 16  # uniform actions per state for the mass's spread
 
 
 @torch.no_grad()
 def mass_statistics(model: FBTD3, states: np.ndarray, z: np.ndarray, mean_b: torch.Tensor,
                     seed: int) -> dict[str, float]:
-    """F(s, a, z)^T E_rho[B] (the smaller twin) at pi(s, z): its mean over ``states``, and its standard deviation
-    over uniform actions, averaged over ``states``."""
-    obs = model._states(states[:1000])
+    """F(s, a, z)^T E_rho[B] (the smaller twin) on the first :data:`N_MASS_STATES` of ``states``: its mean at
+    a = pi(s, z), and its standard deviation over :data:`N_ACTIONS` uniform actions, averaged over the states."""
+    obs = model._states(states[:N_MASS_STATES])
     oz = torch.cat([obs, model._to_tensor(z).expand(len(obs), -1)], -1)
-    at_policy = (model.critic(oz, model.actor(oz)) @ mean_b).min(0).values
+    policy_actions = model.actor(oz)
+    at_policy = (model.critic(oz, policy_actions) @ mean_b).min(0).values
     g = torch.Generator(device=obs.device).manual_seed(seed)
-    actions = torch.rand(N_ACTIONS, *model.actor(oz).shape, generator=g, device=obs.device) * 2 - 1
+    actions = torch.rand(N_ACTIONS, *policy_actions.shape, generator=g, device=obs.device) * 2 - 1
     spread = torch.stack([(model.critic(oz, a) @ mean_b).min(0).values for a in actions]).std(0)
     return {"mass": float(at_policy.mean()), "mass_action_std": float(spread.mean())}
 
 
 def seed_row(model: FBTD3, env_id: str, tasks: list[str], episodes: int, seed: int) -> dict[str, Any]:
+    """One seed's model: per task its diagnostics and its returns with the standard and the centred z."""
     data = model.dataset
     conditions: dict[str, dict[str, np.ndarray]] = {"standard": {}, "centred": {}}
     diagnostics = {}
@@ -75,6 +78,7 @@ def seed_row(model: FBTD3, env_id: str, tasks: list[str], episodes: int, seed: i
 
 
 def report(env_id: str, rows: dict[int, dict[str, Any]], tasks: list[str], gamma: float, command: str) -> str:
+    """The markdown table: one row per seed and task."""
     lines = [f"# FB's task inference on {env_id}: the reward's mean in z (cpu preset)", "", f"`{command}`", "",
              "Per seed, the zero-shot grid's `fb` job. Returns from the env's reset with the reference z = "
              "E[r B] (`standard`, the grid's) and with z from the centred reward r - mean(r) (`centred`, a "
@@ -92,10 +96,11 @@ def report(env_id: str, rows: dict[int, dict[str, Any]], tasks: list[str], gamma
 
 
 def main() -> None:
+    """Find the grid's fb jobs (the cpu preset, no overrides, ``--episodes`` as the grid's), then measure each."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", default="SC/walker-v0")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
-    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--episodes", type=int, default=10, help="the grid's (part of its jobs' keys)")
     parser.add_argument("--grid-runs", type=Path, default=Path("runs/zero_shot"), help="the grid's --runs")
     parser.add_argument("--grid-data", type=Path, default=Path("data/zero_shot"), help="the grid's --data")
     args = parser.parse_args()

@@ -12,8 +12,9 @@ Run: ``OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs walker cheeta
 budget found there into ``results/oracle_sizing.{json,md}``, keeping the committed budgets that are not.
 
 ``--curve`` trains one oracle per task to the largest ``--grad-steps`` and evaluates it at each of them on the
-way (a learning curve: several budgets for the price of the largest); each task's curve is written to
-``runs/oracle_sizing/curves/d<steps>/`` as it finishes, and the random returns come from the runner's jobs.
+way (a learning curve: several budgets for the price of the largest, the same numbers as separate trainings,
+tests/test_experiments.py); each task's curve is written to ``runs/oracle_sizing/curves/d<steps>/`` after each
+budget, the random policy's jobs to ``runs/oracle_sizing/random/``; its rows are ``curve_d<steps>_g<grad>``.
 """
 
 from __future__ import annotations
@@ -24,13 +25,13 @@ from pathlib import Path
 from typing import Any
 
 import sc_envs
-from sb3_sc.common.io import atomic_path, write_json
-from sb3_sc.experiments import fit_oracle, make_jobs, oracle_model, run_zero_shot
-from sb3_sc.experiments.jobs import evaluate_job
+from sb3_sc.common.io import write_json, write_text
+from sb3_sc.experiments import evaluate_job, fit_oracle, make_jobs, oracle_model, run_zero_shot
 from sb3_sc.experiments.zero_shot import git_revision, prepare_datasets
 
 RUNS = Path("runs/oracle_sizing")
 CURVES = RUNS / "curves"
+RANDOM = RUNS / "random"
 DATA = Path("data/zero_shot")
 RESULTS = Path("results")
 TARGET = 2.0  # the oracle's return over the random policy's, on every task
@@ -44,6 +45,11 @@ def rnd_data(data_steps: int) -> dict[str, Any]:
     return {"dataset": {"steps": data_steps, "policy": "rnd"}}
 
 
+def command(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, curve: bool) -> str:
+    return (f"OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs {' '.join(envs)} --data-steps {data_steps} "
+            f"--grad-steps {' '.join(map(str, grad_steps))} --seed {seed}" + (" --curve" if curve else ""))
+
+
 def run_budget(envs: list[str], data_steps: int, grad_steps: int, seed: int, episodes: int) -> None:
     """The oracle (one job per task) and the random policy on every env, at one budget."""
     out = budget_folder(data_steps, grad_steps)
@@ -51,29 +57,34 @@ def run_budget(envs: list[str], data_steps: int, grad_steps: int, seed: int, epi
                   data=DATA, overrides={**rnd_data(data_steps), "n_timesteps": grad_steps})
 
 
-def run_curves(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, episodes: int,
-               command: str) -> None:
-    """Per task, one oracle trained to ``max(grad_steps)`` and evaluated (as the grid evaluates) at each budget;
-    the random policy as the runner's jobs, at the smallest budget's folder."""
-    run_zero_shot(envs, ["random"], [seed], episodes=episodes, out=budget_folder(data_steps, min(grad_steps)) / "out",
-                  runs=budget_folder(data_steps, min(grad_steps)) / "runs", data=DATA, overrides=rnd_data(data_steps))
-    jobs = make_jobs(envs, ["oracle"], [seed], overrides=rnd_data(data_steps), episodes=episodes)
+def run_curves(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, episodes: int) -> None:
+    """Per task, one oracle trained to the largest of ``grad_steps`` and evaluated as the grid evaluates its oracle
+    jobs at each of them, written after each; a curve already complete is skipped, an incomplete one rerun from
+    the start. The random policy: the runner's jobs, under :data:`RANDOM`."""
+    run_zero_shot(envs, ["random"], [seed], episodes=episodes, out=RANDOM / f"d{data_steps}" / "out",
+                  runs=RANDOM / f"d{data_steps}" / "runs", data=DATA, overrides=rnd_data(data_steps))
+    # keyed by the largest budget: the job is the training that the curve runs
+    jobs = make_jobs(envs, ["oracle"], [seed], overrides={**rnd_data(data_steps), "n_timesteps": max(grad_steps)},
+                     episodes=episodes)
     datasets = None
     for job in jobs:
         path = CURVES / f"d{data_steps}" / f"{job.name}.json"
-        if path.exists():
+        if path.exists() and set(json.loads(path.read_text())["returns"]) == {str(g) for g in grad_steps}:
             continue
+        if job.task is None:
+            raise ValueError(f"oracle job {job.name} has no task")
         datasets = datasets or prepare_datasets(jobs, DATA)
-        task = str(job.task)
-        model = oracle_model(job.env_id, datasets[job.env_id], task, job.config, seed, path.with_suffix(""))
-        returns, done = {}, 0
-        for steps in sorted(grad_steps):
+        model = oracle_model(job.env_id, datasets[job.env_id], job.task, job.config, seed, path.with_suffix(""))
+        returns: dict[str, float] = {}
+        done = 0
+        for steps in grad_steps:
             fit_oracle(model, steps - done)
             done = steps
-            returns[str(steps)] = evaluate_job(job, model)[task]["return"]
+            returns[str(steps)] = evaluate_job(job, model)[job.task]["return"]
             print(f"{job.name}: {steps} gradient steps, return {returns[str(steps)]:.1f}", flush=True)
-        write_json(path, {"env_id": job.env_id, "task": task, "data_steps": data_steps, "seed": seed,
-                          "returns": returns, "command": command, "commit": git_revision()})
+            write_json(path, {"env_id": job.env_id, "task": job.task, "data_steps": data_steps, "seed": seed,
+                              "returns": returns, "commit": git_revision(),
+                              "command": command(envs, data_steps, grad_steps, seed, curve=True)})
 
 
 def finished_returns(out: Path) -> dict[str, dict[str, dict[str, float]]]:
@@ -87,38 +98,45 @@ def finished_returns(out: Path) -> dict[str, dict[str, dict[str, float]]]:
     return table
 
 
-def merged_budgets(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
-    """The committed table's budgets, updated with every budget's finished jobs under :data:`RUNS`.
+def merged_budgets(envs: list[str], seed: int) -> dict[str, dict[str, Any]]:
+    """The committed table's budgets, updated with every budget's finished jobs under :data:`RUNS` and every
+    curve under :data:`CURVES` (rows ``curve_d<steps>_g<grad>``, apart from the separately trained budgets).
 
     A budget keeps the command it was first run with; rows that are no longer on disk stay as committed.
     """
     path = RESULTS / "oracle_sizing.json"
     budgets: dict[str, dict[str, Any]] = json.loads(path.read_text()) if path.exists() else {}
+
+    def row(name: str, data_steps: int, grad_steps: int, curve: bool, run_command: str) -> dict[str, Any]:
+        return budgets.setdefault(name, {"data_steps": data_steps, "grad_steps": grad_steps, "curve": curve,
+                                         "returns": {}, "command": run_command})
+
     for folder in sorted(RUNS.glob("d*_g*")):
         data_steps, grad_steps = (int(part[1:]) for part in folder.name.split("_"))
-        budget = budgets.setdefault(folder.name, {
-            "data_steps": data_steps, "grad_steps": grad_steps, "returns": {},
-            "command": f"OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs {' '.join(args.envs)} "
-                       f"--data-steps {data_steps} --grad-steps {grad_steps} --seed {args.seed}"})
+        budget = row(folder.name, data_steps, grad_steps, False, command(envs, data_steps, [grad_steps], seed, False))
         for domain, tasks in finished_returns(folder).items():
             for task, scores in tasks.items():
                 budget["returns"].setdefault(domain, {}).setdefault(task, {}).update(scores)
-    for path in sorted(CURVES.rglob("*.json")):
-        curve = json.loads(path.read_text())
+    for curve_path in sorted(CURVES.rglob("*.json")):
+        curve = json.loads(curve_path.read_text())
         for steps, value in curve["returns"].items():
-            budget = budgets.setdefault(f"d{curve['data_steps']}_g{steps}", {
-                "data_steps": curve["data_steps"], "grad_steps": int(steps), "returns": {},
-                "command": curve["command"]})
+            budget = row(f"curve_d{curve['data_steps']}_g{steps}", curve["data_steps"], int(steps), True,
+                         curve["command"])
             domain = sc_envs.domain_of(curve["env_id"])
             budget["returns"].setdefault(domain, {}).setdefault(curve["task"], {})["oracle"] = value
-    return dict(sorted(budgets.items(), key=lambda item: (item[1]["data_steps"], item[1]["grad_steps"])))
+    random = [finished_returns(folder) for folder in sorted(RANDOM.glob("d*"))]
+    share_random_returns(budgets, random)
+    return dict(sorted(budgets.items(), key=lambda item: (item[1]["data_steps"], item[1]["grad_steps"],
+                                                          item[1].get("curve", False))))
 
 
-def share_random_returns(budgets: dict[str, dict[str, Any]]) -> None:
-    """The random policy trains nothing: its return on a task, measured at one budget, holds for every budget."""
+def share_random_returns(budgets: dict[str, dict[str, Any]], extra: list[dict[str, Any]]) -> None:
+    """The random policy trains nothing: its return on a task, measured at one budget (or in ``extra``, tables
+    of :func:`finished_returns`), holds for every budget."""
+    tables = [budget["returns"] for budget in budgets.values()] + extra
     for budget in budgets.values():
-        for other in budgets.values():
-            for domain, tasks in other["returns"].items():
+        for table in tables:
+            for domain, tasks in table.items():
                 for task, scores in tasks.items():
                     if "random" in scores:
                         budget["returns"].get(domain, {}).get(task, {}).setdefault("random", scores["random"])
@@ -133,7 +151,8 @@ def markdown(budgets: dict[str, dict[str, Any]]) -> str:
              "size with seed 0. The mazes are not sized here (their oracle is a goal reacher's job; see "
              "results/zero_shot_maze.md).", ""]
     for budget in budgets.values():
-        lines += [f"## {budget['data_steps']:,} RND transitions, {budget['grad_steps']:,} gradient steps", "",
+        how = " (one training per task, evaluated on the way)" if budget.get("curve") else ""
+        lines += [f"## {budget['data_steps']:,} RND transitions, {budget['grad_steps']:,} gradient steps{how}", "",
                   f"`{budget['command']}`", "", "| domain | task | random | oracle | oracle / random | target met |",
                   "|---|---|---:|---:|---:|:---:|"]
         for domain, tasks in budget["returns"].items():
@@ -159,20 +178,17 @@ def main() -> None:
                         help="one oracle per task trained to the largest --grad-steps, evaluated at each")
     parser.add_argument("--report-only", action="store_true", help="tabulate what is finished, run nothing")
     args = parser.parse_args()
-    if args.curve and not args.report_only:
-        command = (f"OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs {' '.join(args.envs)} "
-                   f"--data-steps {{}} --grad-steps {' '.join(map(str, args.grad_steps))} --seed {args.seed} --curve")
+    grad_steps = sorted(set(args.grad_steps))
+    if not args.report_only:
         for data_steps in args.data_steps:
-            run_curves(args.envs, data_steps, args.grad_steps, args.seed, args.episodes, command.format(data_steps))
-    elif not args.report_only:
-        for data_steps in args.data_steps:
-            for grad_steps in args.grad_steps:
-                run_budget(args.envs, data_steps, grad_steps, args.seed, args.episodes)
-    budgets = merged_budgets(args)
-    share_random_returns(budgets)
+            if args.curve:
+                run_curves(args.envs, data_steps, grad_steps, args.seed, args.episodes)
+            else:
+                for steps in grad_steps:
+                    run_budget(args.envs, data_steps, steps, args.seed, args.episodes)
+    budgets = merged_budgets(args.envs, args.seed)
     write_json(RESULTS / "oracle_sizing.json", budgets)
-    with atomic_path(RESULTS / "oracle_sizing.md") as tmp:
-        tmp.write_text(markdown(budgets))
+    write_text(RESULTS / "oracle_sizing.md", markdown(budgets))
     print((RESULTS / "oracle_sizing.md").read_text())
 
 

@@ -4,8 +4,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from sb3_sc import cli
-from sb3_sc.experiments import make_jobs, run_zero_shot, scores
+from sb3_sc import SCTD3, cli
+from sb3_sc.experiments import evaluate_job, fit_oracle, make_jobs, oracle_model, run_zero_shot, scores, train_oracle
 from sb3_sc.experiments.algorithms import ALGORITHMS, Algorithm, UniformRandomAgent, sctd3_config
 from sb3_sc.experiments.report import build_report
 from sb3_sc.zoo import parse_hyperparams
@@ -123,6 +123,29 @@ def test_job_keys_follow_the_whole_configuration():
     graph, temporal = make_jobs([MAZE], ["sc-graph", "sc-temporal"], [0], tasks=["goal_00"])
     assert (graph.config["features"], graph.config["clustering"]) == ("graph", "kmeans")
     assert temporal.config["features"] == "temporal" and temporal.config["temporal_kwargs"]["gamma"] == 0.999
+
+
+def test_every_sctd3_algorithm_of_the_grid_builds_its_model(maze_dataset):
+    """Each SCTD3 entry's resolved arguments construct a model (a misplaced argument fails here, not in the grid)."""
+    sctd3 = ["sc", "sc-lap", "sf-minpath", "sf-lap", "sc-graph", "sc-temporal"]
+    for job in make_jobs([MAZE], sctd3, [0], overrides=parse_hyperparams(TINY), tasks=["goal_00"]):
+        kwargs = {k: v for k, v in job.config.items() if k not in ("n_timesteps", "dataset")}
+        model = SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, **kwargs)
+        assert model.feature_learner == job.config.get("features", "minpath"), job.algo
+        assert model.policy.hidden_dim == 16, job.algo  # the preset's network sizes survive the variant's own
+
+
+def test_an_oracle_evaluated_on_the_way_trains_as_one_trained_straight(tmp_path, maze_dataset):
+    """The oracle curve (oracle_sizing.py --curve) measures what separately trained oracle jobs would."""
+    (job,) = make_jobs([MAZE], ["oracle"], [0], overrides=parse_hyperparams(TINY), tasks=["reach_top_left"],
+                       episodes=1)
+    straight = train_oracle(MAZE, maze_dataset, "reach_top_left", {**job.config, "n_timesteps": 40}, 0, tmp_path / "a")
+    curve = oracle_model(MAZE, maze_dataset, "reach_top_left", job.config, 0, tmp_path / "b")
+    fit_oracle(curve, 20)
+    assert set(evaluate_job(job, curve)) == {"reach_top_left"}
+    fit_oracle(curve, 20)
+    for a, b in zip(straight.policy.parameters(), curve.policy.parameters(), strict=True):
+        np.testing.assert_array_equal(a.detach().numpy(), b.detach().numpy())
 
 
 def _start_ray(ray):

@@ -66,9 +66,15 @@ class Algorithm:
 # --- hyperparameters -------------------------------------------------------------------------
 
 
-def sctd3_config(**variant: Any) -> Configure:
-    """The SCTD3 preset with the overrides, then ``variant`` (what makes the algorithm, e.g. clustering=None)."""
-    return lambda env_id, preset, overrides: {**load_preset(env_id, preset), **overrides, **variant}
+def sctd3_config(policy_kwargs: dict[str, Any] | None = None, **variant: Any) -> Configure:
+    """The SCTD3 preset with the overrides, then ``variant`` (what makes the algorithm, e.g. clustering=None);
+    ``policy_kwargs`` are merged into the preset's (its network sizes kept)."""
+    def configure(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
+        config = {**load_preset(env_id, preset), **overrides, **variant}
+        if policy_kwargs:
+            config["policy_kwargs"] = {**config.get("policy_kwargs", {}), **policy_kwargs}
+        return config
+    return configure
 
 
 def preset_config(algo: str) -> Configure:
@@ -164,9 +170,9 @@ def oracle_model(env_id: str, data: OfflineDataset, task: str, config: dict[str,
     """SB3's ``TD3``, untrained, whose replay buffer is ``data`` relabelled with ``task``'s true reward
     (ExORL's oracle); it logs to ``out/progress.csv``.
 
-    :param config: :func:`oracle_kwargs` (its ``n_timesteps`` is not used here)
+    :param config: :func:`oracle_kwargs` (its ``n_timesteps``, if any, is not used here)
     """
-    _, kwargs = _without_steps(config)
+    kwargs = {k: v for k, v in config.items() if k != "n_timesteps"}
     env = gym.make(env_id, task=task)
     spaces = cast(gym.spaces.Box, env.observation_space), cast(gym.spaces.Box, env.action_space)
     model = TD3("MlpPolicy", env, buffer_size=1, learning_starts=0, seed=seed, device=device, verbose=0, **kwargs)
@@ -234,8 +240,8 @@ ALGORITHMS: dict[str, Algorithm] = {
     "sf-minpath": Algorithm(sctd3_config(clustering=None), _train_sctd3),
     "sf-lap": Algorithm(sctd3_config(features="laplacian", clustering=None), _train_sctd3),
     "sc-graph": Algorithm(sctd3_config(features="graph", clustering="kmeans"), _train_sctd3),
-    "sc-temporal": Algorithm(sctd3_config(features="temporal", clustering="kmeans", temporal_kwargs=TEMPORAL_KWARGS),
-                             _train_sctd3),
+    "sc-temporal": Algorithm(sctd3_config({"temporal_kwargs": TEMPORAL_KWARGS}, features="temporal",
+                                          clustering="kmeans"), _train_sctd3),
     "fb": Algorithm(preset_config("fbtd3"), zero_shot_class(FBTD3)),
     "goal": Algorithm(_goal_config, _train_goal, conditions=_true_goals, reference=True, applies=_is_maze),
     "oracle": Algorithm(_oracle_config, _train_oracle_job, conditions=_no_condition, per_task=True, reference=True),
@@ -243,7 +249,8 @@ ALGORITHMS: dict[str, Algorithm] = {
                         conditions=_no_condition, reference=True),
 }
 """Name -> algorithm. sc/sc-lap/sf-minpath/sf-lap: SCTD3's 2x2 grid of features x clustering; sc-graph,
-sc-temporal: SC on the latents that know the walls (``features="graph"``, ``"temporal"``; not in the paper's grid);
+sc-temporal: SC on issue 13's latents (``features="graph"``, ``"temporal"``; not in the paper's grid), on any env,
+sc-temporal with the horizon measured on the four-room maze (:data:`TEMPORAL_KWARGS`; untested on the DMC domains);
 fb: FBTD3 (Touati et al. 2023) from zoo_configs/fbtd3.yml; goal: GoalTD3 handed the true goal
 (mazes only); oracle: SB3 TD3 given the true reward, one per task; random: uniform actions (the floor)."""
 

@@ -137,7 +137,10 @@ class FBTD3(TaskConditionedTD3):
         forward = self.critic(torch.cat([batch.observations, z], -1), batch.actions)
         backward = policy.backward_net(next_obs)
         off_diagonal, diagonal = fb_loss(forward, backward, target_m, self.gamma * batch.discounts)
-        mass = _off_diagonal_mean((forward @ backward.T).detach()).mean()
+        with torch.no_grad():  # mean_{i != j} F_i . B_j = (sum_i F_i . sum_j B_j - sum_i F_i . B_i) / (n (n - 1))
+            n = len(backward)
+            pairs = forward.sum(1) @ backward.sum(0) - (forward * backward).sum((-2, -1))
+            mass = (pairs / (n * (n - 1))).mean()
         return {"fb_offdiag": off_diagonal, "fb_diag": diagonal, "ortho_loss": orthonormality_loss(backward),
                 "fb_mass": mass}
 
