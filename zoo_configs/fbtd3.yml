@@ -35,6 +35,10 @@ SC/walker-v0: &dmc
   target_noise_clip: 0.3
   policy_kwargs: {hidden_dim: 256, feature_dim: 128, backward_hidden_dim: 256, backward_lr_coef: 1.0}
 
-SC/cheetah-v0: *dmc
+# 200k RND transitions leave the cheetah's oracle below a random policy on every task (results/oracle_sizing.md);
+# 1M lift it far above (walk 484 against random's 17, 20k gradient steps)
+SC/cheetah-v0:
+  <<: *dmc
+  dataset: {steps: 1000000, policy: rnd}
 
 SC/quadruped-v0: *dmc
