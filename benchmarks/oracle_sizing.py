@@ -45,9 +45,11 @@ def rnd_data(data_steps: int) -> dict[str, Any]:
     return {"dataset": {"steps": data_steps, "policy": "rnd"}}
 
 
-def command(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, curve: bool) -> str:
+def command(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, curve: bool,
+            tasks: list[str] | None = None) -> str:
     return (f"OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs {' '.join(envs)} --data-steps {data_steps} "
-            f"--grad-steps {' '.join(map(str, grad_steps))} --seed {seed}" + (" --curve" if curve else ""))
+            f"--grad-steps {' '.join(map(str, grad_steps))} --seed {seed}" + (" --curve" if curve else "")
+            + (f" --tasks {' '.join(tasks)}" if tasks else ""))
 
 
 def run_budget(envs: list[str], data_steps: int, grad_steps: int, seed: int, episodes: int) -> None:
@@ -57,15 +59,16 @@ def run_budget(envs: list[str], data_steps: int, grad_steps: int, seed: int, epi
                   data=DATA, overrides={**rnd_data(data_steps), "n_timesteps": grad_steps})
 
 
-def run_curves(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, episodes: int) -> None:
+def run_curves(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, episodes: int,
+               tasks: list[str] | None = None) -> None:
     """Per task, one oracle trained to the largest of ``grad_steps`` and evaluated as the grid evaluates its oracle
     jobs at each of them, written after each; a curve already complete is skipped, an incomplete one rerun from
-    the start. The random policy: the runner's jobs, under :data:`RANDOM`."""
+    the start (``tasks``: only those). The random policy: the runner's jobs, under :data:`RANDOM`."""
     run_zero_shot(envs, ["random"], [seed], episodes=episodes, out=RANDOM / f"d{data_steps}" / "out",
                   runs=RANDOM / f"d{data_steps}" / "runs", data=DATA, overrides=rnd_data(data_steps))
     # keyed by the largest budget: the job is the training that the curve runs
     jobs = make_jobs(envs, ["oracle"], [seed], overrides={**rnd_data(data_steps), "n_timesteps": max(grad_steps)},
-                     episodes=episodes)
+                     tasks=tasks, episodes=episodes)
     datasets = None
     for job in jobs:
         path = CURVES / f"d{data_steps}" / f"{job.name}.json"
@@ -84,7 +87,7 @@ def run_curves(envs: list[str], data_steps: int, grad_steps: list[int], seed: in
             print(f"{job.name}: {steps} gradient steps, return {returns[str(steps)]:.1f}", flush=True)
             write_json(path, {"env_id": job.env_id, "task": job.task, "data_steps": data_steps, "seed": seed,
                               "returns": returns, "commit": git_revision(),
-                              "command": command(envs, data_steps, grad_steps, seed, curve=True)})
+                              "command": command(envs, data_steps, grad_steps, seed, True, tasks)})
 
 
 def finished_returns(out: Path) -> dict[str, dict[str, dict[str, float]]]:
@@ -170,6 +173,7 @@ def markdown(budgets: dict[str, dict[str, Any]]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", nargs="+", default=["walker", "cheetah", "quadruped"])
+    parser.add_argument("--tasks", nargs="+", default=None, help="--curve: these tasks' oracles only (default: all)")
     parser.add_argument("--data-steps", type=int, nargs="+", default=[200_000])
     parser.add_argument("--grad-steps", type=int, nargs="+", default=[20_000])
     parser.add_argument("--seed", type=int, default=0)
@@ -182,7 +186,7 @@ def main() -> None:
     if not args.report_only:
         for data_steps in args.data_steps:
             if args.curve:
-                run_curves(args.envs, data_steps, grad_steps, args.seed, args.episodes)
+                run_curves(args.envs, data_steps, grad_steps, args.seed, args.episodes, args.tasks)
             else:
                 for steps in grad_steps:
                     run_budget(args.envs, data_steps, steps, args.seed, args.episodes)
