@@ -122,7 +122,8 @@ def test_job_keys_follow_the_whole_configuration():
     assert [j.algo for j in make_jobs(["walker"], ["goal", "sc"], [0])] == ["sc"]  # goal states: mazes only
     graph, temporal = make_jobs([MAZE], ["sc-graph", "sc-temporal"], [0], tasks=["goal_00"])
     assert (graph.config["features"], graph.config["clustering"]) == ("graph", "kmeans")
-    assert temporal.config["features"] == "temporal" and temporal.config["policy_kwargs"]["temporal_kwargs"]["gamma"] == 0.999
+    assert temporal.config["features"] == "temporal"
+    assert temporal.config["policy_kwargs"]["temporal_kwargs"]["gamma"] == 0.999
 
 
 def test_every_sctd3_algorithm_of_the_grid_builds_its_model(maze_dataset):

@@ -170,9 +170,9 @@ def oracle_model(env_id: str, data: OfflineDataset, task: str, config: dict[str,
     """SB3's ``TD3``, untrained, whose replay buffer is ``data`` relabelled with ``task``'s true reward
     (ExORL's oracle); it logs to ``out/progress.csv``.
 
-    :param config: :func:`oracle_kwargs` (its ``n_timesteps``, if any, is not used here)
+    :param config: :func:`oracle_kwargs` (its ``n_timesteps`` is not used here: :func:`fit_oracle` takes the steps)
     """
-    kwargs = {k: v for k, v in config.items() if k != "n_timesteps"}
+    _, kwargs = _without_steps(config)
     env = gym.make(env_id, task=task)
     spaces = cast(gym.spaces.Box, env.observation_space), cast(gym.spaces.Box, env.action_space)
     model = TD3("MlpPolicy", env, buffer_size=1, learning_starts=0, seed=seed, device=device, verbose=0, **kwargs)
@@ -194,8 +194,9 @@ def train_oracle(env_id: str, data: OfflineDataset, task: str, config: dict[str,
                  out: str | os.PathLike, device: str = "auto") -> TD3:
     """The oracle of ``task`` (:func:`oracle_model`) trained for the config's ``n_timesteps`` gradient steps
     (no env steps), saved to ``out/model.zip``."""
+    steps, _ = _without_steps(config)
     model = oracle_model(env_id, data, task, config, seed, out, device)
-    fit_oracle(model, int(config["n_timesteps"]))
+    fit_oracle(model, steps)
     model.save(Path(out) / "model.zip")
     return model
 
