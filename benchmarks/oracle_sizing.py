@@ -11,6 +11,10 @@ Run: ``OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs walker cheeta
 ``runs/oracle_sizing/d<steps>_g<grad>/`` (the runner skips finished ones); the table merges every
 budget found there into ``results/oracle_sizing.{json,md}``, keeping the committed budgets that are not.
 
+``--oracle-policy`` picks the oracle's networks (a name in ``sb3_sc.experiments.ORACLE_POLICIES``; default SB3's
+``MlpPolicy``, whatever the preset says, so that every row says which it measured); other than the default, it
+suffixes the budget's folder and rows (``d<steps>_g<grad>_URLBTD3Policy``).
+
 ``--curve`` trains one oracle per task to the largest ``--grad-steps`` and evaluates it at each of them on the
 way (a learning curve: several budgets for the price of the largest, the same numbers as separate trainings,
 tests/test_experiments.py); each task's curve is written to ``runs/oracle_sizing/curves/d<steps>/`` after each
@@ -26,7 +30,7 @@ from typing import Any
 
 import sc_envs
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.experiments import evaluate_job, fit_oracle, make_jobs, oracle_model, run_zero_shot
+from sb3_sc.experiments import ORACLE_POLICIES, evaluate_job, fit_oracle, make_jobs, oracle_model, run_zero_shot
 from sb3_sc.experiments.zero_shot import git_revision, prepare_datasets
 
 RUNS = Path("runs/oracle_sizing")
@@ -37,37 +41,47 @@ RESULTS = Path("results")
 TARGET = 2.0  # the oracle's return over the random policy's, on every task
 
 
-def budget_folder(data_steps: int, grad_steps: int) -> Path:
-    return RUNS / f"d{data_steps}_g{grad_steps}"
+DEFAULT_POLICY = "MlpPolicy"
 
 
-def rnd_data(data_steps: int) -> dict[str, Any]:
-    return {"dataset": {"steps": data_steps, "policy": "rnd"}}
+def suffix(policy: str) -> str:
+    """What a folder or row name carries of the oracle's networks: nothing for the default."""
+    return "" if policy == DEFAULT_POLICY else f"_{policy}"
 
 
-def command(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, curve: bool,
+def budget_folder(data_steps: int, grad_steps: int, policy: str) -> Path:
+    return RUNS / f"d{data_steps}_g{grad_steps}{suffix(policy)}"
+
+
+def oracle_overrides(data_steps: int, policy: str) -> dict[str, Any]:
+    return {"dataset": {"steps": data_steps, "policy": "rnd"}, "oracle_policy": policy}
+
+
+def command(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, curve: bool, policy: str,
             tasks: list[str] | None = None) -> str:
     return (f"OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs {' '.join(envs)} --data-steps {data_steps} "
             f"--grad-steps {' '.join(map(str, grad_steps))} --seed {seed}" + (" --curve" if curve else "")
+            + (f" --oracle-policy {policy}" if suffix(policy) else "")
             + (f" --tasks {' '.join(tasks)}" if tasks else ""))
 
 
-def run_budget(envs: list[str], data_steps: int, grad_steps: int, seed: int, episodes: int) -> None:
+def run_budget(envs: list[str], data_steps: int, grad_steps: int, seed: int, episodes: int, policy: str) -> None:
     """The oracle (one job per task) and the random policy on every env, at one budget."""
-    out = budget_folder(data_steps, grad_steps)
+    out = budget_folder(data_steps, grad_steps, policy)
     run_zero_shot(envs, ["oracle", "random"], [seed], episodes=episodes, out=out / "out", runs=out / "runs",
-                  data=DATA, overrides={**rnd_data(data_steps), "n_timesteps": grad_steps})
+                  data=DATA, overrides={**oracle_overrides(data_steps, policy), "n_timesteps": grad_steps})
 
 
-def run_curves(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, episodes: int,
+def run_curves(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, episodes: int, policy: str,
                tasks: list[str] | None = None) -> None:
     """Per task, one oracle trained to the largest of ``grad_steps`` and evaluated as the grid evaluates its oracle
     jobs at each of them, written after each; a curve already complete is skipped, an incomplete one rerun from
     the start (``tasks``: only those). The random policy: the runner's jobs, under :data:`RANDOM`."""
     run_zero_shot(envs, ["random"], [seed], episodes=episodes, out=RANDOM / f"d{data_steps}" / "out",
-                  runs=RANDOM / f"d{data_steps}" / "runs", data=DATA, overrides=rnd_data(data_steps))
+                  runs=RANDOM / f"d{data_steps}" / "runs", data=DATA, overrides=oracle_overrides(data_steps, policy))
     # keyed by the largest budget: the job is the training that the curve runs
-    jobs = make_jobs(envs, ["oracle"], [seed], overrides={**rnd_data(data_steps), "n_timesteps": max(grad_steps)},
+    jobs = make_jobs(envs, ["oracle"], [seed],
+                     overrides={**oracle_overrides(data_steps, policy), "n_timesteps": max(grad_steps)},
                      tasks=tasks, episodes=episodes)
     datasets = None
     for job in jobs:
@@ -86,8 +100,8 @@ def run_curves(envs: list[str], data_steps: int, grad_steps: list[int], seed: in
             returns[str(steps)] = evaluate_job(job, model)[job.task]["return"]
             print(f"{job.name}: {steps} gradient steps, return {returns[str(steps)]:.1f}", flush=True)
             write_json(path, {"env_id": job.env_id, "task": job.task, "data_steps": data_steps, "seed": seed,
-                              "returns": returns, "commit": git_revision(),
-                              "command": command(envs, data_steps, grad_steps, seed, True, tasks)})
+                              "policy": policy, "returns": returns, "commit": git_revision(),
+                              "command": command(envs, data_steps, grad_steps, seed, True, policy, tasks)})
 
 
 def finished_returns(out: Path) -> dict[str, dict[str, dict[str, float]]]:
@@ -110,21 +124,25 @@ def merged_budgets(envs: list[str], seed: int) -> dict[str, dict[str, Any]]:
     path = RESULTS / "oracle_sizing.json"
     budgets: dict[str, dict[str, Any]] = json.loads(path.read_text()) if path.exists() else {}
 
-    def row(name: str, data_steps: int, grad_steps: int, curve: bool, run_command: str) -> dict[str, Any]:
+    def row(name: str, data_steps: int, grad_steps: int, curve: bool, policy: str,
+            run_command: str) -> dict[str, Any]:
         return budgets.setdefault(name, {"data_steps": data_steps, "grad_steps": grad_steps, "curve": curve,
-                                         "returns": {}, "command": run_command})
+                                         "policy": policy, "returns": {}, "command": run_command})
 
     for folder in sorted(RUNS.glob("d*_g*")):
-        data_steps, grad_steps = (int(part[1:]) for part in folder.name.split("_"))
-        budget = row(folder.name, data_steps, grad_steps, False, command(envs, data_steps, [grad_steps], seed, False))
+        data_part, grad_part, *policy_part = folder.name.split("_", 2)
+        data_steps, grad_steps, policy = int(data_part[1:]), int(grad_part[1:]), (policy_part or [DEFAULT_POLICY])[0]
+        budget = row(folder.name, data_steps, grad_steps, False, policy,
+                     command(envs, data_steps, [grad_steps], seed, False, policy))
         for domain, tasks in finished_returns(folder).items():
             for task, scores in tasks.items():
                 budget["returns"].setdefault(domain, {}).setdefault(task, {}).update(scores)
     for curve_path in sorted(CURVES.rglob("*.json")):
         curve = json.loads(curve_path.read_text())
+        policy = curve.get("policy", DEFAULT_POLICY)  # curves written before the choice: SB3's
         for steps, value in curve["returns"].items():
-            budget = row(f"curve_d{curve['data_steps']}_g{steps}", curve["data_steps"], int(steps), True,
-                         curve["command"])
+            budget = row(f"curve_d{curve['data_steps']}_g{steps}{suffix(policy)}", curve["data_steps"], int(steps),
+                         True, policy, curve["command"])
             domain = sc_envs.domain_of(curve["env_id"])
             budget["returns"].setdefault(domain, {}).setdefault(curve["task"], {})["oracle"] = value
     random = [finished_returns(folder) for folder in sorted(RANDOM.glob("d*"))]
@@ -148,14 +166,18 @@ def share_random_returns(budgets: dict[str, dict[str, Any]], extra: list[dict[st
 def markdown(budgets: dict[str, dict[str, Any]]) -> str:
     lines = ["# Oracle sizing: how big the cpu presets must be", "",
              "The oracle (SB3 TD3 offline on the task's true reward, the grid's upper reference; batch 256, "
-             "width 256, lr 3e-4, the presets' gamma/tau/target smoothing) against a uniformly random policy, "
+             "width 256, lr 3e-4, the presets' gamma/tau/target smoothing; its networks as each heading says: "
+             "SB3's ReLU `MlpPolicy` or URLB's DDPG nets, `URLBTD3Policy`, LayerNorm + tanh first layer) "
+             "against a uniformly random policy, "
              f"10 episodes each, seed 0. Target: oracle >= {TARGET:g}x random on every task. Data: RND "
              "(`OfflineDataset.collect(policy=\"rnd\")` at `sb3_sc.exploration.CPU_SIZES`), collected once per "
              "size with seed 0. The mazes are not sized here (their oracle is a goal reacher's job; see "
              "results/zero_shot_maze.md).", ""]
     for budget in budgets.values():
         how = " (one training per task, evaluated on the way)" if budget.get("curve") else ""
-        lines += [f"## {budget['data_steps']:,} RND transitions, {budget['grad_steps']:,} gradient steps{how}", "",
+        network = budget.get("policy", DEFAULT_POLICY)
+        lines += [f"## {budget['data_steps']:,} RND transitions, {budget['grad_steps']:,} gradient steps, "
+                  f"`{network}`{how}", "",
                   f"`{budget['command']}`", "", "| domain | task | random | oracle | oracle / random | target met |",
                   "|---|---|---:|---:|---:|:---:|"]
         for domain, tasks in budget["returns"].items():
@@ -180,16 +202,18 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--curve", action="store_true",
                         help="one oracle per task trained to the largest --grad-steps, evaluated at each")
+    parser.add_argument("--oracle-policy", default=DEFAULT_POLICY, choices=list(ORACLE_POLICIES),
+                        help="the oracle's networks (default SB3's MlpPolicy, whatever the preset says)")
     parser.add_argument("--report-only", action="store_true", help="tabulate what is finished, run nothing")
     args = parser.parse_args()
     grad_steps = sorted(set(args.grad_steps))
     if not args.report_only:
         for data_steps in args.data_steps:
             if args.curve:
-                run_curves(args.envs, data_steps, grad_steps, args.seed, args.episodes, args.tasks)
+                run_curves(args.envs, data_steps, grad_steps, args.seed, args.episodes, args.oracle_policy, args.tasks)
             else:
                 for steps in grad_steps:
-                    run_budget(args.envs, data_steps, steps, args.seed, args.episodes)
+                    run_budget(args.envs, data_steps, steps, args.seed, args.episodes, args.oracle_policy)
     budgets = merged_budgets(args.envs, args.seed)
     write_json(RESULTS / "oracle_sizing.json", budgets)
     write_text(RESULTS / "oracle_sizing.md", markdown(budgets))

@@ -15,7 +15,7 @@ from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.sctd3 import SCTD3
 from sb3_sc.zero_shot import evaluate_zero_shot
-from sb3_sc.zoo import load_preset
+from sb3_sc.zoo import RUN_KEYS, load_preset
 
 
 def dataset_for(env_id: str, preset: dict[str, Any], path: str | os.PathLike, seed: int) -> OfflineDataset:
@@ -37,7 +37,7 @@ def train(env_id: str, dataset: OfflineDataset, out: str | os.PathLike, preset: 
     out = Path(out)
     args = {**load_preset(env_id, preset), **overrides}
     n_steps = steps or args.pop("n_timesteps")
-    for key in ("n_timesteps", "dataset"):  # not SCTD3 arguments
+    for key in RUN_KEYS:
         args.pop(key, None)
     env = gym.make(env_id)
     model = SCTD3("MlpPolicy", env, dataset=dataset, seed=seed, device=device, verbose=0, **args)

@@ -3,11 +3,13 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 
 from sb3_sc import SCTD3, cli
 from sb3_sc.experiments import evaluate_job, fit_oracle, make_jobs, oracle_model, run_zero_shot, scores, train_oracle
 from sb3_sc.experiments.algorithms import ALGORITHMS, Algorithm, UniformRandomAgent, sctd3_config
 from sb3_sc.experiments.report import build_report
+from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.zoo import parse_hyperparams
 
 # Scores of two algorithms on 4 tasks (rows: runs/seeds), with the rliable 1.2.0 numbers below. Made in a
@@ -147,6 +149,26 @@ def test_an_oracle_evaluated_on_the_way_trains_as_one_trained_straight(tmp_path,
     fit_oracle(curve, 20)
     for a, b in zip(straight.policy.parameters(), curve.policy.parameters(), strict=True):
         np.testing.assert_array_equal(a.detach().numpy(), b.detach().numpy())
+
+
+def test_the_preset_picks_the_oracle_networks_and_the_default_keeps_its_job_keys(tmp_path, maze_dataset):
+    """``oracle_policy: URLBTD3Policy`` trains URLB's networks; leaving it out (or naming SB3's MlpPolicy) is
+    the same job as before the choice existed; an unknown name says which are known."""
+    def oracle(**overrides):
+        (job,) = make_jobs([MAZE], ["oracle"], [0], overrides={**parse_hyperparams(TINY), **overrides},
+                           tasks=["reach_top_left"], episodes=1)
+        return job
+
+    assert oracle().key == oracle(oracle_policy="MlpPolicy").key and "policy" not in oracle().config
+    urlb = oracle(oracle_policy="URLBTD3Policy")
+    model = oracle_model(MAZE, maze_dataset, "reach_top_left", urlb.config, 0, tmp_path)
+    assert isinstance(model.policy, URLBTD3Policy)
+    assert isinstance(model.policy.actor.mu[1], torch.nn.LayerNorm)
+    with pytest.raises(ValueError, match="oracle_policy: unknown 'CnnPolicy'; known: MlpPolicy, URLBTD3Policy"):
+        oracle(oracle_policy="CnnPolicy")
+    (sc,) = make_jobs([MAZE], ["sc"], [0], overrides={**parse_hyperparams(TINY), "n_timesteps": 2,
+                                                      "oracle_policy": "URLBTD3Policy"}, tasks=["goal_00"])
+    ALGORITHMS["sc"].train(sc, maze_dataset, tmp_path / "sc", "cpu")  # the key is the oracle's, not SCTD3's
 
 
 def _start_ray(ray):

@@ -4,7 +4,9 @@
 # and by sb3_sc.zoo.load_preset(env_id, "cpu") (sb3-sc train --preset cpu, the experiment runner).
 # n_timesteps: gradient steps (offline, one zoo timestep is one gradient step). dataset: a dataset
 # folder, or {steps, policy}: collected (seed 0) on first use. policy: for the zoo (load_preset
-# leaves it out). Everything else is passed to SCTD3 (policy_kwargs to SCTD3Policy).
+# leaves it out). oracle_policy: the networks of the experiment runner's oracle (SB3 TD3 on the true
+# reward): MlpPolicy (SB3's, the default) or URLBTD3Policy (URLB's). Everything else is passed to
+# SCTD3 (policy_kwargs to SCTD3Policy).
 
 SC/point_mass_maze-v0: &maze
   policy: MlpPolicy
@@ -45,7 +47,12 @@ SC/cheetah-v0:
   <<: *dmc
   dataset: {steps: 1000000, policy: rnd}
 
-SC/quadruped-v0: *dmc
+# quadruped: SB3's ReLU oracle fell below a random policy on walk (33 against 157) at 1M / 20k; URLB's
+# networks lift it (results/oracle_sizing.md)
+SC/quadruped-v0:
+  <<: *dmc
+  dataset: {steps: 1000000, policy: rnd}
+  oracle_policy: URLBTD3Policy
 
 SC/pointmaze-four_rooms-v0: &pointmaze
   <<: *maze

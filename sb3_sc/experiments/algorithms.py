@@ -22,6 +22,7 @@ from stable_baselines3.common.logger import configure
 import sc_envs
 from sb3_sc import experiment
 from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3
 from sb3_sc.zoo import goal_td3_kwargs, load_preset
@@ -35,6 +36,8 @@ Train = Callable[["Job", OfflineDataset, Path, str], Any]
 Conditions = Callable[[str, Sequence[str]], dict[str, np.ndarray]]
 
 ORACLE_LOG_INTERVAL = 1_000  # gradient steps between the oracle's progress.csv rows
+# the oracle's networks by the name a preset's ``oracle_policy`` gives: SB3's ReLU MLP (the default), URLB's DDPG nets
+ORACLE_POLICIES: dict[str, Any] = {"MlpPolicy": "MlpPolicy", "URLBTD3Policy": URLBTD3Policy}
 # the temporal latent's horizon and target rate that rank the four-room maze's distances (results/latent_quality_*)
 TEMPORAL_KWARGS = {"gamma": 0.999, "tau": 0.05}
 
@@ -85,12 +88,21 @@ def preset_config(algo: str) -> Configure:
 def oracle_kwargs(preset: dict[str, Any]) -> dict[str, Any]:
     """SB3 ``TD3`` arguments at the budget of an SCTD3 ``preset``: its gradient steps, batch, learning
     rate, gamma, tau and target smoothing; two hidden layers of its ``hidden_dim``; the actor updated
-    every step (``policy_delay=1``, as the zero-shot agents' actors and ExORL's TD3)."""
+    every step (``policy_delay=1``, as the zero-shot agents' actors and ExORL's TD3). The preset's
+    ``oracle_policy`` (a name in :data:`ORACLE_POLICIES`) picks the networks; without it SB3's
+    ``MlpPolicy``, and no ``policy`` key (the jobs keyed before the choice existed keep their keys).
+
+    :raises ValueError: an unknown ``oracle_policy``
+    """
     width = preset["policy_kwargs"]["hidden_dim"]
-    return {"n_timesteps": preset["n_timesteps"], "batch_size": preset["batch_size"],
-            "learning_rate": preset["learning_rate"], "gamma": preset["gamma"], "tau": preset["tau"],
-            "target_policy_noise": preset["target_policy_noise"], "target_noise_clip": preset["target_noise_clip"],
-            "policy_delay": 1, "policy_kwargs": {"net_arch": [width, width]}}
+    kwargs = {"n_timesteps": preset["n_timesteps"], "batch_size": preset["batch_size"],
+              "learning_rate": preset["learning_rate"], "gamma": preset["gamma"], "tau": preset["tau"],
+              "target_policy_noise": preset["target_policy_noise"], "target_noise_clip": preset["target_noise_clip"],
+              "policy_delay": 1, "policy_kwargs": {"net_arch": [width, width]}}
+    policy = preset.get("oracle_policy", "MlpPolicy")
+    if policy not in ORACLE_POLICIES:
+        raise ValueError(f"preset key oracle_policy: unknown {policy!r}; known: {', '.join(ORACLE_POLICIES)}")
+    return kwargs if policy == "MlpPolicy" else {**kwargs, "policy": policy}
 
 
 def _oracle_config(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
@@ -173,9 +185,10 @@ def oracle_model(env_id: str, data: OfflineDataset, task: str, config: dict[str,
     :param config: :func:`oracle_kwargs` (its ``n_timesteps`` is not used here: :func:`fit_oracle` takes the steps)
     """
     _, kwargs = _without_steps(config)
+    policy = ORACLE_POLICIES[kwargs.pop("policy", "MlpPolicy")]
     env = gym.make(env_id, task=task)
     spaces = cast(gym.spaces.Box, env.observation_space), cast(gym.spaces.Box, env.action_space)
-    model = TD3("MlpPolicy", env, buffer_size=1, learning_starts=0, seed=seed, device=device, verbose=0, **kwargs)
+    model = TD3(policy, env, buffer_size=1, learning_starts=0, seed=seed, device=device, verbose=0, **kwargs)
     model.replay_buffer = data.to_replay_buffer(*spaces, rewards=data.relabel(task),
                                                 device=str(model.device))
     model.set_logger(configure(str(out), ["csv"]))

@@ -20,6 +20,8 @@ if TYPE_CHECKING:
 
 DEFAULT_PRESET = "cpu"
 ZOO_ONLY_KEYS = ("policy",)  # in the files for rl_zoo3's constructor call, not in load_preset's dicts
+# preset keys about the run, not arguments of the agent: its gradient steps, its dataset, the oracle's networks
+RUN_KEYS = ("n_timesteps", "dataset", "oracle_policy")
 
 
 def config_folder(config_dir: str | Path | None = None) -> Path | Traversable:

@@ -124,6 +124,8 @@ class OfflineExperimentManager(ExperimentManager):
         hyperparams, env_wrapper, callbacks, vec_env_wrapper = super()._preprocess_hyperparams(hyperparams)
         if self.offline and "dataset" in hyperparams:
             hyperparams["dataset"] = self._dataset(hyperparams["dataset"])
+        if self.offline:
+            hyperparams.pop("oracle_policy", None)  # the grid's oracle reads it (sb3_sc.experiments), not SCTD3
         return hyperparams, env_wrapper, callbacks, vec_env_wrapper
 
     def _dataset(self, spec: Any) -> OfflineDataset | None:
