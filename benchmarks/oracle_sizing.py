@@ -31,6 +31,7 @@ from typing import Any
 import sc_envs
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.experiments import ORACLE_POLICIES, evaluate_job, fit_oracle, make_jobs, oracle_model, run_zero_shot
+from sb3_sc.experiments.algorithms import oracle_task
 from sb3_sc.experiments.zero_shot import git_revision, prepare_datasets
 
 RUNS = Path("runs/oracle_sizing")
@@ -88,18 +89,17 @@ def run_curves(envs: list[str], data_steps: int, grad_steps: list[int], seed: in
         path = CURVES / f"d{data_steps}" / f"{job.name}.json"
         if path.exists() and set(json.loads(path.read_text())["returns"]) == {str(g) for g in grad_steps}:
             continue
-        if job.task is None:
-            raise ValueError(f"oracle job {job.name} has no task")
+        task = oracle_task(job)
         datasets = datasets or prepare_datasets(jobs, DATA)
-        model = oracle_model(job.env_id, datasets[job.env_id], job.task, job.config, seed, path.with_suffix(""))
+        model = oracle_model(job.env_id, datasets[job.env_id], task, job.config, seed, path.with_suffix(""))
         returns: dict[str, float] = {}
         done = 0
         for steps in grad_steps:
             fit_oracle(model, steps - done)
             done = steps
-            returns[str(steps)] = evaluate_job(job, model)[job.task]["return"]
+            returns[str(steps)] = evaluate_job(job, model)[task]["return"]
             print(f"{job.name}: {steps} gradient steps, return {returns[str(steps)]:.1f}", flush=True)
-            write_json(path, {"env_id": job.env_id, "task": job.task, "data_steps": data_steps, "seed": seed,
+            write_json(path, {"env_id": job.env_id, "task": task, "data_steps": data_steps, "seed": seed,
                               "policy": policy, "returns": returns, "commit": git_revision(),
                               "command": command(envs, data_steps, grad_steps, seed, True, policy, tasks)})
 

@@ -214,10 +214,18 @@ def train_oracle(env_id: str, data: OfflineDataset, task: str, config: dict[str,
     return model
 
 
-def _train_oracle_job(job: Job, data: OfflineDataset, out: Path, device: str) -> TD3:
+def oracle_task(job: Job) -> str:
+    """The task whose true reward an oracle job trains on.
+
+    :raises ValueError: a job without one (only the oracle's jobs are per task)
+    """
     if job.task is None:
         raise ValueError(f"oracle job {job.name} has no task")
-    return train_oracle(job.env_id, data, job.task, job.config, job.seed, out, device)
+    return job.task
+
+
+def _train_oracle_job(job: Job, data: OfflineDataset, out: Path, device: str) -> TD3:
+    return train_oracle(job.env_id, data, oracle_task(job), job.config, job.seed, out, device)
 
 
 # --- what the references are handed ----------------------------------------------------------
