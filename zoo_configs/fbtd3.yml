@@ -41,4 +41,8 @@ SC/cheetah-v0:
   <<: *dmc
   dataset: {steps: 1000000, policy: rnd}
 
-SC/quadruped-v0: *dmc
+# quadruped: 1M RND and 40k gradient steps, as sctd3.yml's (where the oracle reaches 2x random)
+SC/quadruped-v0:
+  <<: *dmc
+  n_timesteps: 40000
+  dataset: {steps: 1000000, policy: rnd}

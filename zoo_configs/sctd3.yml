@@ -47,10 +47,11 @@ SC/cheetah-v0:
   <<: *dmc
   dataset: {steps: 1000000, policy: rnd}
 
-# quadruped: SB3's ReLU oracle fell below a random policy on walk (33 against 157) at 1M / 20k; URLB's
-# networks lift it (results/oracle_sizing.md)
+# quadruped: a random policy already stands (404), and SB3's ReLU oracle fell below it on walk (33 against
+# 157) at 1M / 20k; URLB's networks and 40k steps give 2x random on every task (results/oracle_sizing.md)
 SC/quadruped-v0:
   <<: *dmc
+  n_timesteps: 40000
   dataset: {steps: 1000000, policy: rnd}
   oracle_policy: URLBTD3Policy
 
