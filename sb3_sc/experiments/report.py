@@ -194,6 +194,9 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
                       for r in report["runs"]})
     datasets = "; ".join(f"{sc_envs.domain_of(e)}: {s['steps']:,} `{s['policy']}` transitions"
                          for e, s in settings["datasets"].items())
+    steps = "; ".join(f"{sc_envs.domain_of(e)}: {' / '.join(f'{n:,}' for n in ns)}"
+                      for e, ns in settings.get("gradient_steps", {}).items() if ns)
+    oracles = "; ".join(f"{sc_envs.domain_of(e)}: `{p}`" for e, p in settings.get("oracle_policies", {}).items())
     lines = ["# Zero-shot returns", "", f"`{command(settings)}`", "",
              f"{settings['jobs']['finished']} of {settings['jobs']['total']} jobs finished. "
              f"Episodes per task: {settings['episodes']}, from the standard start. Zero-shot agents infer each task "
@@ -201,7 +204,9 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
              "with the task's true reward (one per task, same gradient steps, batch, learning rate and width); `goal`: "
              "GoalTD3 handed the true goal state; `random`: uniform actions. "
              "Datasets, shared by all algorithms: " + datasets +
-             " (mazes: collected from starts anywhere in the free space; evaluation from the URLB start).", "",
+             " (mazes: collected from starts anywhere in the free space; evaluation from the URLB start). "
+             + (f"Gradient steps: {steps}. " if steps else "") + (f"The oracle's networks: {oracles}." if oracles
+                                                                  else ""), "",
              f"Mean [95% stratified bootstrap interval] over seeds, {settings['reps']:,} replications, as rliable; "
              "aggregates with the tasks of a group as strata, IQM = interquartile mean over runs x tasks. "
              "`% oracle`: return / the oracle's mean return on the task (ExORL); `% best`: return / the best "

@@ -193,6 +193,11 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
     results = [json.loads(p.read_text()) for p in (result_path(out, job) for job in grid) if p.exists()]
     settings = {"envs": [resolve_env(e) for e in envs], "algos": list(algos), "seeds": list(seeds), "preset": preset,
                 "overrides": overrides or {}, "tasks": list(tasks) if tasks else None, "episodes": episodes,
-                "datasets": {job.env_id: job.dataset for job in grid}, "reps": reps,
+                "datasets": {job.env_id: job.dataset for job in grid},
+                "gradient_steps": {env: sorted({j.config["n_timesteps"] for j in grid  # the random policy: none
+                                                if j.env_id == env and j.config.get("n_timesteps")})
+                                   for env in dict.fromkeys(j.env_id for j in grid)},
+                "oracle_policies": {job.env_id: job.config.get("policy", "MlpPolicy") for job in grid
+                                    if job.algo == "oracle"}, "reps": reps,
                 "jobs": {"total": len(grid), "finished": len(results)}}
     return write_report(results, out, settings, failed)
