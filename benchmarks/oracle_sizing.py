@@ -13,7 +13,8 @@ budget found there into ``results/oracle_sizing.{json,md}``, keeping the committ
 
 ``--oracle-policy`` picks the oracle's networks (a name in ``sb3_sc.experiments.ORACLE_POLICIES``; default SB3's
 ``MlpPolicy``, whatever the preset says, so that every row says which it measured); other than the default, it
-suffixes the budget's folder and rows (``d<steps>_g<grad>_URLBTD3Policy``).
+suffixes the budget folders and the table's rows (``d<steps>_g<grad>_URLBTD3Policy``); curve files need no suffix,
+their names carry the job's key.
 
 ``--curve`` trains one oracle per task to the largest ``--grad-steps`` and evaluates it at each of them on the
 way (a learning curve: several budgets for the price of the largest, the same numbers as separate trainings,
@@ -31,7 +32,7 @@ from typing import Any
 import sc_envs
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.experiments import ORACLE_POLICIES, evaluate_job, fit_oracle, make_jobs, oracle_model, run_zero_shot
-from sb3_sc.experiments.algorithms import oracle_task
+from sb3_sc.experiments.algorithms import DEFAULT_ORACLE_POLICY, oracle_task
 from sb3_sc.experiments.zero_shot import git_revision, prepare_datasets
 
 RUNS = Path("runs/oracle_sizing")
@@ -42,20 +43,21 @@ RESULTS = Path("results")
 TARGET = 2.0  # the oracle's return over the random policy's, on every task
 
 
-DEFAULT_POLICY = "MlpPolicy"
-
-
 def suffix(policy: str) -> str:
     """What a folder or row name carries of the oracle's networks: nothing for the default."""
-    return "" if policy == DEFAULT_POLICY else f"_{policy}"
+    return "" if policy == DEFAULT_ORACLE_POLICY else f"_{policy}"
 
 
 def budget_folder(data_steps: int, grad_steps: int, policy: str) -> Path:
     return RUNS / f"d{data_steps}_g{grad_steps}{suffix(policy)}"
 
 
+def rnd_data(data_steps: int) -> dict[str, Any]:
+    return {"dataset": {"steps": data_steps, "policy": "rnd"}}
+
+
 def oracle_overrides(data_steps: int, policy: str) -> dict[str, Any]:
-    return {"dataset": {"steps": data_steps, "policy": "rnd"}, "oracle_policy": policy}
+    return {**rnd_data(data_steps), "oracle_policy": policy}
 
 
 def command(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, curve: bool, policy: str,
@@ -79,7 +81,7 @@ def run_curves(envs: list[str], data_steps: int, grad_steps: list[int], seed: in
     jobs at each of them, written after each; a curve already complete is skipped, an incomplete one rerun from
     the start (``tasks``: only those). The random policy: the runner's jobs, under :data:`RANDOM`."""
     run_zero_shot(envs, ["random"], [seed], episodes=episodes, out=RANDOM / f"d{data_steps}" / "out",
-                  runs=RANDOM / f"d{data_steps}" / "runs", data=DATA, overrides=oracle_overrides(data_steps, policy))
+                  runs=RANDOM / f"d{data_steps}" / "runs", data=DATA, overrides=rnd_data(data_steps))
     # keyed by the largest budget: the job is the training that the curve runs
     jobs = make_jobs(envs, ["oracle"], [seed],
                      overrides={**oracle_overrides(data_steps, policy), "n_timesteps": max(grad_steps)},
@@ -130,8 +132,9 @@ def merged_budgets(envs: list[str], seed: int) -> dict[str, dict[str, Any]]:
                                          "policy": policy, "returns": {}, "command": run_command})
 
     for folder in sorted(RUNS.glob("d*_g*")):
-        data_part, grad_part, *policy_part = folder.name.split("_", 2)
-        data_steps, grad_steps, policy = int(data_part[1:]), int(grad_part[1:]), (policy_part or [DEFAULT_POLICY])[0]
+        data_part, grad_part, *policy_part = folder.name.split("_", 2)  # d<steps>_g<grad>[_<policy>]
+        data_steps, grad_steps = int(data_part[1:]), int(grad_part[1:])
+        policy = policy_part[0] if policy_part else DEFAULT_ORACLE_POLICY
         budget = row(folder.name, data_steps, grad_steps, False, policy,
                      command(envs, data_steps, [grad_steps], seed, False, policy))
         for domain, tasks in finished_returns(folder).items():
@@ -139,7 +142,7 @@ def merged_budgets(envs: list[str], seed: int) -> dict[str, dict[str, Any]]:
                 budget["returns"].setdefault(domain, {}).setdefault(task, {}).update(scores)
     for curve_path in sorted(CURVES.rglob("*.json")):
         curve = json.loads(curve_path.read_text())
-        policy = curve.get("policy", DEFAULT_POLICY)  # curves written before the choice: SB3's
+        policy = curve.get("policy", DEFAULT_ORACLE_POLICY)  # curves written before the choice: SB3's
         for steps, value in curve["returns"].items():
             budget = row(f"curve_d{curve['data_steps']}_g{steps}{suffix(policy)}", curve["data_steps"], int(steps),
                          True, policy, curve["command"])
@@ -175,7 +178,7 @@ def markdown(budgets: dict[str, dict[str, Any]]) -> str:
              "results/zero_shot_maze.md).", ""]
     for budget in budgets.values():
         how = " (one training per task, evaluated on the way)" if budget.get("curve") else ""
-        network = budget.get("policy", DEFAULT_POLICY)
+        network = budget.get("policy", DEFAULT_ORACLE_POLICY)
         lines += [f"## {budget['data_steps']:,} RND transitions, {budget['grad_steps']:,} gradient steps, "
                   f"`{network}`{how}", "",
                   f"`{budget['command']}`", "", "| domain | task | random | oracle | oracle / random | target met |",
@@ -202,7 +205,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--curve", action="store_true",
                         help="one oracle per task trained to the largest --grad-steps, evaluated at each")
-    parser.add_argument("--oracle-policy", default=DEFAULT_POLICY, choices=list(ORACLE_POLICIES),
+    parser.add_argument("--oracle-policy", default=DEFAULT_ORACLE_POLICY, choices=list(ORACLE_POLICIES),
                         help="the oracle's networks (default SB3's MlpPolicy, whatever the preset says)")
     parser.add_argument("--report-only", action="store_true", help="tabulate what is finished, run nothing")
     args = parser.parse_args()

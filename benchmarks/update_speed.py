@@ -28,7 +28,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from sb3_sc import SCTD3, GoalTD3, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.zoo import goal_td3_kwargs, load_preset
+from sb3_sc.zoo import RUN_KEYS, goal_td3_kwargs, load_preset
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference_step import ReferenceSCTD3
@@ -66,8 +66,8 @@ def timed(step: Callable[[], Any], steps: int) -> dict[str, float]:
 
 def preset(size: str) -> dict[str, Any]:
     args = load_preset(ENV, size)
-    for key in ("n_timesteps", "dataset"):
-        args.pop(key)
+    for key in RUN_KEYS:
+        args.pop(key, None)
     return args
 
 

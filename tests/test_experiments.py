@@ -4,13 +4,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from stable_baselines3 import TD3
 
 from sb3_sc import SCTD3, cli
 from sb3_sc.experiments import evaluate_job, fit_oracle, make_jobs, oracle_model, run_zero_shot, scores, train_oracle
 from sb3_sc.experiments.algorithms import ALGORITHMS, Algorithm, UniformRandomAgent, sctd3_config
 from sb3_sc.experiments.report import build_report
 from sb3_sc.exploration import URLBTD3Policy
-from sb3_sc.zoo import parse_hyperparams
+from sb3_sc.zoo import RUN_KEYS, parse_hyperparams
 
 # Scores of two algorithms on 4 tasks (rows: runs/seeds), with the rliable 1.2.0 numbers below. Made in a
 # throwaway venv where rliable imports (pandas 2.3.3 beside arch 7.2.0, numpy 2.4) by
@@ -132,7 +133,7 @@ def test_every_sctd3_algorithm_of_the_grid_builds_its_model(maze_dataset):
     """Each SCTD3 entry's resolved arguments construct a model (a misplaced argument fails here, not in the grid)."""
     sctd3 = ["sc", "sc-lap", "sf-minpath", "sf-lap", "sc-graph", "sc-temporal"]
     for job in make_jobs([MAZE], sctd3, [0], overrides=parse_hyperparams(TINY), tasks=["goal_00"]):
-        kwargs = {k: v for k, v in job.config.items() if k not in ("n_timesteps", "dataset")}
+        kwargs = {k: v for k, v in job.config.items() if k not in RUN_KEYS}
         model = SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, **kwargs)
         assert model.feature_learner == job.config.get("features", "minpath"), job.algo
         assert model.policy.hidden_dim == 16, job.algo  # the preset's network sizes survive the variant's own
@@ -151,24 +152,34 @@ def test_an_oracle_evaluated_on_the_way_trains_as_one_trained_straight(tmp_path,
         np.testing.assert_array_equal(a.detach().numpy(), b.detach().numpy())
 
 
-def test_the_preset_picks_the_oracle_networks_and_the_default_keeps_its_job_keys(tmp_path, maze_dataset):
-    """``oracle_policy: URLBTD3Policy`` trains URLB's networks; leaving it out (or naming SB3's MlpPolicy) is
-    the same job as before the choice existed; an unknown name says which are known."""
-    def oracle(**overrides):
-        (job,) = make_jobs([MAZE], ["oracle"], [0], overrides={**parse_hyperparams(TINY), **overrides},
-                           tasks=["reach_top_left"], episodes=1)
-        return job
+# keys of committed grid jobs (results/zero_shot/jobs/walker/): a change here reruns the committed grid
+WALKER_KEYS = {"oracle/seed0-stand": "2f601b5721b3", "sc/seed0": "1ac54d4511ae", "fb/seed0": "1bd18a2b1e9e"}
 
-    assert oracle().key == oracle(oracle_policy="MlpPolicy").key and "policy" not in oracle().config
-    urlb = oracle(oracle_policy="URLBTD3Policy")
+
+def test_the_preset_picks_the_oracle_networks_and_only_the_oracle_reads_it(tmp_path, maze_dataset):
+    """``oracle_policy: URLBTD3Policy`` trains URLB's networks (saved and loaded as such); leaving it out (or
+    naming SB3's MlpPolicy) is the same job as before the choice existed; an unknown name says which are
+    known; the agents neither take it nor have it in their keys."""
+    def job(algo, **overrides):
+        tiny = parse_hyperparams(TINY) if algo != "fb" else {"batch_size": 32}  # TINY has SCTD3's keys
+        return make_jobs([MAZE], [algo], [0], overrides={**tiny, **overrides}, tasks=["reach_top_left"],
+                         episodes=1)[0]
+
+    walker = {j.name.split("/", 1)[1].rsplit("-", 1)[0]: j.key  # <algo>/seed<seed>[-<task>]
+              for j in make_jobs(["walker"], ["oracle", "sc", "fb"], [0])}
+    assert WALKER_KEYS.items() <= walker.items()
+    assert job("oracle").key == job("oracle", oracle_policy="MlpPolicy").key and "policy" not in job("oracle").config
+    urlb = job("oracle", oracle_policy="URLBTD3Policy")
     model = oracle_model(MAZE, maze_dataset, "reach_top_left", urlb.config, 0, tmp_path)
-    assert isinstance(model.policy, URLBTD3Policy)
-    assert isinstance(model.policy.actor.mu[1], torch.nn.LayerNorm)
+    model.save(tmp_path / "model.zip")
+    loaded = TD3.load(tmp_path / "model.zip", device="cpu")
+    assert isinstance(loaded.policy, URLBTD3Policy) and isinstance(loaded.policy.actor.mu[1], torch.nn.LayerNorm)
     with pytest.raises(ValueError, match="oracle_policy: unknown 'CnnPolicy'; known: MlpPolicy, URLBTD3Policy"):
-        oracle(oracle_policy="CnnPolicy")
-    (sc,) = make_jobs([MAZE], ["sc"], [0], overrides={**parse_hyperparams(TINY), "n_timesteps": 2,
-                                                      "oracle_policy": "URLBTD3Policy"}, tasks=["goal_00"])
-    ALGORITHMS["sc"].train(sc, maze_dataset, tmp_path / "sc", "cpu")  # the key is the oracle's, not SCTD3's
+        job("oracle", oracle_policy="CnnPolicy")
+    for algo in ("sc", "fb"):
+        agent = job(algo, n_timesteps=2, oracle_policy="URLBTD3Policy")
+        assert agent.key == job(algo, n_timesteps=2).key
+        ALGORITHMS[algo].train(agent, maze_dataset, tmp_path / algo, "cpu")
 
 
 def _start_ray(ray):

@@ -10,7 +10,7 @@ from stable_baselines3.common.logger import configure
 
 from sb3_sc import FBTD3
 from sb3_sc.fb import fb_loss, orthonormality_loss
-from sb3_sc.zoo import load_preset
+from sb3_sc.zoo import RUN_KEYS, load_preset
 
 TINY = {"hidden_dim": 32, "feature_dim": 16, "backward_hidden_dim": 32}
 MAZE = "SC/point_mass_maze-v0"
@@ -205,6 +205,6 @@ def test_presets(env_id):
     assert paper["gamma"] == (0.99 if "maze" in env_id else 0.98)
     assert paper["policy_kwargs"] == {"hidden_dim": 1024, "feature_dim": 512, "backward_hidden_dim": 512,
                                       "backward_lr_coef": 1.0}
-    args = {k: v for k, v in cpu.items() if k not in ("n_timesteps", "dataset")}
+    args = {k: v for k, v in cpu.items() if k not in RUN_KEYS}
     model = FBTD3("MlpPolicy", gym.make(env_id), **args)  # every preset key is an FBTD3 argument
     assert model.policy.hidden_dim <= 256

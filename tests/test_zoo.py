@@ -166,6 +166,16 @@ def test_offline_manager_defaults_to_our_presets_and_refuses_algos_without_a_sam
         manager.hyperparameters_optimization()
 
 
+def test_offline_manager_leaves_the_oracles_preset_keys_out_of_the_agents_arguments(tmp_path):
+    pytest.importorskip("rl_zoo3")
+    from sb3_sc.zoo.launcher import OfflineExperimentManager
+
+    manager = OfflineExperimentManager(argparse.Namespace(), "sctd3", "SC/quadruped-v0", str(tmp_path))
+    hyperparams, *_ = manager._preprocess_hyperparams({"n_timesteps": 10, "batch_size": 32, "policy": "MlpPolicy",
+                                                       "oracle_policy": "URLBTD3Policy"})
+    assert hyperparams == {"batch_size": 32, "policy": "MlpPolicy"}
+
+
 def test_sctd3_sampler_gives_sctd3_arguments():
     optuna = pytest.importorskip("optuna")
     from sb3_sc.zoo.hyperparams_opt import convert_sctd3_params, sample_sctd3_params

@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3 import TD3
 from stable_baselines3.common.logger import configure
+from stable_baselines3.td3.policies import TD3Policy
 
 import sc_envs
 from sb3_sc import experiment
@@ -25,7 +26,7 @@ from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3
-from sb3_sc.zoo import goal_td3_kwargs, load_preset
+from sb3_sc.zoo import ORACLE_KEYS, goal_td3_kwargs, load_preset
 from sc_envs import point_mass_maze, pointmaze
 
 if TYPE_CHECKING:
@@ -37,7 +38,8 @@ Conditions = Callable[[str, Sequence[str]], dict[str, np.ndarray]]
 
 ORACLE_LOG_INTERVAL = 1_000  # gradient steps between the oracle's progress.csv rows
 # the oracle's networks by the name a preset's ``oracle_policy`` gives: SB3's ReLU MLP (the default), URLB's DDPG nets
-ORACLE_POLICIES: dict[str, Any] = {"MlpPolicy": "MlpPolicy", "URLBTD3Policy": URLBTD3Policy}
+DEFAULT_ORACLE_POLICY = "MlpPolicy"
+ORACLE_POLICIES: dict[str, str | type[TD3Policy]] = {DEFAULT_ORACLE_POLICY: "MlpPolicy", "URLBTD3Policy": URLBTD3Policy}
 # the temporal latent's horizon and target rate that rank the four-room maze's distances (results/latent_quality_*)
 TEMPORAL_KWARGS = {"gamma": 0.999, "tau": 0.05}
 
@@ -69,11 +71,16 @@ class Algorithm:
 # --- hyperparameters -------------------------------------------------------------------------
 
 
+def _without_oracle_keys(config: dict[str, Any]) -> dict[str, Any]:
+    """An agent's config without the oracle's keys: they are not its arguments, nor part of its job's key."""
+    return {key: value for key, value in config.items() if key not in ORACLE_KEYS}
+
+
 def sctd3_config(policy_kwargs: dict[str, Any] | None = None, **variant: Any) -> Configure:
     """The SCTD3 preset with the overrides, then ``variant`` (what makes the algorithm, e.g. clustering=None);
     ``policy_kwargs`` are merged into the preset's (its network sizes kept)."""
     def configure(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
-        config = {**load_preset(env_id, preset), **overrides, **variant}
+        config = _without_oracle_keys({**load_preset(env_id, preset), **overrides, **variant})
         if policy_kwargs:
             config["policy_kwargs"] = {**config.get("policy_kwargs", {}), **policy_kwargs}
         return config
@@ -82,7 +89,8 @@ def sctd3_config(policy_kwargs: dict[str, Any] | None = None, **variant: Any) ->
 
 def preset_config(algo: str) -> Configure:
     """The preset of ``zoo_configs/<algo>.yml`` with the overrides."""
-    return lambda env_id, preset, overrides: {**load_preset(env_id, preset, algo=algo), **overrides}
+    return lambda env_id, preset, overrides: _without_oracle_keys({**load_preset(env_id, preset, algo=algo),
+                                                                    **overrides})
 
 
 def oracle_kwargs(preset: dict[str, Any]) -> dict[str, Any]:
@@ -99,10 +107,10 @@ def oracle_kwargs(preset: dict[str, Any]) -> dict[str, Any]:
               "learning_rate": preset["learning_rate"], "gamma": preset["gamma"], "tau": preset["tau"],
               "target_policy_noise": preset["target_policy_noise"], "target_noise_clip": preset["target_noise_clip"],
               "policy_delay": 1, "policy_kwargs": {"net_arch": [width, width]}}
-    policy = preset.get("oracle_policy", "MlpPolicy")
+    policy = preset.get("oracle_policy", DEFAULT_ORACLE_POLICY)
     if policy not in ORACLE_POLICIES:
         raise ValueError(f"preset key oracle_policy: unknown {policy!r}; known: {', '.join(ORACLE_POLICIES)}")
-    return kwargs if policy == "MlpPolicy" else {**kwargs, "policy": policy}
+    return kwargs if policy == DEFAULT_ORACLE_POLICY else {**kwargs, "policy": policy}
 
 
 def _oracle_config(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
@@ -185,7 +193,7 @@ def oracle_model(env_id: str, data: OfflineDataset, task: str, config: dict[str,
     :param config: :func:`oracle_kwargs` (its ``n_timesteps`` is not used here: :func:`fit_oracle` takes the steps)
     """
     _, kwargs = _without_steps(config)
-    policy = ORACLE_POLICIES[kwargs.pop("policy", "MlpPolicy")]
+    policy = ORACLE_POLICIES[kwargs.pop("policy", DEFAULT_ORACLE_POLICY)]
     env = gym.make(env_id, task=task)
     spaces = cast(gym.spaces.Box, env.observation_space), cast(gym.spaces.Box, env.action_space)
     model = TD3(policy, env, buffer_size=1, learning_starts=0, seed=seed, device=device, verbose=0, **kwargs)

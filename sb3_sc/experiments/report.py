@@ -187,6 +187,13 @@ def command(settings: dict[str, Any]) -> str:
     return " ".join(parts)
 
 
+def _steps_text(by_algo: dict[str, int]) -> str:
+    """One number when every algorithm of a domain trains as long, else each algorithm's."""
+    if len(set(by_algo.values())) == 1:
+        return f"{next(iter(by_algo.values())):,}"
+    return ", ".join(f"{algo} {steps:,}" for algo, steps in by_algo.items())
+
+
 def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | None = None) -> str:
     """The report as markdown: aggregates, the comparison, then per domain the per-task tables."""
     algos = settings["algos"]
@@ -194,8 +201,8 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
                       for r in report["runs"]})
     datasets = "; ".join(f"{sc_envs.domain_of(e)}: {s['steps']:,} `{s['policy']}` transitions"
                          for e, s in settings["datasets"].items())
-    steps = "; ".join(f"{sc_envs.domain_of(e)}: {' / '.join(f'{n:,}' for n in ns)}"
-                      for e, ns in settings.get("gradient_steps", {}).items() if ns)
+    steps = "; ".join(f"{sc_envs.domain_of(e)}: {_steps_text(by_algo)}"
+                      for e, by_algo in settings.get("gradient_steps", {}).items())
     oracles = "; ".join(f"{sc_envs.domain_of(e)}: `{p}`" for e, p in settings.get("oracle_policies", {}).items())
     lines = ["# Zero-shot returns", "", f"`{command(settings)}`", "",
              f"{settings['jobs']['finished']} of {settings['jobs']['total']} jobs finished. "

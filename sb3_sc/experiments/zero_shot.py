@@ -27,7 +27,7 @@ from sb3_sc import experiment
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import atomic_directory, write_json
 from sb3_sc.experiments import backends
-from sb3_sc.experiments.algorithms import ALGORITHMS
+from sb3_sc.experiments.algorithms import ALGORITHMS, DEFAULT_ORACLE_POLICY
 from sb3_sc.experiments.jobs import ERROR_FILE, Job, JobOutput
 from sb3_sc.experiments.report import write_report
 from sb3_sc.experiments.scores import REPS
@@ -136,6 +136,15 @@ def store(output: JobOutput, out: str | os.PathLike, runs: str | os.PathLike, re
             "finished": datetime.datetime.now().isoformat(timespec="seconds"), "tasks": output.tasks})
 
 
+def gradient_steps(grid: Sequence[Job]) -> dict[str, dict[str, int]]:
+    """``{env id: {algorithm: gradient steps}}`` of the trained algorithms (the random policy trains none)."""
+    steps: dict[str, dict[str, int]] = {}
+    for job in grid:
+        if job.config.get("n_timesteps"):
+            steps.setdefault(job.env_id, {})[job.algo] = int(job.config["n_timesteps"])
+    return steps
+
+
 def prepare_datasets(jobs: Sequence[Job], data: str | os.PathLike) -> dict[str, OfflineDataset]:
     """Collect (or load) each env's dataset once, before any job starts."""
     datasets = {}
@@ -194,10 +203,8 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
     settings = {"envs": [resolve_env(e) for e in envs], "algos": list(algos), "seeds": list(seeds), "preset": preset,
                 "overrides": overrides or {}, "tasks": list(tasks) if tasks else None, "episodes": episodes,
                 "datasets": {job.env_id: job.dataset for job in grid},
-                "gradient_steps": {env: sorted({j.config["n_timesteps"] for j in grid  # the random policy: none
-                                                if j.env_id == env and j.config.get("n_timesteps")})
-                                   for env in dict.fromkeys(j.env_id for j in grid)},
-                "oracle_policies": {job.env_id: job.config.get("policy", "MlpPolicy") for job in grid
+                "gradient_steps": gradient_steps(grid),
+                "oracle_policies": {job.env_id: job.config.get("policy", DEFAULT_ORACLE_POLICY) for job in grid
                                     if job.algo == "oracle"}, "reps": reps,
                 "jobs": {"total": len(grid), "finished": len(results)}}
     return write_report(results, out, settings, failed)

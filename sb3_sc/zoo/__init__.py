@@ -20,8 +20,10 @@ if TYPE_CHECKING:
 
 DEFAULT_PRESET = "cpu"
 ZOO_ONLY_KEYS = ("policy",)  # in the files for rl_zoo3's constructor call, not in load_preset's dicts
-# preset keys about the run, not arguments of the agent: its gradient steps, its dataset, the oracle's networks
-RUN_KEYS = ("n_timesteps", "dataset", "oracle_policy")
+# preset keys of the experiment runner's oracle (SB3 TD3 on the true reward), not of the agent the preset is for
+ORACLE_KEYS = ("oracle_policy",)
+# preset keys about the run, not arguments of the agent: its gradient steps, its dataset, the oracle's
+RUN_KEYS = ("n_timesteps", "dataset", *ORACLE_KEYS)
 
 
 def config_folder(config_dir: str | Path | None = None) -> Path | Traversable:

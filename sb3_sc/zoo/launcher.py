@@ -45,7 +45,7 @@ from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3
 from sb3_sc.sctd3 import SCTD3
 from sb3_sc.zero_shot import evaluate_zero_shot, infer_from_dataset
-from sb3_sc.zoo import hyperparams_opt, preset_file
+from sb3_sc.zoo import ORACLE_KEYS, hyperparams_opt, preset_file
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {"sctd3": SCTD3, "fbtd3": FBTD3, "goaltd3": GoalTD3}
 DATA_ROOT = Path("data/zero_shot")  # datasets collected from a spec: the experiment runner's folder, shared with it
@@ -125,7 +125,8 @@ class OfflineExperimentManager(ExperimentManager):
         if self.offline and "dataset" in hyperparams:
             hyperparams["dataset"] = self._dataset(hyperparams["dataset"])
         if self.offline:
-            hyperparams.pop("oracle_policy", None)  # the grid's oracle reads it (sb3_sc.experiments), not SCTD3
+            for key in ORACLE_KEYS:  # the grid's oracle reads them (sb3_sc.experiments), not the agent
+                hyperparams.pop(key, None)
         return hyperparams, env_wrapper, callbacks, vec_env_wrapper
 
     def _dataset(self, spec: Any) -> OfflineDataset | None:
