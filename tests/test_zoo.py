@@ -15,7 +15,7 @@ import yaml
 import sc_envs
 from sb3_sc import FBTD3, SCTD3, GoalTD3, OfflineDataset, experiment
 from sb3_sc.common.conditioned import ConditionedTD3
-from sb3_sc.zoo import goal_td3_kwargs, load_preset, parse_hyperparams, preset_file, presets
+from sb3_sc.zoo import RUN_KEYS, goal_td3_kwargs, load_preset, parse_hyperparams, preset_file, presets
 
 MAZE = "SC/point_mass_maze-v0"
 MAZES = [spec.env_id for name, spec in sc_envs.DOMAINS.items() if sc_envs.geometry(name) is not None]
@@ -105,10 +105,14 @@ def test_hyperparams_parse_as_yaml():
 
 
 def test_goal_td3_matches_the_presets_goal_reacher():
-    preset = load_preset(MAZE, "cpu")
+    preset = {**load_preset(MAZE, "cpu"), "goal_max_steps": 150}
     data = OfflineDataset.collect(gym.make(MAZE), 300, policy="ou", seed=0, progress_bar=False)  # future-state goals
     goal = GoalTD3("MlpPolicy", MAZE, dataset=data, **goal_td3_kwargs(preset))
     assert goal.goal_mix == tuple(preset["goal_mix"]) and goal.learning_rate == preset["learning_rate"]
+    sc = SCTD3("MlpPolicy", MAZE, dataset=data, **{k: v for k, v in preset.items() if k not in RUN_KEYS})
+    assert goal.policy.goal_reacher.max_steps == sc.policy.goal_reacher.max_steps == 150
+    obs = torch.as_tensor(data.observations[:64])
+    assert float(sc.policy.goal_reacher.distance(obs, obs.flip(0)).max()) <= 150 + 1e-4  # the cap, Eq. (5)
 
 
 # --- rl_zoo3: python -m sb3_sc.zoo train|enjoy, -optimize -------------------------------------

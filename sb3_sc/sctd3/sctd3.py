@@ -41,6 +41,8 @@ class SCTD3(TaskConditionedTD3):
     :param goal_gamma: discount of the goal reacher (None: ``gamma``); its horizon bounds the distances it can measure
     :param goal_mix: goal reacher hindsight mix (s', future state, random state)
     :param goal_n_step: steps of the goal reacher's TD targets (1: the paper's; see :class:`~sb3_sc.goal.GoalReacher`)
+    :param goal_max_steps: the goal reacher's distances (Eq. 5) are capped at this many steps; past a few horizons
+        1/(1 - goal_gamma) its Q is near saturation and the step count mostly noise
     :param kmeans_alpha: smoothing of the online K-Means (Table 1: 0.1)
     :param kmeans_reseed_after: K-Means clusters empty in this many consecutive batches are reseeded
         at a batch point (None: never, as the paper's listing)
@@ -90,6 +92,7 @@ class SCTD3(TaskConditionedTD3):
         goal_gamma: float | None = None,
         goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
         goal_n_step: int = 1,
+        goal_max_steps: int = 1000,
         kmeans_alpha: float = 0.1,
         kmeans_reseed_after: int | None = 100,
         kcenters_interval: int = 1_000,
@@ -124,7 +127,7 @@ class SCTD3(TaskConditionedTD3):
         self.feature_learner, self.clustering = features, clustering
         self.mix_ratio = mix_ratio
         self.goal_gamma, self.goal_mix, self.kmeans_alpha = goal_gamma, tuple(goal_mix), kmeans_alpha
-        self.goal_n_step = goal_n_step
+        self.goal_n_step, self.goal_max_steps = goal_n_step, goal_max_steps
         self.kmeans_reseed_after = kmeans_reseed_after
         self.kcenters_interval, self.kcenters_points = kcenters_interval, kcenters_points
         self.with_goal_reacher = with_goal_reacher
@@ -140,7 +143,7 @@ class SCTD3(TaskConditionedTD3):
 
     def _policy_kwargs(self) -> dict[str, Any]:
         goal_kwargs = {"gamma": self.goal_gamma or self.gamma, "goal_mix": self.goal_mix, "tau": self.tau,
-                       "n_step": self.goal_n_step,
+                       "n_step": self.goal_n_step, "max_steps": self.goal_max_steps,
                        "target_policy_noise": self.target_policy_noise, "target_noise_clip": self.target_noise_clip}
         return {"obs_dim": self.obs_dim, "features": self.feature_learner, "clustering": self.clustering,
                 "n_clusters": self.n_clusters, "latent_dim": self.latent_dim, "gamma": self.gamma,

@@ -75,6 +75,8 @@ def goal_td3_kwargs(preset: dict[str, Any]) -> dict[str, Any]:
               "policy_kwargs": {"hidden_dim": net["hidden_dim"], "feature_dim": net["feature_dim"]}}
     if "goal_mix" in preset:  # else both agents' default
         kwargs["goal_mix"] = tuple(preset["goal_mix"])
+    if "goal_max_steps" in preset:
+        kwargs["max_steps"] = preset["goal_max_steps"]
     return kwargs
 
 
