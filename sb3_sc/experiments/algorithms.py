@@ -26,7 +26,7 @@ from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3
-from sb3_sc.zoo import ORACLE_KEYS, goal_td3_kwargs, load_preset
+from sb3_sc.zoo import ORACLE_KEYS, RUN_KEYS, goal_td3_kwargs, load_preset
 from sc_envs import point_mass_maze, pointmaze
 
 if TYPE_CHECKING:
@@ -126,13 +126,13 @@ def _goal_config(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[st
 
 
 def _without_steps(config: dict[str, Any]) -> tuple[int, dict[str, Any]]:
-    kwargs = dict(config)
-    return int(kwargs.pop("n_timesteps")), kwargs
+    """A job config's gradient steps, and the rest without the run's keys (:data:`~sb3_sc.zoo.RUN_KEYS`): the
+    algorithm's arguments."""
+    return int(config["n_timesteps"]), {key: value for key, value in config.items() if key not in RUN_KEYS}
 
 
 def _train_sctd3(job: Job, data: OfflineDataset, out: Path, device: str) -> Any:
     steps, kwargs = _without_steps(job.config)
-    kwargs.pop("dataset", None)
     return experiment.train(job.env_id, data, out, preset=job.preset, steps=steps, seed=job.seed, device=device,
                             **kwargs)
 
@@ -149,7 +149,6 @@ def zero_shot_class(cls: type) -> Train:
     """Train a zero-shot class (``cls("MlpPolicy", env, dataset=...)``, offline ``learn``) from its preset."""
     def train(job: Job, data: OfflineDataset, out: Path, device: str) -> Any:
         steps, kwargs = _without_steps(job.config)
-        kwargs.pop("dataset", None)
         model = cls("MlpPolicy", gym.make(job.env_id), dataset=data, seed=job.seed, device=device, verbose=0,
                     **kwargs)
         return _fit(model, steps, out)
