@@ -16,6 +16,7 @@ import torch
 from torch import nn
 
 from sb3_sc import SCTD3, OfflineDataset
+from sb3_sc.common.networks import actor_step
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.common.tasks import normalize_task
 from sb3_sc.goal import GoalReacher
@@ -250,3 +251,32 @@ def test_task_from_occupancy_recovers_the_models_own_occupancies() -> None:
         assert error < 0.05 and error < 0.25 * np.abs(model.successor_clusters(s0, task=start)[0] - visits).sum()
     for k, v in model.policy.state_dict().items():
         torch.testing.assert_close(v, before[k], msg=k)
+
+
+def test_td3_bc_actor_loss_is_the_normalised_q_plus_behaviour_cloning(tmp_path: Any) -> None:
+    """TD3+BC (Fujimoto & Gu, 2021): -alpha Q / mean|Q| + ||mu(s) - a||^2 on the lower twin; with alpha 0 the
+    actor fits the dataset's actions; SCTD3's ``bc_alpha`` reaches the USFA and survives save/load."""
+    torch.manual_seed(0)
+    actor = nn.Sequential(nn.Linear(8, 2), nn.Tanh())  # one-hot inputs: any 8 actions in (-1, 1) are reachable
+    critic = nn.Linear(2, 2)  # the twin Q of the action
+    states, data_actions = torch.eye(8), torch.rand(8, 2) * 1.6 - 0.8
+    actor.optimizer = torch.optim.SGD(actor.parameters(), lr=0.0)  # type: ignore[assignment]
+
+    def q_of(actions: torch.Tensor) -> torch.Tensor:
+        return critic(actions).T
+
+    loss, _ = actor_step(actor, critic, states, q_of, 0.0, 0.0, bc=(2.5, data_actions))  # type: ignore[arg-type]
+    with torch.no_grad():
+        mu = actor(states)
+        lower = critic(mu).T.min(0).values
+        expected = -2.5 * lower.mean() / lower.abs().mean() + (mu - data_actions).pow(2).mean()
+    assert torch.isclose(loss, expected)
+    actor.optimizer = torch.optim.Adam(actor.parameters(), lr=0.05)  # type: ignore[assignment]
+    for _ in range(500):
+        actor_step(actor, critic, states, q_of, 0.0, 0.0, bc=(0.0, data_actions))  # type: ignore[arg-type]
+    assert (actor(states) - data_actions).abs().max() < 0.02
+    model = ring_model(list(range(S)), bc_alpha=2.5)
+    model.learn(4)
+    assert model.policy.usfa.bc_alpha == 2.5
+    model.save(tmp_path / "bc")
+    assert SCTD3.load(tmp_path / "bc", dataset=ring_dataset()).policy.usfa.bc_alpha == 2.5

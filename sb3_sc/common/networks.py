@@ -141,18 +141,26 @@ def smoothed_action(mu: torch.Tensor, sigma: float, clip: float) -> torch.Tensor
 
 def actor_step(actor: ConditionedActor, critic: nn.Module, actor_input: torch.Tensor,
                q_of: Callable[[torch.Tensor], torch.Tensor], noise: float,
-               clip: float) -> tuple[torch.Tensor, torch.Tensor]:
+               clip: float, bc: tuple[float, torch.Tensor] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """One TD3 actor update: ascend the smaller twin Q at the smoothed, clipped action (not at mu).
 
     :param actor_input: ``[s, c]`` of the batch
     :param q_of: the twin Q values (n_twins, B) of actions (B, |A|) under ``critic``, differentiable in the
         actions (the critic's own weights are frozen meanwhile)
-    :return: the loss -mean_i min_k Q_k(s_i, a_i) and the twin Q values, both detached
+    :param bc: (alpha, the batch's dataset actions): TD3+BC's loss instead (Fujimoto & Gu, 2021),
+        -alpha Q / mean|Q| + ||mu(s) - a||^2, which keeps the actor near the data's actions (None: plain TD3)
+    :return: the loss -mean_i min_k Q_k(s_i, a_i) (TD3+BC's with ``bc``) and the twin Q values, both detached
     """
-    actions = smoothed_action(actor(actor_input), noise, clip)
+    mu = actor(actor_input)
     with frozen(critic):
-        q = q_of(actions)
-    loss = -q.min(0).values.mean()
+        q = q_of(smoothed_action(mu, noise, clip))
+    lower = q.min(0).values
+    if bc is None:
+        loss = -lower.mean()
+    else:
+        alpha, dataset_actions = bc
+        loss = -alpha * lower.mean() / lower.abs().mean().detach().clamp_min(1e-6) \
+            + (mu - dataset_actions).pow(2).mean()
     actor.optimizer.zero_grad(set_to_none=True)
     loss.backward()
     actor.optimizer.step()
@@ -163,7 +171,7 @@ def td3_update(critic: ConditionedCritic, critic_target: nn.Module, critic_loss:
                actor_input: torch.Tensor, q_of: Callable[[torch.Tensor], torch.Tensor], noise: float, clip: float,
                tau: float, update_actor: bool,
                companions: Sequence[tuple[nn.Module, nn.Module, torch.optim.Optimizer]] = (),
-               ) -> tuple[torch.Tensor, torch.Tensor] | None:
+               bc: tuple[float, torch.Tensor] | None = None) -> tuple[torch.Tensor, torch.Tensor] | None:
     """One TD3 update from the critic's loss: a critic step, then, on the delayed steps (``update_actor``),
     the actor step of :func:`actor_step` and the Polyak update of the critic's target (SB3's TD3 order).
 
@@ -171,6 +179,7 @@ def td3_update(critic: ConditionedCritic, critic_target: nn.Module, critic_loss:
 
     :param companions: (network, its target, its optimiser) trained by the same loss (FB's B): stepped
         with the critic, Polyak-updated with it
+    :param bc: the actor's behaviour-cloning term (see :func:`actor_step`; None: plain TD3)
     :return: :func:`actor_step`'s (loss, twin Q values), or None when the actor did not update
     """
     critic.optimizer.zero_grad(set_to_none=True)
@@ -182,7 +191,7 @@ def td3_update(critic: ConditionedCritic, critic_target: nn.Module, critic_loss:
         optimizer.step()
     if not update_actor:
         return None
-    actor_out = actor_step(actor, critic, actor_input, q_of, noise, clip)
+    actor_out = actor_step(actor, critic, actor_input, q_of, noise, clip, bc)
     soft_update(critic, critic_target, tau)
     for network, target, _ in companions:
         soft_update(network, target, tau)

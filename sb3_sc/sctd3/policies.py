@@ -53,7 +53,7 @@ class SCTD3Policy(ConditionedPolicy):
         layer of ``hidden_dim``, the paper's)
     :param optimizer_class: SB3's, for every network (default Adam, fused)
     :param optimizer_kwargs: SB3's, passed to every optimiser
-    :param usfa_kwargs: USFA arguments (tau, target_policy_noise, target_noise_clip)
+    :param usfa_kwargs: USFA arguments (tau, target_policy_noise, target_noise_clip, bc_alpha)
     """
 
     encoder: MinpathEncoder | TemporalEncoder | LaplacianEncoder

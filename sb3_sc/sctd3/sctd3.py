@@ -52,6 +52,8 @@ class SCTD3(TaskConditionedTD3):
         ``"laplacian"``), for the planning agent (:class:`~sb3_sc.HierarchicalSC`) to drive; None: only where
         the features need one (``"minpath"``, ``"graph"``)
     :param feature_steps: after this many steps the goal reacher, encoder and clusters freeze (None: never)
+    :param bc_alpha: the USFA's actor by TD3+BC (Fujimoto & Gu, 2021): -alpha Q / mean|Q| + ||pi(s; w) - a||^2
+        keeps it near the dataset's actions, where psi is fitted (2.5 is theirs); None: plain TD3, as the paper
     :param experimental: options for studies, measured to give nothing on the maze
         (results/zero_shot_maze_variants.md). One so far: ``{"phase_steps": (g, e, c)}``, the sequential
         schedule: the goal reacher alone for g gradient steps, then the encoder for e, the clusters for c,
@@ -99,6 +101,7 @@ class SCTD3(TaskConditionedTD3):
         kcenters_points: int = 10_000,
         with_goal_reacher: bool | None = None,
         feature_steps: int | None = None,
+        bc_alpha: float | None = None,
         experimental: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> None:
@@ -131,7 +134,7 @@ class SCTD3(TaskConditionedTD3):
         self.kmeans_reseed_after = kmeans_reseed_after
         self.kcenters_interval, self.kcenters_points = kcenters_interval, kcenters_points
         self.with_goal_reacher = with_goal_reacher
-        self.feature_steps, self.experimental = feature_steps, experimental
+        self.feature_steps, self.experimental, self.bc_alpha = feature_steps, experimental, bc_alpha
         self._task: torch.Tensor | None = None
         if init:
             self._setup_model()
@@ -150,7 +153,7 @@ class SCTD3(TaskConditionedTD3):
                 "kmeans_alpha": self.kmeans_alpha, "kmeans_reseed_after": self.kmeans_reseed_after,
                 "with_goal_reacher": self.with_goal_reacher, "goal_kwargs": goal_kwargs,
                 "usfa_kwargs": {"tau": self.tau, "target_policy_noise": self.target_policy_noise,
-                                "target_noise_clip": self.target_noise_clip}}
+                                "target_noise_clip": self.target_noise_clip, "bc_alpha": self.bc_alpha}}
 
     def _create_aliases(self) -> None:
         self.actor = self.policy.actor

@@ -30,15 +30,17 @@ class USFA(nn.Module):
     :param actor_arch: hidden widths of the actor's head (None: one layer of ``hidden_dim``)
     :param critic_arch: hidden widths of the psi heads (None: one layer of ``hidden_dim``)
     :param optimizer: makes each network's optimiser from (parameters, learning rate)
+    :param bc_alpha: TD3+BC's alpha for the actor (Fujimoto & Gu, 2021; see
+        :func:`~sb3_sc.common.networks.actor_step`), None: plain TD3 as the paper
     """
 
     def __init__(self, obs_dim: int, task_dim: int, action_dim: int, hidden_dim: int = 256, feature_dim: int = 128,
                  clustered: bool = True, gamma: float = 0.99, learning_rate: float = 1e-4, tau: float = 0.01,
                  target_policy_noise: float = 0.2, target_noise_clip: float = 0.3,
                  actor_arch: Sequence[int] | None = None, critic_arch: Sequence[int] | None = None,
-                 optimizer: OptimizerFactory = adam) -> None:
+                 optimizer: OptimizerFactory = adam, bc_alpha: float | None = None) -> None:
         super().__init__()
-        self.obs_dim, self.clustered, self.gamma, self.tau = obs_dim, clustered, gamma, tau
+        self.obs_dim, self.clustered, self.gamma, self.tau, self.bc_alpha = obs_dim, clustered, gamma, tau, bc_alpha
         self.target_policy_noise, self.target_noise_clip = target_policy_noise, target_noise_clip
         self.critic, self.critic_target, self.actor = td3_networks(
             obs_dim, task_dim, action_dim, task_dim, hidden_dim, feature_dim, learning_rate, actor_arch, critic_arch,
@@ -86,7 +88,8 @@ class USFA(nn.Module):
         logs = {"psi_loss": psi_loss.detach()}
         actor = td3_update(self.critic, self.critic_target, psi_loss, self.actor, sw,
                            lambda actions: self.q_values(sw, actions), self.target_policy_noise,
-                           self.target_noise_clip, self.tau, update_actor)
+                           self.target_noise_clip, self.tau, update_actor,
+                           bc=None if self.bc_alpha is None else (self.bc_alpha, batch.actions))
         if actor is not None:
             logs["actor_loss"], q = actor
             logs["q"] = q.mean()
