@@ -1,0 +1,146 @@
+"""Does the USFA know what its policy does? psi's predicted value against the discounted return it gets.
+
+The zero-shot agents act greedily on Q(s, a; w) = psi(s, a; w).w, whose TD target (Eq. 7) bootstraps on
+the actor's own actions: offline, nothing corrects a psi that promises more than the policy delivers outside
+the data. Per saved model of the grid's ``sc`` and ``sf-lap`` jobs (cpu preset, no overrides) and per task,
+with w inferred as the evaluation infers it, ``--episodes`` episodes from the env's reset; at every
+``--stride``-th step t (the last ``--tail`` steps of an episode left out, so that the truncated sum is within
+gamma^tail of the infinite one):
+
+- ``predicted``: Q(s_t, pi(s_t; w); w), the value psi promises at the policy's own action;
+- ``achieved``: sum_k gamma^k phi(s_{t+1+k}).w along the episode, the same reward actually collected
+  (Monte Carlo, the agent's own reward, not the task's);
+- ``corr``: their correlation over the starts (does psi's value rise and fall with what follows);
+- for SC, ``gap`` = mean(predicted - achieved) / ((max_i w_i - min_i w_i) / (1 - gamma)): the overestimate as a
+  fraction of the widest range that one-hot features allow (0: calibrated);
+- for SC, ``occupancy_tv``: half the L1 distance between psi / (sum psi) and the discounted cluster visits
+  that follow, normalised the same way (0: psi predicts the clusters the policy visits; 1: disjoint);
+- the episode ``return`` of the task (the grid's number, fewer episodes).
+
+Writes ``results/<--name>.{json,md}`` (default ``usfa_calibration``) after each model. Evaluation only: about a
+minute per model.
+
+Run: ``python benchmarks/usfa_calibration.py --envs walker cheetah quadruped --seeds 0 1``
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import sc_envs
+from sb3_sc.common.io import write_json, write_text
+from sb3_sc.experiments.zero_shot import git_revision, make_jobs, prepare_datasets
+from sb3_sc.sctd3 import SCTD3
+from sb3_sc.zero_shot import evaluate_zero_shot
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+ALGOS = ("sc", "sf-lap")
+
+
+def discounted_tail_sums(values: np.ndarray, gamma: float) -> np.ndarray:
+    """G_t = sum_{k >= 0} gamma^k values_{t+k} over the rest of the array, for every t (values (T, ...))."""
+    sums = np.zeros_like(values, dtype=np.float64)
+    running = np.zeros(values.shape[1:])
+    for t in range(len(values) - 1, -1, -1):
+        running = values[t] + gamma * running
+        sums[t] = running
+    return sums
+
+
+def episode_calibration(model: SCTD3, observations: np.ndarray, w: np.ndarray, stride: int,
+                        tail: int) -> dict[str, np.ndarray]:
+    """Predicted and achieved values (and, for SC, the occupancy distance) at every ``stride``-th step."""
+    gamma = float(model.gamma)
+    features = model.features(observations[1:])  # phi(s_{t+1}) for t = 0 .. T-1
+    achieved_occupancy = discounted_tail_sums(features, gamma)
+    starts = np.arange(0, len(observations) - 1 - tail, stride)
+    psi = model.successor_clusters(observations[starts], w)
+    row = {"predicted": psi @ w, "achieved": achieved_occupancy[starts] @ w}
+    if model.policy.clustered:
+        predicted_share = psi / psi.sum(-1, keepdims=True)
+        achieved = achieved_occupancy[starts]
+        row["occupancy_tv"] = 0.5 * np.abs(predicted_share - achieved / achieved.sum(-1, keepdims=True)).sum(-1)
+    return row
+
+
+def model_rows(model: SCTD3, env_id: str, tasks: list[str], episodes: int, seed: int, stride: int,
+               tail: int) -> dict[str, dict[str, float]]:
+    """Per task: mean predicted and achieved values, the normalised gap, SC's occupancy distance, the return."""
+    results = evaluate_zero_shot(model, env_id, tasks, n_episodes=episodes, seed=seed, keep_observations=True)
+    horizon = 1.0 / (1.0 - float(model.gamma))
+    rows = {}
+    for task, result in results.items():
+        w = np.asarray(result["condition"])
+        parts = [episode_calibration(model, obs, w, stride, tail) for obs in result["observations"]]
+        merged = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+        predicted, achieved = merged["predicted"], merged["achieved"]
+        rows[task] = {"predicted": float(predicted.mean()), "achieved": float(achieved.mean()),
+                      "corr": float(np.corrcoef(predicted, achieved)[0, 1]), "return": result["return"]}
+        if "occupancy_tv" in merged:
+            value_range = float(w.max() - w.min()) * horizon
+            rows[task]["gap"] = float((predicted - achieved).mean()) / value_range
+            rows[task]["occupancy_tv"] = float(merged["occupancy_tv"].mean())
+    return rows
+
+
+def report(rows: dict[str, dict[str, Any]], command: str) -> str:
+    """Markdown: one row per model and task."""
+    lines = ["# USFA calibration: the value psi promises against the discounted reward its policy collects", "",
+             f"`{command}`", "",
+             "Per model and task (w inferred as the grid's evaluation infers it; episodes from the env's reset): "
+             "`predicted` Q(s_t, pi(s_t; w); w) = psi.w and `achieved` sum_k gamma^k phi(s_{t+1+k}).w along the "
+             "episode (the agent's own reward), averaged over every stride-th step; `corr`: their correlation over "
+             "those steps; SC only: `gap` = (predicted - achieved) / ((max w - min w) / (1 - gamma)), the "
+             "overestimate as a share of the widest range of values; "
+             "`occupancy TV` (SC): the total-variation distance between psi's cluster shares and the discounted "
+             "cluster visits that follow.", "",
+             "| model | task | return | predicted | achieved | corr | gap | occupancy TV |",
+             "|---|---|---:|---:|---:|---:|---:|---:|"]
+    for name, by_task in rows.items():
+        for task, r in by_task.items():
+            sc_only = f"{r['gap']:.3f} | {r['occupancy_tv']:.2f}" if "gap" in r else " | "
+            lines.append(f"| {name} | {task} | {r['return']:.1f} | {r['predicted']:.2f} | {r['achieved']:.2f} | "
+                         f"{r['corr']:.2f} | {sc_only} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--envs", nargs="+", default=["walker", "cheetah", "quadruped"])
+    parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    parser.add_argument("--episodes", type=int, default=2)
+    parser.add_argument("--stride", type=int, default=25, help="steps between the measured starts")
+    parser.add_argument("--tail", type=int, default=250, help="final steps of an episode not used as starts")
+    parser.add_argument("--grid-runs", type=Path, default=Path("runs/zero_shot"), help="the grid's --runs")
+    parser.add_argument("--grid-data", type=Path, default=Path("data/zero_shot"), help="the grid's --data")
+    parser.add_argument("--name", default="usfa_calibration", help="results/<name>.{json,md}")
+    args = parser.parse_args()
+    command = (f"python benchmarks/usfa_calibration.py --name {args.name} --envs {' '.join(args.envs)} "
+               f"--algos {' '.join(args.algos)} "
+               f"--seeds {' '.join(map(str, args.seeds))} --episodes {args.episodes}")
+    rows: dict[str, dict[str, Any]] = {}
+    for env in args.envs:
+        env_id = sc_envs.env_id(sc_envs.domain_of(env))
+        tasks = list(sc_envs.tasks(sc_envs.domain_of(env)))
+        jobs = make_jobs([env_id], args.algos, args.seeds)
+        (data,) = prepare_datasets(jobs[:1], args.grid_data).values()
+        for job in jobs:
+            path = args.grid_runs / job.name / "model.zip"
+            if not path.exists():
+                print(f"skipped {job.name}: no saved model at {path}")
+                continue
+            model = SCTD3.load(path, dataset=data, device="cpu")
+            rows[job.name.rsplit("-", 1)[0]] = model_rows(model, env_id, tasks, args.episodes, job.seed, args.stride,
+                                                          args.tail)
+            write_json(RESULTS / f"{args.name}.json", {"command": command, "commit": git_revision(), "rows": rows})
+            write_text(RESULTS / f"{args.name}.md", report(rows, command))
+    print((RESULTS / f"{args.name}.md").read_text())
+
+
+if __name__ == "__main__":
+    main()
