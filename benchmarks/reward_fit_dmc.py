@@ -34,7 +34,7 @@ from sb3_sc.common.io import write_json, write_text
 from sb3_sc.experiments.reward_mse import assign, kmeans
 from sb3_sc.experiments.zero_shot import git_revision, make_jobs, prepare_datasets
 from sb3_sc.sctd3 import SCTD3
-from sb3_sc.zero_shot import reward_samples
+from sb3_sc.zero_shot import reward_sample_indices
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 ALGOS = ("sc", "sc-lap", "sf-minpath", "sf-lap")
@@ -55,11 +55,10 @@ def explained_variance(predicted: np.ndarray, rewards: np.ndarray) -> float:
     return float(np.corrcoef(predicted, rewards)[0, 1] ** 2)
 
 
-def model_fit(model: SCTD3, task: str, seed: int) -> float:
-    """Held-out explained variance of phi(s').w, w inferred from the grid's reward samples of ``task``."""
-    w = model.infer_task(*reward_samples(model.dataset, task, N_SAMPLES, seed), normalize=False)
-    next_obs, r = reward_samples(model.dataset, task, N_SAMPLES, seed + HELD_OUT_SEED)
-    return explained_variance(model.features(next_obs) @ w, r)
+def model_fit(model: SCTD3, next_obs: np.ndarray, rewards: np.ndarray, fit: np.ndarray, held_out: np.ndarray) -> float:
+    """Held-out explained variance of phi(s').w, w inferred from the ``fit`` rows (the grid's reward samples)."""
+    w = model.infer_task(next_obs[fit], rewards[fit], normalize=False)
+    return explained_variance(model.features(next_obs[held_out]) @ w, rewards[held_out])
 
 
 def clusters_for_90_percent(model: SCTD3, observations: np.ndarray) -> int:
@@ -68,20 +67,19 @@ def clusters_for_90_percent(model: SCTD3, observations: np.ndarray) -> int:
     return int(np.searchsorted(np.cumsum(counts), 0.9 * counts.sum()) + 1)
 
 
-def reference_fits(data: Any, tasks: list[str], n_clusters: int, seed: int) -> dict[str, dict[str, float]]:
-    """Explained variance of the two observation references per task (fitted on the seed's samples, scored
-    held out; the samples' states are the same for every task, so one K-Means serves them all)."""
-    fit_obs, _ = reward_samples(data, tasks[0], N_SAMPLES, seed)
-    test_obs, _ = reward_samples(data, tasks[0], N_SAMPLES, seed + HELD_OUT_SEED)
+def reference_fits(next_obs: np.ndarray, rewards: dict[str, np.ndarray], fit: np.ndarray, held_out: np.ndarray,
+                   n_clusters: int, seed: int) -> dict[str, dict[str, float]]:
+    """Explained variance of the two observation references per task (fitted on the ``fit`` rows, scored on the
+    ``held_out`` ones; one K-Means serves every task)."""
+    fit_obs, test_obs = next_obs[fit], next_obs[held_out]
     mean, std = fit_obs.mean(0), fit_obs.std(0) + 1e-8
     centers = kmeans((fit_obs - mean) / std, n_clusters, seed=seed)
     fit_cells, test_cells = assign((fit_obs - mean) / std, centers), assign((test_obs - mean) / std, centers)
     counts = np.bincount(fit_cells, minlength=n_clusters)
     fit_design, test_design = (np.hstack([obs, np.ones((len(obs), 1))]) for obs in (fit_obs, test_obs))
     fits: dict[str, dict[str, float]] = {name: {} for name in REFERENCES}
-    for task in tasks:
-        fit_r = reward_samples(data, task, N_SAMPLES, seed)[1]
-        test_r = reward_samples(data, task, N_SAMPLES, seed + HELD_OUT_SEED)[1]
+    for task, r in rewards.items():
+        fit_r, test_r = r[fit], r[held_out]
         sums = np.bincount(fit_cells, weights=fit_r, minlength=n_clusters)
         cell_means = np.where(counts > 0, sums / np.maximum(counts, 1), fit_r.mean())
         fits["obs-kmeans"][task] = explained_variance(cell_means[test_cells], test_r)
@@ -95,6 +93,12 @@ def domain_rows(env: str, seeds: list[int], runs: Path, data_root: Path) -> dict
     tasks = list(sc_envs.tasks(sc_envs.domain_of(env)))
     jobs = make_jobs([env], list(ALGOS), seeds)
     (data,) = prepare_datasets(jobs[:1], data_root).values()
+    next_obs, rewards = data.next_observations, {task: data.relabel(task) for task in tasks}  # relabelled once
+
+    def draws(seed: int) -> tuple[np.ndarray, np.ndarray]:  # the grid's reward samples, and the held-out set
+        return (reward_sample_indices(len(data), N_SAMPLES, seed),
+                reward_sample_indices(len(data), N_SAMPLES, seed + HELD_OUT_SEED))
+
     fits: dict[str, dict[int, dict[str, float]]] = {}
     used: dict[str, dict[int, int]] = {}
     n_clusters = None
@@ -104,13 +108,14 @@ def domain_rows(env: str, seeds: list[int], runs: Path, data_root: Path) -> dict
             print(f"skipped {job.name}: no saved model at {path}")
             continue
         model = SCTD3.load(path, dataset=data, device="cpu")
-        fits.setdefault(job.algo, {})[job.seed] = {task: model_fit(model, task, job.seed) for task in tasks}
+        fit, held_out = draws(job.seed)
+        fits.setdefault(job.algo, {})[job.seed] = {task: model_fit(model, next_obs, r, fit, held_out)
+                                                   for task, r in rewards.items()}
         if model.policy.clustered:
-            n_clusters = model.features(data.next_observations[:1]).shape[-1]
-            states = reward_samples(data, tasks[0], N_SAMPLES, job.seed + HELD_OUT_SEED)[0]
-            used.setdefault(job.algo, {})[job.seed] = clusters_for_90_percent(model, states)
+            n_clusters = model.features(next_obs[:1]).shape[-1]
+            used.setdefault(job.algo, {})[job.seed] = clusters_for_90_percent(model, next_obs[held_out])
     for seed in seeds:
-        for name, by_task in reference_fits(data, tasks, n_clusters or 50, seed).items():
+        for name, by_task in reference_fits(next_obs, rewards, *draws(seed), n_clusters or 50, seed).items():
             fits.setdefault(name, {})[seed] = by_task
     return {"env_id": env, "tasks": tasks, "n_clusters": n_clusters, "explained_variance": fits,
             "clusters_for_90": used}

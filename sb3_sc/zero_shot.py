@@ -27,9 +27,13 @@ def reward_samples(dataset: Any, task: str | RewardFn, n_reward_samples: int = 1
     observations, see :meth:`~sb3_sc.common.datasets.OfflineDataset.relabel`)."""
     if dataset is None:
         raise ValueError("zero-shot inference needs the model's dataset (pass dataset= to the model or to load)")
-    rng = np.random.default_rng(seed)
-    idx = rng.choice(len(dataset), size=min(n_reward_samples, len(dataset)), replace=False)
+    idx = reward_sample_indices(len(dataset), n_reward_samples, seed)
     return dataset.next_observations[idx], dataset.relabel(task)[idx]
+
+
+def reward_sample_indices(n_transitions: int, n_reward_samples: int = 10_000, seed: int = 0) -> np.ndarray:
+    """The transitions that :func:`reward_samples` draws (without replacement), for callers that relabel once."""
+    return np.random.default_rng(seed).choice(n_transitions, size=min(n_reward_samples, n_transitions), replace=False)
 
 
 def infer_from_dataset(model: Any, task: str, n_reward_samples: int = 10_000, seed: int = 0) -> np.ndarray:
