@@ -1,0 +1,120 @@
+"""What RND data buys over random and OU play, in returns: the oracle trained on each, at the presets' sizes.
+
+``results/dataset_coverage.md`` measures what each collection policy visits; this measures what an agent can
+learn from it. Per DMC domain and collection policy (``random``, ``ou``, ``rnd``), the grid's ``oracle`` (SB3 TD3
+trained offline on the task's true reward, one per task, cpu preset: same size, gradient steps and networks as the
+grid's) on a dataset of the preset's size collected by that policy, seed 0, beside a uniformly random policy.
+
+The ``rnd`` column is the grid's own seed-0 oracle (the preset's data is RND): read from ``results/zero_shot``,
+not retrained. The other policies' jobs live under ``runs/data_policy_oracle/<policy>/`` (the runner skips
+finished ones, so the benchmark resumes); their datasets under ``data/zero_shot`` beside the grid's.
+
+Run: ``OMP_NUM_THREADS=1 python benchmarks/data_policy_oracle.py --envs walker cheetah quadruped --seed 0``
+(per task ~4 min of one idle thread on walker and cheetah, ~9 on quadruped). Writes
+``results/data_policy_oracle.{json,md}`` after each domain.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import sc_envs
+from sb3_sc.common.io import write_json, write_text
+from sb3_sc.experiments import make_jobs, run_zero_shot
+from sb3_sc.experiments.zero_shot import git_revision, resolve_env, result_path
+from sb3_sc.zoo import load_preset
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
+GRID = RESULTS / "zero_shot"
+RUNS = ROOT / "runs" / "data_policy_oracle"
+DATA = ROOT / "data" / "zero_shot"
+PRESET_POLICY = "rnd"  # what the cpu presets collect: its oracle is the grid's
+POLICIES = ("random", "ou", "rnd")
+
+
+def data_overrides(env: str, policy: str) -> dict[str, Any]:
+    """The preset's dataset entry with another collection policy (same size)."""
+    return {"dataset": {**load_preset(resolve_env(env), "cpu")["dataset"], "policy": policy}}
+
+
+def job_returns(out: Path, env: str, algo: str, seed: int, overrides: dict[str, Any] | None) -> dict[str, float]:
+    """``{task: mean return}`` of the finished jobs of ``algo`` that these settings key, under ``out``."""
+    returns: dict[str, float] = {}
+    for job in make_jobs([env], [algo], [seed], overrides=overrides):
+        path = result_path(out, job)
+        if path.exists():
+            returns.update({task: scores["return"] for task, scores in json.loads(path.read_text())["tasks"].items()})
+    return returns
+
+
+def run_domain(env: str, seed: int, episodes: int, policies: tuple[str, ...], report_only: bool) -> dict[str, Any]:
+    """Every policy's oracle returns on ``env`` (training what is missing) and the random policy's."""
+    columns: dict[str, dict[str, float]] = {}
+    for policy in policies:
+        if policy == PRESET_POLICY:
+            columns[policy] = job_returns(GRID, env, "oracle", seed, None)
+            continue
+        out, overrides = RUNS / policy, data_overrides(env, policy)
+        if not report_only:
+            run_zero_shot([env], ["oracle"], [seed], out=out / "out", runs=out / "runs", data=DATA,
+                          overrides=overrides, episodes=episodes)
+        columns[policy] = job_returns(out / "out", env, "oracle", seed, overrides)
+    random_policy = job_returns(GRID, env, "random", seed, None)
+    return {"data_steps": data_overrides(env, PRESET_POLICY)["dataset"]["steps"], "oracle": columns,
+            "random_policy": random_policy, "seed": seed, "commit": git_revision()}
+
+
+def markdown(result: dict[str, dict[str, Any]], command: str) -> str:
+    lines = ["# The oracle on RND, random and OU data", "",
+             f"`{command}`", "",
+             "Per task, the return (10 episodes from the standard reset) of SB3's TD3 trained offline on the task's "
+             "true reward (the zero-shot grid's oracle, cpu preset: its gradient steps, networks and dataset size) "
+             "on a dataset collected by each policy, seed 0; `random policy`: uniform actions, no training. "
+             "`rnd` is the grid's seed-0 oracle (results/zero_shot). What each dataset visits: "
+             "results/dataset_coverage.md.", ""]
+    for domain, entry in result.items():
+        policies = list(entry["oracle"])
+        lines += [f"## {domain} ({entry['data_steps']:,} transitions per dataset)", "",
+                  "| task | random policy | " + " | ".join(f"oracle on {p}" for p in policies) + " |",
+                  "|---|---:|" + "---:|" * len(policies)]
+        for task in sc_envs.tasks(domain):
+            cells = [entry["oracle"][p].get(task) for p in policies]
+            if all(c is None for c in cells):
+                continue
+            floor = entry["random_policy"].get(task)
+            lines.append(f"| {task} | {'' if floor is None else f'{floor:.1f}'} | "
+                         + " | ".join("" if c is None else f"{c:.1f}" for c in cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--envs", nargs="+", default=["walker", "cheetah", "quadruped"])
+    parser.add_argument("--policies", nargs="+", default=list(POLICIES), choices=POLICIES)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--report-only", action="store_true", help="tabulate what is finished, run nothing")
+    args = parser.parse_args()
+    for env in args.envs:
+        if sc_envs.geometry(sc_envs.domain_of(env)) is not None:
+            parser.error(f"{env}: a maze; its datasets start anywhere in the free space (dataset_coverage.md "
+                         "compares the policies from the URLB start)")
+    path = RESULTS / "data_policy_oracle.json"
+    result: dict[str, dict[str, Any]] = json.loads(path.read_text()) if path.exists() else {}
+    command = ("OMP_NUM_THREADS=1 python benchmarks/data_policy_oracle.py --envs " + " ".join(args.envs)
+               + f" --seed {args.seed}")
+    for env in args.envs:
+        result[sc_envs.domain_of(resolve_env(env))] = run_domain(env, args.seed, args.episodes,
+                                                                     tuple(args.policies), args.report_only)
+        write_json(path, result)
+        write_text(RESULTS / "data_policy_oracle.md", markdown(result, command))
+    print((RESULTS / "data_policy_oracle.md").read_text())
+
+
+if __name__ == "__main__":
+    main()
