@@ -3,13 +3,14 @@
 ``results/dataset_coverage.md`` measures what each collection policy visits; this measures what an agent can
 learn from it. Per DMC domain and collection policy (``random``, ``ou``, ``rnd``), the grid's ``oracle`` (SB3 TD3
 trained offline on the task's true reward, one per task, cpu preset: same size, gradient steps and networks as the
-grid's) on a dataset of the preset's size collected by that policy, seed 0, beside a uniformly random policy.
+grid's) on a dataset of the preset's size collected by that policy (dataset seed 0), per training seed, beside a
+uniformly random policy.
 
-The ``rnd`` column is the grid's own seed-0 oracle (the preset's data is RND): read from ``results/zero_shot``,
+The ``rnd`` column is the grid's own oracle (the preset's data is RND): read from ``results/zero_shot``,
 not retrained. The other policies' jobs live under ``runs/data_policy_oracle/<policy>/`` (the runner skips
 finished ones, so the benchmark resumes); their datasets under ``data/zero_shot`` beside the grid's.
 
-Run: ``OMP_NUM_THREADS=1 python benchmarks/data_policy_oracle.py --envs walker cheetah quadruped --seed 0``
+Run: ``OMP_NUM_THREADS=1 python benchmarks/data_policy_oracle.py --envs walker cheetah quadruped --seeds 0 1 2``
 (per task ~4 min of one idle thread on walker and cheetah, ~9 on quadruped). Writes
 ``results/data_policy_oracle.{json,md}`` after each domain.
 """
@@ -41,31 +42,42 @@ def data_overrides(env: str, policy: str) -> dict[str, Any]:
     return {"dataset": {**load_preset(resolve_env(env), "cpu")["dataset"], "policy": policy}}
 
 
-def job_returns(out: Path, env: str, algo: str, seed: int, overrides: dict[str, Any] | None) -> dict[str, float]:
-    """``{task: mean return}`` of the finished jobs of ``algo`` that these settings key, under ``out``."""
-    returns: dict[str, float] = {}
-    for job in make_jobs([env], [algo], [seed], overrides=overrides):
+def job_returns(out: Path, env: str, algo: str, seeds: list[int],
+                overrides: dict[str, Any] | None) -> dict[str, dict[str, float]]:
+    """``{task: {seed: mean return}}`` of the finished jobs of ``algo`` that these settings key, under ``out``."""
+    returns: dict[str, dict[str, float]] = {}
+    for job in make_jobs([env], [algo], seeds, overrides=overrides):
         path = result_path(out, job)
         if path.exists():
-            returns.update({task: scores["return"] for task, scores in json.loads(path.read_text())["tasks"].items()})
+            for task, scores in json.loads(path.read_text())["tasks"].items():
+                returns.setdefault(task, {})[str(job.seed)] = scores["return"]
     return returns
 
 
-def run_domain(env: str, seed: int, episodes: int, policies: tuple[str, ...], report_only: bool) -> dict[str, Any]:
+def run_domain(env: str, seeds: list[int], episodes: int, policies: tuple[str, ...],
+               report_only: bool) -> dict[str, Any]:
     """Every policy's oracle returns on ``env`` (training what is missing) and the random policy's."""
-    columns: dict[str, dict[str, float]] = {}
+    columns: dict[str, dict[str, dict[str, float]]] = {}
     for policy in policies:
         if policy == PRESET_POLICY:
-            columns[policy] = job_returns(GRID, env, "oracle", seed, None)
+            columns[policy] = job_returns(GRID, env, "oracle", seeds, None)
             continue
         out, overrides = RUNS / policy, data_overrides(env, policy)
         if not report_only:
-            run_zero_shot([env], ["oracle"], [seed], out=out / "out", runs=out / "runs", data=DATA,
+            run_zero_shot([env], ["oracle"], seeds, out=out / "out", runs=out / "runs", data=DATA,
                           overrides=overrides, episodes=episodes)
-        columns[policy] = job_returns(out / "out", env, "oracle", seed, overrides)
-    random_policy = job_returns(GRID, env, "random", seed, None)
+        columns[policy] = job_returns(out / "out", env, "oracle", seeds, overrides)
     return {"data_steps": data_overrides(env, PRESET_POLICY)["dataset"]["steps"], "oracle": columns,
-            "random_policy": random_policy, "seed": seed, "commit": git_revision()}
+            "random_policy": job_returns(GRID, env, "random", seeds, None), "commit": git_revision()}
+
+
+def cell(runs: dict[str, float] | None) -> str:
+    """``mean (seed 0 / seed 1 / ...)``; blank when nothing has run."""
+    if not runs:
+        return ""
+    values = [runs[s] for s in sorted(runs, key=int)]
+    mean = f"{sum(values) / len(values):.1f}"
+    return mean if len(values) == 1 else f"{mean} ({' / '.join(f'{v:.0f}' for v in values)})"
 
 
 def markdown(result: dict[str, dict[str, Any]], command: str) -> str:
@@ -73,21 +85,18 @@ def markdown(result: dict[str, dict[str, Any]], command: str) -> str:
              f"`{command}`", "",
              "Per task, the return (10 episodes from the standard reset) of SB3's TD3 trained offline on the task's "
              "true reward (the zero-shot grid's oracle, cpu preset: its gradient steps, networks and dataset size) "
-             "on a dataset collected by each policy, seed 0; `random policy`: uniform actions, no training. "
-             "`rnd` is the grid's seed-0 oracle (results/zero_shot). What each dataset visits: "
-             "results/dataset_coverage.md.", ""]
+             "on a dataset collected by each policy (dataset seed 0), mean over training seeds with each seed's "
+             "return in parentheses; `random policy`: uniform actions, no training. `rnd` is the grid's oracle "
+             "(results/zero_shot). What each dataset visits: results/dataset_coverage.md.", ""]
     for domain, entry in result.items():
         policies = list(entry["oracle"])
         lines += [f"## {domain} ({entry['data_steps']:,} transitions per dataset)", "",
                   "| task | random policy | " + " | ".join(f"oracle on {p}" for p in policies) + " |",
                   "|---|---:|" + "---:|" * len(policies)]
         for task in sc_envs.tasks(domain):
-            cells = [entry["oracle"][p].get(task) for p in policies]
-            if all(c is None for c in cells):
-                continue
-            floor = entry["random_policy"].get(task)
-            lines.append(f"| {task} | {'' if floor is None else f'{floor:.1f}'} | "
-                         + " | ".join("" if c is None else f"{c:.1f}" for c in cells) + " |")
+            cells = [cell(entry["oracle"][p].get(task)) for p in policies]
+            if any(cells):
+                lines.append(f"| {task} | {cell(entry['random_policy'].get(task))} | " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)
 
@@ -96,7 +105,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", nargs="+", default=["walker", "cheetah", "quadruped"])
     parser.add_argument("--policies", nargs="+", default=list(POLICIES), choices=POLICIES)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--report-only", action="store_true", help="tabulate what is finished, run nothing")
     args = parser.parse_args()
@@ -107,9 +116,9 @@ def main() -> None:
     path = RESULTS / "data_policy_oracle.json"
     result: dict[str, dict[str, Any]] = json.loads(path.read_text()) if path.exists() else {}
     command = ("OMP_NUM_THREADS=1 python benchmarks/data_policy_oracle.py --envs " + " ".join(args.envs)
-               + f" --seed {args.seed}")
+               + " --seeds " + " ".join(map(str, args.seeds)))
     for env in args.envs:
-        result[sc_envs.domain_of(resolve_env(env))] = run_domain(env, args.seed, args.episodes,
+        result[sc_envs.domain_of(resolve_env(env))] = run_domain(env, args.seeds, args.episodes,
                                                                      tuple(args.policies), args.report_only)
         write_json(path, result)
         write_text(RESULTS / "data_policy_oracle.md", markdown(result, command))
