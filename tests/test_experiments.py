@@ -42,6 +42,41 @@ def test_statistics_on_known_scores():
     assert scores.probability_of_improvement(s + 100, s) == 1.0
 
 
+def test_statistics_read_past_missing_runs():
+    nan = np.nan
+    s = np.array([[1.0, 5.0], [3.0, nan], [8.0, nan]])  # task 1 has one run of three
+    assert scores.aggregate_mean(s) == pytest.approx((4.0 + 5.0) / 2)
+    assert scores.aggregate_iqm(np.array([[0.0, 1.0], [2.0, 3.0], [nan, 4.0], [nan, 5.0]])) == 2.5  # middle of 0..5
+    y = np.array([[2.0, 4.0], [nan, 6.0]])
+    assert scores.probability_of_improvement(s, y) == pytest.approx((2 / 3 + 1 / 2) / 2)  # task 1: beats 4, not 6
+
+
+def test_bootstrap_resamples_each_task_from_its_own_runs():
+    nan = np.nan
+    ragged = np.array([[1.0, 5.0], [2.0, nan], [3.0, nan]])
+    e = scores.stratified_bootstrap(scores.aggregate_mean, ragged, reps=2000)
+    # task 1's single run never varies; task 0's mean stays in [1, 3]
+    assert e.value == pytest.approx(3.5) and 3.0 <= e.low < e.value < e.high <= 4.0
+    shuffled = ragged[[1, 0, 2]]  # where the missing runs sit changes nothing
+    assert scores.stratified_bootstrap(scores.aggregate_mean, shuffled, reps=2000) == e
+    with pytest.raises(ValueError, match=r"tasks \[1\] have none"):
+        scores.stratified_bootstrap(scores.aggregate_mean, np.array([[1.0, nan], [2.0, nan]]))
+
+
+def test_report_keeps_every_finished_seed():
+    """A task with fewer finished seeds leaves the others' seeds in the aggregate (it used to drop them)."""
+    def result(algo, task, seed, value):
+        return {"job": {"algo": algo, "env_id": "SC/walker-v0", "seed": seed}, "commit": None, "dirty": False,
+                "key": f"{algo}{task}{seed}", "tasks": {task: {"return": value, "success": None}}}
+
+    results = [result("oracle", t, s, 100.0) for t in ("stand", "walk") for s in (0, 1, 2)]
+    results += [result("sc", "stand", s, v) for s, v in ((0, 10.0), (1, 50.0), (2, 90.0))]
+    results.append(result("sc", "walk", 0, 40.0))
+    aggregate = build_report(results, ["sc", "oracle"], reps=500)["aggregates"]["walker"]["sc"]["oracle"]
+    assert (aggregate["tasks"], aggregate["seeds"], aggregate["runs"], aggregate["min_seeds"]) == (2, 3, 4, 1)
+    assert aggregate["mean"]["value"] == pytest.approx((0.5 + 0.4) / 2)
+
+
 def test_bootstrap_rejects_bad_shapes():
     with pytest.raises(ValueError, match="same tasks"):
         scores.stratified_bootstrap(scores.probability_of_improvement, X, Y[:, :3])

@@ -75,10 +75,10 @@ def normalisers(index: Index) -> dict[Cell, dict[str, float | None]]:
 
 def matrix(index: Index, cells: Sequence[Cell], algo: str, norm: dict[Cell, dict[str, float | None]] | None = None,
            kind: str = "oracle") -> np.ndarray | None:
-    """Scores (n_seeds, n_tasks) of ``algo`` on ``cells``, raw or divided by a normaliser ``kind``.
+    """Scores (n_seeds, n_tasks) of ``algo`` on ``cells``, raw or divided by a normaliser ``kind``; one row per
+    seed that ran any of the tasks, NaN where it has not run one (the bootstrap resamples each task's own runs).
 
-    Tasks without runs, or whose normaliser is below :data:`MIN_NORMALISER`, are left out, then seeds
-    missing a task.
+    Tasks without runs, or whose normaliser is below :data:`MIN_NORMALISER`, are left out.
     """
     cols = []
     for cell in cells:
@@ -86,8 +86,15 @@ def matrix(index: Index, cells: Sequence[Cell], algo: str, norm: dict[Cell, dict
         scale = 1.0 if norm is None else norm[cell][kind]
         if runs and scale is not None and (norm is None or scale >= MIN_NORMALISER):
             cols.append({seed: value / scale for seed, value in runs.items()})
-    seeds = sorted(set.intersection(*(set(c) for c in cols))) if cols else []
-    return np.array([[c[s] for c in cols] for s in seeds]) if seeds else None
+    seeds = sorted(set().union(*cols))
+    return np.array([[c.get(s, np.nan) for c in cols] for s in seeds]) if seeds else None
+
+
+def shape(scores: np.ndarray) -> dict[str, int]:
+    """Tasks, seeds and runs (finished (seed, task) pairs) of a :func:`matrix`."""
+    per_task = np.isfinite(scores).sum(axis=0)
+    return {"tasks": scores.shape[1], "seeds": scores.shape[0], "runs": int(per_task.sum()),
+            "min_seeds": int(per_task.min())}
 
 
 def _estimate(statistic: Any, *scores: np.ndarray | None, reps: int) -> dict[str, float] | None:
@@ -143,8 +150,8 @@ def build_report(results: Sequence[dict[str, Any]], algos: Sequence[str], reps: 
             for kind in NORMALISATIONS:
                 m = matrix(index, group_cells, algo, norm, kind)
                 by_kind[kind] = None if m is None else {
-                    "tasks": m.shape[1], "seeds": m.shape[0],
-                    "mean": _estimate(aggregate_mean, m, reps=reps), "iqm": _estimate(aggregate_iqm, m, reps=reps)}
+                    **shape(m), "mean": _estimate(aggregate_mean, m, reps=reps),
+                    "iqm": _estimate(aggregate_iqm, m, reps=reps)}
         if all(a in algos for a in compare):
             comparison["groups"][group] = _compare(index, group_cells, norm, compare, primary, reps)
     return {"normalisation": primary, "runs": table, "tasks": tasks, "aggregates": aggregates,
@@ -159,7 +166,7 @@ def _compare(index: Index, cells: Sequence[Cell], norm: dict[Cell, dict[str, flo
     sx, sy = (matrix(index, shared, a, norm, kind) for a in pair)  # the same normaliser: the same tasks kept
     if x is None or y is None or sx is None or sy is None:
         return None
-    return {"tasks": x.shape[1], "seeds": [x.shape[0], y.shape[0]],
+    return {"tasks": x.shape[1], "seeds": [x.shape[0], y.shape[0]], "runs": [shape(x)["runs"], shape(y)["runs"]],
             "probability_of_improvement": _estimate(probability_of_improvement, x, y, reps=reps),
             "difference": _estimate(lambda a, b: aggregate_mean(a) - aggregate_mean(b), sx, sy, reps=reps)}
 
@@ -215,7 +222,8 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
              + (f"Gradient steps: {steps}. " if steps else "") + (f"The oracle's networks: {oracles}." if oracles
                                                                   else ""), "",
              f"Mean [95% stratified bootstrap interval] over seeds, {settings['reps']:,} replications, as rliable; "
-             "aggregates with the tasks of a group as strata, IQM = interquartile mean over runs x tasks. "
+             "aggregates with the tasks of a group as strata (a task with fewer finished seeds than others resampled "
+             "from its own: `12 x 1-3` says its tasks have 1 to 3), IQM = interquartile mean over runs x tasks. "
              "`% oracle`: return / the oracle's mean return on the task (ExORL); `% best`: return / the best "
              "zero-shot agent's mean return on the task (the paper's normalisation); blank where that reference "
              f"return is below {MIN_NORMALISER:g} (less than one step of full reward: nothing to normalise by).", "",
@@ -229,11 +237,13 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
     for group, by_algo in report["aggregates"].items():
         for algo in algos:
             k = by_algo.get(algo) or {}
-            shape = next((f"{v['tasks']} x {v['seeds']}" for v in k.values() if v), None)
-            if shape:
+            sizes = {kind: _size_text(v) for kind, v in k.items() if v}
+            size = (next(iter(sizes.values())) if len(set(sizes.values())) == 1
+                    else "; ".join(f"{NORMALISATIONS[kind]} {text}" for kind, text in sizes.items()))
+            if size:
                 cells = [_fmt(k[kind][stat], 100, 0) if k[kind] else "" for kind in NORMALISATIONS
                          for stat in ("mean", "iqm")]
-                lines.append(f"| {group} | {algo} | {shape} | " + " | ".join(cells) + " |")
+                lines.append(f"| {group} | {algo} | {size} | " + " | ".join(cells) + " |")
     comp = report["comparison"]
     if comp["groups"]:
         x, y, kind = comp["x"], comp["y"], report["normalisation"]
@@ -257,6 +267,13 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
             lines += _task_table("Success (episodes within the goal's bound)", by_task, algos,
                                  lambda e: "" if e["success"] is None else f"{100 * e['success']:.0f}%")
     return "\n".join(lines) + "\n"
+
+
+def _size_text(aggregate: dict[str, Any]) -> str:
+    """``tasks x seeds``, with the fewest seeds a task has when some have run fewer (``12 x 1-3``)."""
+    seeds = aggregate["seeds"]
+    fewest = aggregate.get("min_seeds", seeds)
+    return f"{aggregate['tasks']} x {seeds}" if fewest == seeds else f"{aggregate['tasks']} x {fewest}-{seeds}"
 
 
 def _task_table(title: str, by_task: dict[str, Any], algos: Sequence[str], cell: Any) -> list[str]:
