@@ -72,12 +72,13 @@ def run_domain(env: str, seeds: list[int], episodes: int, policies: tuple[str, .
 
 
 def cell(runs: dict[str, float] | None) -> str:
-    """``mean (seed 0 / seed 1 / ...)``; blank when nothing has run."""
+    """``mean (seed 0 / seed 1 / ...)``, ``value (seed k)`` for one seed; blank when nothing has run."""
     if not runs:
         return ""
-    values = [runs[s] for s in sorted(runs, key=int)]
+    seeds = sorted(runs, key=int)
+    values = [runs[s] for s in seeds]
     mean = f"{sum(values) / len(values):.1f}"
-    return mean if len(values) == 1 else f"{mean} ({' / '.join(f'{v:.0f}' for v in values)})"
+    return f"{mean} (seed {seeds[0]})" if len(values) == 1 else f"{mean} ({' / '.join(f'{v:.0f}' for v in values)})"
 
 
 def markdown(result: dict[str, dict[str, Any]], command: str) -> str:
@@ -87,7 +88,7 @@ def markdown(result: dict[str, dict[str, Any]], command: str) -> str:
              "true reward (the zero-shot grid's oracle, cpu preset: its gradient steps, networks and dataset size) "
              "on a dataset collected by each policy (dataset seed 0), mean over training seeds with each seed's "
              "return in parentheses; `random policy`: uniform actions, no training. `rnd` is the grid's oracle "
-             "(results/zero_shot). What each dataset visits: results/dataset_coverage.md.", ""]
+             "(results/zero_shot); blank: not run yet. What each dataset visits: results/dataset_coverage.md.", ""]
     for domain, entry in result.items():
         policies = list(entry["oracle"])
         lines += [f"## {domain} ({entry['data_steps']:,} transitions per dataset)", "",
@@ -120,6 +121,7 @@ def main() -> None:
     for env in args.envs:
         result[sc_envs.domain_of(resolve_env(env))] = run_domain(env, args.seeds, args.episodes,
                                                                      tuple(args.policies), args.report_only)
+        result = {d: result[d] for d in sc_envs.DOMAINS if d in result}  # benchmark order
         write_json(path, result)
         write_text(RESULTS / "data_policy_oracle.md", markdown(result, command))
     print((RESULTS / "data_policy_oracle.md").read_text())
