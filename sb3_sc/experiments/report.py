@@ -90,7 +90,7 @@ def matrix(index: Index, cells: Sequence[Cell], algo: str, norm: dict[Cell, dict
     return np.array([[c.get(s, np.nan) for c in cols] for s in seeds]) if seeds else None
 
 
-def shape(scores: np.ndarray) -> dict[str, int]:
+def matrix_shape(scores: np.ndarray) -> dict[str, int]:
     """Tasks, seeds and runs (finished (seed, task) pairs) of a :func:`matrix`."""
     per_task = np.isfinite(scores).sum(axis=0)
     return {"tasks": scores.shape[1], "seeds": scores.shape[0], "runs": int(per_task.sum()),
@@ -150,7 +150,7 @@ def build_report(results: Sequence[dict[str, Any]], algos: Sequence[str], reps: 
             for kind in NORMALISATIONS:
                 m = matrix(index, group_cells, algo, norm, kind)
                 by_kind[kind] = None if m is None else {
-                    **shape(m), "mean": _estimate(aggregate_mean, m, reps=reps),
+                    **matrix_shape(m), "mean": _estimate(aggregate_mean, m, reps=reps),
                     "iqm": _estimate(aggregate_iqm, m, reps=reps)}
         if all(a in algos for a in compare):
             comparison["groups"][group] = _compare(index, group_cells, norm, compare, primary, reps)
@@ -166,7 +166,8 @@ def _compare(index: Index, cells: Sequence[Cell], norm: dict[Cell, dict[str, flo
     sx, sy = (matrix(index, shared, a, norm, kind) for a in pair)  # the same normaliser: the same tasks kept
     if x is None or y is None or sx is None or sy is None:
         return None
-    return {"tasks": x.shape[1], "seeds": [x.shape[0], y.shape[0]], "runs": [shape(x)["runs"], shape(y)["runs"]],
+    return {"tasks": x.shape[1], "seeds": [x.shape[0], y.shape[0]],
+            "runs": [matrix_shape(x)["runs"], matrix_shape(y)["runs"]],
             "probability_of_improvement": _estimate(probability_of_improvement, x, y, reps=reps),
             "difference": _estimate(lambda a, b: aggregate_mean(a) - aggregate_mean(b), sx, sy, reps=reps)}
 
