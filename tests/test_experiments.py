@@ -77,6 +77,12 @@ def test_report_keeps_every_finished_seed():
     assert aggregate["mean"]["value"] == pytest.approx((0.5 + 0.4) / 2)
 
 
+def test_report_numbers_have_no_negative_zero():
+    from sb3_sc.experiments.report import _fmt
+    assert _fmt({"value": -0.001, "low": -0.004, "high": 0.3}, 100, 0) == "0 [0, 30]"
+    assert _fmt({"value": -0.2, "low": -0.3, "high": 0.0}, 1, 1) == "-0.2 [-0.3, 0.0]"
+
+
 def test_bootstrap_rejects_bad_shapes():
     with pytest.raises(ValueError, match="same tasks"):
         scores.stratified_bootstrap(scores.probability_of_improvement, X, Y[:, :3])

@@ -178,8 +178,14 @@ def _compare(index: Index, cells: Sequence[Cell], norm: dict[Cell, dict[str, flo
 def _fmt(e: dict[str, float] | None, scale: float = 1.0, digits: int = 1) -> str:
     if e is None:
         return ""
-    v, lo, hi = (scale * e[k] for k in ("value", "low", "high"))
-    return f"{v:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+    v, lo, hi = (_number(scale * e[k], digits) for k in ("value", "low", "high"))
+    return f"{v} [{lo}, {hi}]"
+
+
+def _number(x: float, digits: int) -> str:
+    """``x`` to ``digits`` decimals, without the sign of a value that rounds to zero (no ``-0``)."""
+    text = f"{x:.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
 
 
 def command(settings: dict[str, Any]) -> str:
