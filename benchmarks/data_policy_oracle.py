@@ -59,14 +59,14 @@ def run_domain(env: str, seeds: list[int], episodes: int, policies: tuple[str, .
     """Every policy's oracle returns on ``env`` (training what is missing) and the random policy's."""
     columns: dict[str, dict[str, dict[str, float]]] = {}
     for policy in policies:
-        if policy == PRESET_POLICY:
-            columns[policy] = job_returns(GRID, env, "oracle", seeds, None)
-            continue
-        out, overrides = RUNS / policy, data_overrides(env, policy)
-        if not report_only:
-            run_zero_shot([env], ["oracle"], seeds, out=out / "out", runs=out / "runs", data=DATA,
-                          overrides=overrides, episodes=episodes)
-        columns[policy] = job_returns(out / "out", env, "oracle", seeds, overrides)
+        if policy == PRESET_POLICY:  # the grid's own jobs: read, not retrained
+            out, overrides = GRID, None
+        else:
+            out, overrides = RUNS / policy / "out", data_overrides(env, policy)
+            if not report_only:
+                run_zero_shot([env], ["oracle"], seeds, out=out, runs=out.parent / "runs", data=DATA,
+                              overrides=overrides, episodes=episodes)
+        columns[policy] = job_returns(out, env, "oracle", seeds, overrides)
     return {"data_steps": data_overrides(env, PRESET_POLICY)["dataset"]["steps"], "oracle": columns,
             "random_policy": job_returns(GRID, env, "random", seeds, None), "commit": git_revision()}
 
@@ -119,8 +119,8 @@ def main() -> None:
     command = ("OMP_NUM_THREADS=1 python benchmarks/data_policy_oracle.py --envs " + " ".join(args.envs)
                + " --seeds " + " ".join(map(str, args.seeds)))
     for env in args.envs:
-        result[sc_envs.domain_of(resolve_env(env))] = run_domain(env, args.seeds, args.episodes,
-                                                                     tuple(args.policies), args.report_only)
+        result[sc_envs.domain_of(env)] = run_domain(env, args.seeds, args.episodes, tuple(args.policies),
+                                                     args.report_only)
         result = {d: result[d] for d in sc_envs.DOMAINS if d in result}  # benchmark order
         write_json(path, result)
         write_text(RESULTS / "data_policy_oracle.md", markdown(result, command))

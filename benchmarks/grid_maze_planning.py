@@ -20,8 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from sb3_sc import SCTD3, HierarchicalSC
+from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.experiments import evaluate_job, make_jobs
+from sb3_sc.experiments import Job, evaluate_job, make_jobs
 from sb3_sc.experiments.zero_shot import git_revision, prepare_datasets, result_path
 from sc_envs import point_mass_maze
 
@@ -31,16 +32,14 @@ ENV = "SC/point_mass_maze-v0"
 TASKS = tuple(point_mass_maze.REACH_TARGETS)  # the grid's maze tasks (its --tasks)
 
 
-def seed_rows(seed: int, grid_out: Path, grid_runs: Path, data_root: Path) -> dict[str, Any] | None:
-    """The plain policy's and the planning agent's per-task return and success on one grid seed (None: the
-    grid's job for it has not run)."""
-    (job,) = make_jobs([ENV], ["sc"], [seed], tasks=TASKS)
+def seed_rows(job: Job, data: OfflineDataset, grid_out: Path, grid_runs: Path) -> dict[str, Any] | None:
+    """The plain policy's and the planning agent's per-task return and success on one grid job (None: it has
+    not run)."""
     result, model_path = result_path(grid_out, job), grid_runs / job.name / "model.zip"
     if not (result.exists() and model_path.exists()):
-        print(f"seed {seed}: the grid's job {job.name} has not run (no {result} or {model_path})")
+        print(f"seed {job.seed}: the grid's job {job.name} has not run (no {result} or {model_path})")
         return None
-    (data,) = prepare_datasets([job], data_root).values()
-    agent = HierarchicalSC(SCTD3.load(model_path, dataset=data, device="cpu"), dataset=data, seed=seed)
+    agent = HierarchicalSC(SCTD3.load(model_path, dataset=data, device="cpu"), seed=job.seed)  # graphs: its data
     planned = evaluate_job(job, agent)
     plain = json.loads(result.read_text())["tasks"]
     return {"job": job.name, "mode": agent.mode, "sc": plain, "plan": planned}
@@ -57,7 +56,8 @@ def markdown(rows: dict[str, dict[str, Any]], command: str) -> str:
              "| task | " + " | ".join(f"seed {s}: sc | seed {s}: plan" for s in seeds) + " | mean sc | mean plan |",
              "|---|" + "---:|" * (2 * len(seeds) + 2)]
     for task in TASKS:
-        cells, means = [], {"sc": [], "plan": []}
+        cells: list[str] = []
+        means: dict[str, list[float]] = {"sc": [], "plan": []}
         for seed in seeds:
             for agent in ("sc", "plan"):
                 scores = rows[seed][agent][task]
@@ -77,10 +77,12 @@ def main() -> None:
     args = parser.parse_args()
     path = RESULTS / "grid_maze_planning.json"
     rows: dict[str, dict[str, Any]] = json.loads(path.read_text()) if path.exists() else {}
-    for seed in args.seeds:
-        row = seed_rows(seed, args.grid_out, args.grid_runs, args.grid_data)
+    jobs = make_jobs([ENV], ["sc"], args.seeds, tasks=TASKS)
+    (data,) = prepare_datasets(jobs[:1], args.grid_data).values()  # one dataset serves every seed
+    for job in jobs:
+        row = seed_rows(job, data, args.grid_out, args.grid_runs)
         if row is not None:
-            rows[str(seed)] = {**row, "commit": git_revision()}
+            rows[str(job.seed)] = {**row, "commit": git_revision()}
     if not rows:
         raise SystemExit("no finished grid sc job on the maze yet")
     command = "python benchmarks/grid_maze_planning.py --seeds " + " ".join(sorted(rows, key=int))
