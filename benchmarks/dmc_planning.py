@@ -42,7 +42,7 @@ def grid_sc(job: Job, data: OfflineDataset, grid_out: Path, grid_runs: Path) -> 
     model_path, result = grid_runs / job.name / "model.zip", result_path(grid_out, job)
     if not (result.exists() and model_path.exists()):
         output = execute(job, data)
-        store(output, grid_out, grid_runs, git_revision())
+        store(output, grid_out, grid_runs, git_revision(), data.digest())
         if output.error is not None:
             raise RuntimeError(f"the grid's job {job.name} failed:\n{output.error}")
     returns = {task: r["return"] for task, r in json.loads(result.read_text())["tasks"].items()}

@@ -31,6 +31,9 @@ def test_collect_is_reproducible_and_policies_differ():
     c = OfflineDataset.collect(env, 300, policy="ou", seed=3, progress_bar=False)
     np.testing.assert_array_equal(a.observation_rows, b.observation_rows)
     np.testing.assert_array_equal(a.action_rows, b.action_rows)
+    assert a.digest() == b.digest() != c.digest()
+    b.observation_rows[5, 0] += 1e-6  # one value of one row: other data
+    assert b.digest() != a.digest()
     # OU noise is temporally correlated, uniform noise is not
     corr = [np.corrcoef(x.actions[:-1, 0], x.actions[1:, 0])[0, 1] for x in (a, c)]
     assert abs(corr[0]) < 0.2 and corr[1] > 0.7

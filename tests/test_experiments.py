@@ -6,7 +6,7 @@ import pytest
 import torch
 from stable_baselines3 import TD3
 
-from sb3_sc import SCTD3, cli
+from sb3_sc import SCTD3, OfflineDataset, cli
 from sb3_sc.experiments import evaluate_job, fit_oracle, make_jobs, oracle_model, run_zero_shot, scores, train_oracle
 from sb3_sc.experiments.algorithms import ALGORITHMS, Algorithm, UniformRandomAgent, sctd3_config
 from sb3_sc.experiments.report import build_report
@@ -125,8 +125,11 @@ def test_runner_survives_a_failing_job_and_skips_finished_ones(tmp_path, monkeyp
     assert again["sf-lap"]["return"] == done["sf-lap"]["return"]
     assert again["oracle"]["seeds"] == [0, 1]
     assert all(len(r["commit"]) == 40 for r in second["runs"])  # the commit each job ran at
+    digest = OfflineDataset.load(next((tmp_path / "data").iterdir())).digest()
+    assert {r["dataset_digest"] for r in second["runs"]} == {digest}  # the data each job trained on
     md = (tmp_path / "out" / "zero_shot.md").read_text()
     assert "| reach_top_left |" in md and "sf-lap" in md and "% oracle" in md
+    assert f"point_mass_maze: `{digest}` (4 jobs)" in md
 
     cli.main(["experiment", "zero-shot", "--envs", "point_mass_maze", "--algos", "sf-lap", "oracle",
               "--seeds", "0", "1", "--tasks", "reach_top_left", "--episodes", "1", "--reps", "200",

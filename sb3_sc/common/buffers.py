@@ -104,7 +104,7 @@ class OfflineReplayBuffer(ReplayBuffer):
             self.dones[batch_inds] * (1 - self.timeouts[batch_inds]),  # terminal only, as SB3 with timeouts
             self._normalize_reward(self.rewards[batch_inds], env),
         )
-        return ReplayBufferSamples(*map(self.to_torch, data))
+        return ReplayBufferSamples(*(self.to_torch(np.asarray(x)) for x in data))
 
 
 def _unit_actions(actions: np.ndarray, action_space: gym.spaces.Box) -> np.ndarray:

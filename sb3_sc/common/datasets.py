@@ -9,6 +9,7 @@ with the post-step physics state ``physics[i]``, from which any task's reward is
 from __future__ import annotations
 
 import datetime
+import hashlib
 import json
 import os
 import zipfile
@@ -470,6 +471,15 @@ class OfflineDataset:
 
     # --- inspection --------------------------------------------------------------------------
 
+    def digest(self) -> str:
+        """Hash of what training reads (observations, actions, discounts, episode lengths): two datasets
+        with the same digest are the same data, whichever run or machine collected them."""
+        h = hashlib.sha256()
+        for array in (self.observation_rows, self.action_rows, self.discount_rows, self.episode_lengths):
+            h.update(str(array.shape).encode())
+            h.update(np.ascontiguousarray(array).tobytes())
+        return h.hexdigest()[:12]
+
     def summary(self) -> dict[str, Any]:
         """Size, episodes, observation/action ranges and, for mazes, the visited fraction of the free area."""
         out: dict[str, Any] = {
@@ -482,6 +492,7 @@ class OfflineDataset:
             "action_min": self.action_rows.min(0).round(4).tolist(),
             "action_max": self.action_rows.max(0).round(4).tolist(),
             "terminals": int((self.discounts == 0).sum()),
+            "digest": self.digest(),
         }
         geometry = sc_envs.geometry(self.domain) if self.domain else None
         if geometry is not None:

@@ -51,7 +51,8 @@ def rows(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         for task, t in r["tasks"].items():
             out.append({"algo": job["algo"], "env_id": job["env_id"], "domain": sc_envs.domain_of(job["env_id"]),
                         "task": task, "seed": job["seed"], "return": t["return"], "success": t["success"],
-                        "commit": r["commit"], "dirty": r["dirty"], "key": r["key"]})
+                        "commit": r["commit"], "dirty": r["dirty"], "key": r["key"],
+                        "dataset_digest": r.get("dataset_digest")})
     return out
 
 
@@ -208,6 +209,17 @@ def _steps_text(by_algo: dict[str, int]) -> str:
     return ", ".join(f"{algo} {steps:,}" for algo, steps in by_algo.items())
 
 
+def _digests_text(runs: Sequence[dict[str, Any]]) -> str:
+    """Per domain, the datasets its jobs trained on (by digest) and how many jobs each; ``unrecorded``:
+    jobs that ran before the digest was recorded."""
+    jobs: dict[str, dict[str, set[str]]] = defaultdict(lambda: defaultdict(set))
+    for r in runs:
+        jobs[r["domain"]][r.get("dataset_digest") or "unrecorded"].add(r["key"])
+    return "; ".join(f"{domain}: " + ", ".join(f"`{d}` ({len(keys)} jobs)" if d != "unrecorded" else
+                                              f"unrecorded ({len(keys)} jobs)" for d, keys in sorted(by.items()))
+                     for domain, by in jobs.items())
+
+
 def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | None = None) -> str:
     """The report as markdown: aggregates, the comparison, then per domain the per-task tables."""
     algos = settings["algos"]
@@ -234,7 +246,8 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
              "`% oracle`: return / the oracle's mean return on the task (ExORL); `% best`: return / the best "
              "zero-shot agent's mean return on the task (the paper's normalisation); blank where that reference "
              f"return is below {MIN_NORMALISER:g} (less than one step of full reward: nothing to normalise by).", "",
-             f"Commits: {', '.join(commits) or 'none'}.", ""]
+             f"Commits: {', '.join(commits) or 'none'}. Datasets by digest (`OfflineDataset.digest()`; one per "
+             f"domain when every job trained on the same data): {_digests_text(report['runs']) or 'none'}.", ""]
     if report.get("failed"):
         lines += ["Failed jobs (retried by the next run):", ""]
         lines += [f"- `{f['job']}`: {f['error']} (`{f['traceback']}`)" for f in report["failed"]]

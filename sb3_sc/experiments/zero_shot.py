@@ -122,9 +122,10 @@ def git_revision() -> dict[str, Any]:
     return {"commit": git("rev-parse", "HEAD"), "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))}
 
 
-def store(output: JobOutput, out: str | os.PathLike, runs: str | os.PathLike, revision: dict[str, Any]) -> None:
+def store(output: JobOutput, out: str | os.PathLike, runs: str | os.PathLike, revision: dict[str, Any],
+          dataset_digest: str | None = None) -> None:
     """Write a finished job: its files to ``<runs>/<name>/``, then (if it succeeded) its result json,
-    the marker that it is done."""
+    the marker that it is done, with the digest of the dataset it trained on."""
     job = output.job
     with atomic_directory(Path(runs) / job.name, overwrite=True) as tmp:
         for name, content in output.files.items():
@@ -132,7 +133,7 @@ def store(output: JobOutput, out: str | os.PathLike, runs: str | os.PathLike, re
             (tmp / name).write_bytes(content)
     if output.error is None:
         write_json(result_path(out, job), {
-            "key": job.key, "job": asdict(job), **revision, "wall_s": output.wall_s,
+            "key": job.key, "job": asdict(job), **revision, "dataset_digest": dataset_digest, "wall_s": output.wall_s,
             "finished": datetime.datetime.now().isoformat(timespec="seconds"), "tasks": output.tasks})
 
 
@@ -184,10 +185,11 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
     if pending:
         datasets = prepare_datasets(pending, data)
         revision = git_revision()
+        digests = {env_id: dataset.digest() for env_id, dataset in datasets.items()}
         with tqdm(total=len(pending), desc=f"zero-shot jobs ({len(grid) - len(pending)} done before)",
                   unit="job") as bar:
             def on_done(output: JobOutput) -> None:
-                store(output, out, runs, revision)
+                store(output, out, runs, revision, digests[output.job.env_id])
                 if output.error is not None:
                     failed.append({"job": output.job.name, "error": output.error.strip().splitlines()[-1],
                                    "traceback": str(Path(runs) / output.job.name / ERROR_FILE)})
