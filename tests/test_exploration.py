@@ -76,6 +76,23 @@ def test_collect_with_a_learning_explorer_is_reproducible():
     env.close()
 
 
+def test_rnd_data_do_not_depend_on_torch_threads():
+    """At the CPU sizes, 2 threads round the networks' products otherwise than 1 and the data drift apart
+    (measured: other data after 1,200 steps); the explorer pins one thread while it works."""
+    env, sizes, before = gym.make("SC/walker-v0"), replace(CPU_SIZES, learning_starts=200), torch.get_num_threads()
+    digests = []
+    try:
+        for n in (1, 2):
+            torch.set_num_threads(n)
+            explorer = RNDExplorer(env, sizes, buffer_size=1_200, seed=0)
+            digests.append(OfflineDataset.collect(env, 1_200, policy=explorer, seed=0, progress_bar=False).digest())
+            assert torch.get_num_threads() == n  # restored after each step
+    finally:
+        torch.set_num_threads(before)
+    assert digests[0] == digests[1]
+    env.close()
+
+
 def test_the_agent_has_urlb_networks():
     explorer = RNDExplorer(gym.make("SC/walker-v0"), TINY)
     for net in (explorer.model.actor.mu, explorer.model.critic.qf0, explorer.model.critic_target.qf1):

@@ -14,15 +14,13 @@ import json
 import tempfile
 import time
 import traceback
-from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import torch
-
 import sc_envs
 from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.common.threads import torch_threads
 from sb3_sc.experiments.algorithms import ALGORITHMS
 from sb3_sc.zero_shot import evaluate_zero_shot
 
@@ -76,16 +74,6 @@ class JobOutput:
     error: str | None = None
 
 
-@contextlib.contextmanager
-def _torch_threads(n: int) -> Iterator[None]:
-    before = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
-
-
 @functools.lru_cache(maxsize=2)
 def _load(path: str) -> OfflineDataset:
     """A worker process keeps the datasets it loaded (jobs of one env follow each other)."""
@@ -112,7 +100,7 @@ def execute(job: Job, data: OfflineDataset | str, device: str = "auto", threads:
     with tempfile.TemporaryDirectory(prefix="sb3_sc_job_") as tmp:
         out, tasks, error = Path(tmp), None, None
         with open(out / LOG_FILE, "w") as log, contextlib.redirect_stdout(log), contextlib.redirect_stderr(log), \
-                _torch_threads(threads):
+                torch_threads(threads):
             try:
                 dataset = _load(data) if isinstance(data, str) else data
                 tasks = evaluate_job(job, algo.train(job, dataset, out, device))

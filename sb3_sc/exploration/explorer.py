@@ -38,6 +38,7 @@ import torch
 from stable_baselines3 import TD3
 from stable_baselines3.common.logger import Logger
 
+from sb3_sc.common.threads import torch_threads
 from sb3_sc.exploration.policies import URLBTD3Policy
 from sb3_sc.exploration.rnd import RND, RNDReplayBuffer
 
@@ -84,10 +85,13 @@ class RNDExplorer:
     :param buffer_size: replay capacity (URLB: 1M); the collection size is enough
     :param seed: seeds TD3 (torch and SB3's sampling) and the exploration noise
     :param device: torch device
+    :param threads: torch's CPU threads while it acts and trains (restored in between). One by default: the
+        networks' rounding, and so the whole dataset, would otherwise change with the machine's thread count
+        (seed 0's walker data differs at 7k steps between 1 and 2 threads); None leaves torch's setting
     """
 
     def __init__(self, env: gym.Env, sizes: RNDSizes = CPU_SIZES, buffer_size: int = 1_000_000, seed: int = 0,
-                 device: str = "cpu") -> None:
+                 device: str = "cpu", threads: int | None = 1) -> None:
         obs_space, act_space = env.observation_space, env.action_space
         if not (isinstance(obs_space, gym.spaces.Box) and isinstance(act_space, gym.spaces.Box)
                 and np.all(act_space.low == -1) and np.all(act_space.high == 1)):
@@ -111,6 +115,7 @@ class RNDExplorer:
         self.model.set_logger(Logger(folder=None, output_formats=[]))
         self.buffer: RNDReplayBuffer = self.model.replay_buffer  # type: ignore[assignment]
         self.rnd = rnd
+        self.threads = threads
         self.steps = 0
 
     def reset(self) -> None:
@@ -120,7 +125,7 @@ class RNDExplorer:
         """Uniform actions during the seed steps, then the actor's action plus clipped Gaussian noise."""
         if self.steps < self.sizes.learning_starts:
             return self.rng.uniform(-1.0, 1.0, self.act_dim)
-        with torch.no_grad():
+        with torch.no_grad(), torch_threads(self.threads):
             mu = self.model.actor(torch.as_tensor(obs, device=self.model.device).reshape(1, -1))[0].cpu().numpy()
         return np.clip(mu + self.sizes.exploration_std * self.rng.standard_normal(self.act_dim), -1.0, 1.0)
 
@@ -134,7 +139,8 @@ class RNDExplorer:
                         np.array([terminated or truncated]), [{"TimeLimit.truncated": truncated and not terminated}])
         self.steps += 1
         if self.steps >= self.sizes.learning_starts and self.steps % self.sizes.train_freq == 0:
-            self.model.train(gradient_steps=1, batch_size=self.sizes.batch_size)
+            with torch_threads(self.threads):
+                self.model.train(gradient_steps=1, batch_size=self.sizes.batch_size)
 
     def config(self) -> dict[str, Any]:
         """The sizes as a plain dict (for results files)."""
