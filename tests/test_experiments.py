@@ -1,5 +1,7 @@
 """The zero-shot grid runner: bootstrap intervals against rliable, job keys, resuming, failures, backends."""
 
+import os
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -7,7 +9,17 @@ import torch
 from stable_baselines3 import TD3
 
 from sb3_sc import SCTD3, OfflineDataset, cli
-from sb3_sc.experiments import evaluate_job, fit_oracle, make_jobs, oracle_model, run_zero_shot, scores, train_oracle
+from sb3_sc.experiments import (
+    backends,
+    evaluate_job,
+    execute,
+    fit_oracle,
+    make_jobs,
+    oracle_model,
+    run_zero_shot,
+    scores,
+    train_oracle,
+)
 from sb3_sc.experiments.algorithms import ALGORITHMS, Algorithm, UniformRandomAgent, sctd3_config
 from sb3_sc.experiments.report import build_report
 from sb3_sc.exploration import URLBTD3Policy
@@ -136,6 +148,23 @@ def test_runner_survives_a_failing_job_and_skips_finished_ones(tmp_path, monkeyp
               "--out", str(tmp_path / "out"), "--runs", str(tmp_path / "runs"), "--data", str(tmp_path / "data"),
               "--hyperparams", *TINY])
     assert {p: p.stat().st_mtime_ns for p in finished} == finished  # the CLI resolves the same job keys
+
+
+def _dies_on_seed_0(job, data, device, threads):
+    """A worker that dies without returning (as one killed for memory) on seed 0's job."""
+    if job.seed == 0:
+        os._exit(1)
+    return execute(job, data, device, threads)
+
+
+def test_a_dead_worker_fails_its_job_and_the_queued_jobs_still_run(tmp_path, monkeypatch):
+    monkeypatch.setattr(backends, "execute", _dies_on_seed_0)  # pickled by name: the spawned workers import it
+    report = run_zero_shot(algos=["sf-lap"], jobs=2, **_grid(tmp_path, seeds=[0, 1, 2]))
+    died = {f["job"].split("/")[2].split("-")[0] for f in report["failed"]}
+    assert "seed0" in died and "seed2" not in died  # seed 1 ran beside it: it may have gone down with the pool
+    assert all(f["error"].startswith("its worker process died") for f in report["failed"])
+    finished = report["tasks"]["point_mass_maze"]["reach_top_left"]["sf-lap"]["seeds"]
+    assert 2 in finished and sorted(finished + [int(s[4:]) for s in died]) == [0, 1, 2]  # no job lost
 
 
 def test_the_random_reference_acts_uniformly_and_runs_in_the_grid(tmp_path):

@@ -9,8 +9,10 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import traceback
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from sb3_sc.common.datasets import OfflineDataset
@@ -48,14 +50,33 @@ def run_local(jobs: Sequence[Job], datasets: Mapping[str, OfflineDataset], on_do
             on_done(execute(job, datasets[job.env_id], device, threads=1))
         return
     paths = {env: str(data.path) for env, data in datasets.items()}
+    queue = list(reversed(jobs))
     with _environ(dict.fromkeys(THREAD_VARIABLES, "1")):
-        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-        try:
-            futures = [pool.submit(execute, job, paths[job.env_id], device, 1) for job in jobs]
-            for future in as_completed(futures):
-                on_done(future.result())
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+        while queue:  # at most `workers` jobs in flight, so that a dead worker's pool takes only those down
+            pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+            try:
+                running: dict[Future[JobOutput], Job] = {}
+                broken = False
+                while running or (queue and not broken):
+                    while queue and not broken and len(running) < workers:
+                        job = queue.pop()
+                        running[pool.submit(execute, job, paths[job.env_id], device, 1)] = job
+                    done, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        job = running.pop(future)
+                        try:
+                            on_done(future.result())
+                        except BrokenProcessPool:  # the queued jobs go on in a new pool
+                            broken = True
+                            on_done(_died(job))
+            finally:
+                pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _died(job: Job) -> JobOutput:
+    """The output of a job whose worker died without returning: failed, so that a rerun retries it."""
+    return JobOutput(job, None, {}, 0.0, error=f"{traceback.format_exc()}its worker process died without returning "
+                     "(killed for memory? with several workers, maybe another job's worker)")
 
 
 def run_ray(jobs: Sequence[Job], datasets: Mapping[str, OfflineDataset], on_done: OnDone, address: str | None = None,
@@ -78,9 +99,13 @@ def run_ray(jobs: Sequence[Job], datasets: Mapping[str, OfflineDataset], on_done
         refs = {env: ray.put(datasets[env]) for env in {job.env_id for job in jobs}}
         remote: Any = ray.remote(num_cpus=cpus_per_job, num_gpus=gpus_per_job)(execute)
         pending = [remote.remote(job, refs[job.env_id], device, max(1, int(cpus_per_job))) for job in jobs]
+        job_of = dict(zip(pending, jobs))
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
-            on_done(ray.get(done[0]))
+            try:
+                on_done(ray.get(done[0]))
+            except ray.exceptions.RayError:  # its worker died (a job's own error comes back as a JobOutput)
+                on_done(_died(job_of[done[0]]))
     finally:
         if connected:
             ray.shutdown()
