@@ -134,7 +134,6 @@ def evaluate_zero_shot(
     return results
 
 
-
 def _run_hierarchical(agent: HierarchicalSC, env_id: str, tasks: list[str], success_fns: dict[str, Any],
                       owners: np.ndarray, n_reward_samples: int, seed: int, conditions: dict[str, np.ndarray] | None,
                       keep_observations: bool, progress_bar: bool) -> tuple[list[np.ndarray], Episodes]:
@@ -166,6 +165,7 @@ def _run_conditioned(model: Any, env_id: str, tasks: list[str], success_fns: dic
                        seed, [success_fns[tasks[t]] for t in owners], keep_observations, progress_bar)
     return vectors, episodes
 
+
 class ZeroShotEvalCallback(EvalCallback):
     """SB3 ``EvalCallback`` on one task, zero-shot: before each evaluation the task vector is
     re-inferred from the model's dataset and fixed on a :class:`TaskConditionedObservation` env.
@@ -183,6 +183,7 @@ class ZeroShotEvalCallback(EvalCallback):
     def _init_callback(self) -> None:
         make = lambda: Monitor(TaskConditionedObservation(gym.make(self.env_id, task=self.task_name),  # noqa: E731
                                                           self.model._condition_dim()))
+        self.eval_env.close()  # the plain task env SB3's __init__ needed, replaced by the conditioned one
         self.eval_env = DummyVecEnv([make])
         super()._init_callback()
 

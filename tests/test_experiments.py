@@ -321,3 +321,11 @@ def test_report_normalises_by_the_oracle_and_the_best_zero_shot_agent():
     comparison = report["comparison"]["groups"]["point_mass_maze"]
     assert comparison["probability_of_improvement"]["value"] == 0.5  # sc wins goal_00, loses goal_01
     assert comparison["difference"]["value"] == pytest.approx((40.5 - 20.0) / 81.0)
+    assert (comparison["tasks"], comparison["normalised_tasks"]) == (2, 1)  # goal_01's oracle normalises nothing
+
+
+def test_one_algorithms_own_dataset_is_refused():
+    with pytest.raises(ValueError, match=r"fb on SC/point_mass_maze-v0: its preset's dataset .* not `fb.dataset`"):
+        make_jobs([MAZE], ["sc", "fb"], [0], overrides=parse_hyperparams(["fb.dataset:{steps: 1000, policy: ou}"]))
+    jobs = make_jobs([MAZE], ["sc", "fb"], [0], overrides=parse_hyperparams(["dataset:{steps: 1000, policy: ou}"]))
+    assert {j.dataset["steps"] for j in jobs} == {1000}

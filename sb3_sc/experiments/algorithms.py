@@ -155,12 +155,6 @@ def zero_shot_class(cls: type) -> Train:
     return train
 
 
-def _train_goal(job: Job, data: OfflineDataset, out: Path, device: str) -> Any:
-    steps, kwargs = _without_steps(job.config)
-    model = GoalTD3("MlpPolicy", gym.make(job.env_id), dataset=data, seed=job.seed, device=device, **kwargs)
-    return _fit(model, steps, out)
-
-
 class UniformRandomAgent:
     """Uniformly random actions, whatever the observation: the floor every trained agent must clear.
 
@@ -272,7 +266,7 @@ ALGORITHMS: dict[str, Algorithm] = {
     "sc-temporal": Algorithm(sctd3_config({"temporal_kwargs": TEMPORAL_KWARGS}, features="temporal",
                                           clustering="kmeans"), _train_sctd3),
     "fb": Algorithm(preset_config("fbtd3"), zero_shot_class(FBTD3)),
-    "goal": Algorithm(_goal_config, _train_goal, conditions=_true_goals, reference=True, applies=_is_maze),
+    "goal": Algorithm(_goal_config, zero_shot_class(GoalTD3), conditions=_true_goals, reference=True, applies=_is_maze),
     "oracle": Algorithm(_oracle_config, _train_oracle_job, conditions=_no_condition, per_task=True, reference=True),
     "random": Algorithm(lambda env_id, preset, overrides: {"n_timesteps": 0}, _train_random,
                         conditions=_no_condition, reference=True),

@@ -161,13 +161,14 @@ def build_report(results: Sequence[dict[str, Any]], algos: Sequence[str], reps: 
 
 def _compare(index: Index, cells: Sequence[Cell], norm: dict[Cell, dict[str, float | None]], pair: tuple[str, str],
              kind: str, reps: int) -> dict[str, Any] | None:
-    """P(X > Y) over the tasks both ran, and the interval of the difference of their mean normalised scores."""
+    """P(X > Y) over the tasks both ran, and the interval of the difference of their mean normalised scores
+    (over those of the tasks that have a normaliser: ``normalised_tasks``)."""
     shared = [c for c in cells if all(a in index.get(c, {}) for a in pair)]
     x, y = (matrix(index, shared, a) for a in pair)
     sx, sy = (matrix(index, shared, a, norm, kind) for a in pair)  # the same normaliser: the same tasks kept
     if x is None or y is None or sx is None or sy is None:
         return None
-    return {"tasks": x.shape[1], "seeds": [x.shape[0], y.shape[0]],
+    return {"tasks": x.shape[1], "normalised_tasks": sx.shape[1], "seeds": [x.shape[0], y.shape[0]],
             "runs": [matrix_shape(x)["runs"], matrix_shape(y)["runs"]],
             "probability_of_improvement": _estimate(probability_of_improvement, x, y, reps=reps),
             "difference": _estimate(lambda a, b: aggregate_mean(a) - aggregate_mean(b), sx, sy, reps=reps)}
@@ -271,7 +272,9 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
                   f"{x} - {y} |", "|---|---:|---:|---:|"]
         for group, c in comp["groups"].items():
             if c:
-                lines.append(f"| {group} | {c['tasks']} | {_fmt(c['probability_of_improvement'], 1, 2)} | "
+                tasks = c["tasks"] if c["normalised_tasks"] == c["tasks"] else \
+                    f"{c['tasks']} ({c['normalised_tasks']} with a normaliser, in the difference)"
+                lines.append(f"| {group} | {tasks} | {_fmt(c['probability_of_improvement'], 1, 2)} | "
                              f"{_fmt(c['difference'], 100, 0)} |")
         lines += ["", "P(X > Y): per task, the probability that a run of X beats a run of Y (Mann-Whitney), averaged "
                   "over tasks (rliable's probability of improvement); an interval above 0.5, or a difference interval "

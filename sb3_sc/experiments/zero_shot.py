@@ -98,6 +98,10 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
             if not algo.applies(env_id):
                 continue
             config = algo.configure(env_id, preset, {**general, **scoped[name]})
+            if "dataset" in config and config["dataset"] != {k: v for k, v in spec.items() if k != "seed"}:
+                raise ValueError(f"{name} on {env_id}: its preset's dataset {config['dataset']} is not the grid's "
+                                 f"{spec} (every algorithm of an env trains on one dataset: override `dataset`, "
+                                 f"not `{name}.dataset`, and keep zoo_configs' entries equal)")
             for seed in seeds:
                 for task in chosen if algo.per_task else (None,):
                     jobs.append(Job(name, env_id, seed, preset, config, spec, (task,) if task else chosen,
@@ -106,6 +110,7 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
 
 
 def result_path(out: str | os.PathLike, job: Job) -> Path:
+    """Where ``job``'s evaluation is stored under ``out`` (its existence marks the job finished)."""
     return Path(out) / "jobs" / f"{job.name}.json"
 
 

@@ -170,7 +170,8 @@ class FBTD3(TaskConditionedTD3):
         """z_r = mean_i r_i B(s'_i), the sample estimate of E_rho[r(s) B(s)] (Touati et al., 2023), with the
         online B; with ``normalize``, projected on the sqrt(d) sphere (its scale does not change pi_z).
 
-        For a reward linear in B, r = B(s)^T z0, this is Cov_rho(B) z0: z0 itself when B is orthonormal.
+        For a reward linear in B, r = B(s)^T z0, this is E_rho[B B^T] z0 (the uncentred second moment): z0
+        itself when B is orthonormal.
         A reward that is 0 on every sample gives z = 0 (no direction to prefer).
 
         :return: (d,) float32

@@ -33,6 +33,7 @@ class BackwardRepresentation(nn.Module):
         self.net.apply(orthogonal_init)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """B(s), on the sqrt(d) sphere."""
         return l2_normalize(self.net(obs))
 
 
@@ -88,6 +89,7 @@ class FBTD3Policy(ConditionedPolicy):
         self.actor.optimizer = make_optimizer(self.actor.parameters(), lr)
 
     def optimizers(self) -> list[tuple[torch.optim.Optimizer, float]]:
+        """Each optimizer with its learning-rate coefficient (for SB3's learning-rate schedule)."""
         return [(self.actor.optimizer, 1.0), (self.critic.optimizer, 1.0),
                 (self.backward_net.optimizer, self.backward_lr_coef)]
 
