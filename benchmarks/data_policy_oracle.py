@@ -7,8 +7,10 @@ grid's) on a dataset of the preset's size collected by that policy (dataset seed
 uniformly random policy.
 
 The ``rnd`` column is the grid's own oracle (the preset's data is RND): read from ``results/zero_shot``,
-not retrained. The other policies' jobs live under ``runs/data_policy_oracle/<policy>/`` (the runner skips
-finished ones, so the benchmark resumes); their datasets under ``data/zero_shot`` beside the grid's.
+not retrained. The other policies' job results live under ``results/data_policy_oracle/<policy>/`` (committed,
+so the benchmark resumes on a fresh checkout: the runner skips finished jobs, and a (task, seed) that
+``results/data_policy_oracle.json`` already holds from before per-job results were kept is not rerun), their
+models under ``runs/data_policy_oracle/<policy>/``, their datasets under ``data/zero_shot`` beside the grid's.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/data_policy_oracle.py --envs walker cheetah quadruped --seeds 0 1 2``
 (per task ~4 min of one idle thread on walker and cheetah, ~9 on quadruped). Writes
@@ -31,6 +33,7 @@ from sb3_sc.zoo import load_preset
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
 GRID = RESULTS / "zero_shot"
+JOBS = RESULTS / "data_policy_oracle"
 RUNS = ROOT / "runs" / "data_policy_oracle"
 DATA = ROOT / "data" / "zero_shot"
 PRESET_POLICY = "rnd"  # what the cpu presets collect: its oracle is the grid's
@@ -54,20 +57,36 @@ def job_returns(out: Path, env: str, algo: str, seeds: list[int],
     return returns
 
 
-def run_domain(env: str, seeds: list[int], episodes: int, policies: tuple[str, ...],
-               report_only: bool) -> dict[str, Any]:
-    """Every policy's oracle returns on ``env`` (training what is missing) and the random policy's."""
+def merged(before: dict[str, dict[str, float]], now: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]:
+    """``{task: {seed: return}}`` of both, ``now``'s value where both have one."""
+    return {task: {**before.get(task, {}), **now.get(task, {})} for task in {**before, **now}}
+
+
+def run_domain(env: str, seeds: list[int], episodes: int, policies: tuple[str, ...], report_only: bool,
+               previous: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Every policy's oracle returns on ``env`` (training what is missing) and the random policy's.
+
+    :param previous: this domain's entry of the last ``data_policy_oracle.json``: its returns count as done
+        when its dataset size is the preset's
+    """
+    steps = data_overrides(env, PRESET_POLICY)["dataset"]["steps"]
+    before = previous["oracle"] if previous and previous["data_steps"] == steps else {}
     columns: dict[str, dict[str, dict[str, float]]] = {}
     for policy in policies:
         if policy == PRESET_POLICY:  # the grid's own jobs: read, not retrained
-            out, overrides = GRID, None
-        else:
-            out, overrides = RUNS / policy / "out", data_overrides(env, policy)
-            if not report_only:
-                run_zero_shot([env], ["oracle"], seeds, out=out, runs=out.parent / "runs", data=DATA,
-                              overrides=overrides, episodes=episodes)
-        columns[policy] = job_returns(out, env, "oracle", seeds, overrides)
-    return {"data_steps": data_overrides(env, PRESET_POLICY)["dataset"]["steps"], "oracle": columns,
+            columns[policy] = job_returns(GRID, env, "oracle", seeds, None)
+            continue
+        overrides = data_overrides(env, policy)
+        for seed in [] if report_only else seeds:
+            done = merged(before.get(policy, {}), job_returns(JOBS / policy, env, "oracle", [seed], overrides))
+            missing = [t for t in sc_envs.tasks(sc_envs.domain_of(env)) if str(seed) not in done.get(t, {})]
+            if missing:
+                run_zero_shot([env], ["oracle"], [seed], out=JOBS / policy, runs=RUNS / policy, data=DATA,
+                              overrides=overrides, tasks=missing, episodes=episodes)
+        returns = merged(before.get(policy, {}), job_returns(JOBS / policy, env, "oracle", seeds, overrides))
+        columns[policy] = {task: {s: r for s, r in by_seed.items() if int(s) in seeds}
+                           for task, by_seed in returns.items()}
+    return {"data_steps": steps, "oracle": columns,
             "random_policy": job_returns(GRID, env, "random", seeds, None), "commit": git_revision()}
 
 
@@ -119,8 +138,9 @@ def main() -> None:
     command = ("OMP_NUM_THREADS=1 python benchmarks/data_policy_oracle.py --envs " + " ".join(args.envs)
                + " --seeds " + " ".join(map(str, args.seeds)))
     for env in args.envs:
-        result[sc_envs.domain_of(env)] = run_domain(env, args.seeds, args.episodes, tuple(args.policies),
-                                                     args.report_only)
+        domain = sc_envs.domain_of(env)
+        result[domain] = run_domain(env, args.seeds, args.episodes, tuple(args.policies), args.report_only,
+                                    result.get(domain))
         result = {d: result[d] for d in sc_envs.DOMAINS if d in result}  # benchmark order
         write_json(path, result)
         write_text(RESULTS / "data_policy_oracle.md", markdown(result, command))
