@@ -67,14 +67,15 @@ def run_domain(env: str, seeds: list[int], episodes: int, policies: tuple[str, .
     """Every policy's oracle returns on ``env`` (training what is missing) and the random policy's.
 
     :param previous: this domain's entry of the last ``data_policy_oracle.json``: its returns count as done
-        when its dataset size is the preset's
+        and are kept (the seeds not run now too) when its dataset size is the preset's
     """
     steps = data_overrides(env, PRESET_POLICY)["dataset"]["steps"]
-    before = previous["oracle"] if previous and previous["data_steps"] == steps else {}
+    kept = previous if previous and previous["data_steps"] == steps else {"oracle": {}, "random_policy": {}}
+    before = kept["oracle"]
     columns: dict[str, dict[str, dict[str, float]]] = {}
     for policy in policies:
         if policy == PRESET_POLICY:  # the grid's own jobs: read, not retrained
-            columns[policy] = job_returns(GRID, env, "oracle", seeds, None)
+            columns[policy] = merged(before.get(policy, {}), job_returns(GRID, env, "oracle", seeds, None))
             continue
         overrides = data_overrides(env, policy)
         for seed in [] if report_only else seeds:
@@ -83,11 +84,9 @@ def run_domain(env: str, seeds: list[int], episodes: int, policies: tuple[str, .
             if missing:
                 run_zero_shot([env], ["oracle"], [seed], out=JOBS / policy, runs=RUNS / policy, data=DATA,
                               overrides=overrides, tasks=missing, episodes=episodes)
-        returns = merged(before.get(policy, {}), job_returns(JOBS / policy, env, "oracle", seeds, overrides))
-        columns[policy] = {task: {s: r for s, r in by_seed.items() if int(s) in seeds}
-                           for task, by_seed in returns.items()}
-    return {"data_steps": steps, "oracle": columns,
-            "random_policy": job_returns(GRID, env, "random", seeds, None), "commit": git_revision()}
+        columns[policy] = merged(before.get(policy, {}), job_returns(JOBS / policy, env, "oracle", seeds, overrides))
+    random_policy = merged(kept["random_policy"], job_returns(GRID, env, "random", seeds, None))
+    return {"data_steps": steps, "oracle": columns, "random_policy": random_policy, "commit": git_revision()}
 
 
 def cell(runs: dict[str, float] | None) -> str:
