@@ -72,7 +72,7 @@ def run_domain(env: str, seeds: list[int], episodes: int, policies: tuple[str, .
     steps = data_overrides(env, PRESET_POLICY)["dataset"]["steps"]
     kept = previous if previous and previous["data_steps"] == steps else {"oracle": {}, "random_policy": {}}
     before = kept["oracle"]
-    columns: dict[str, dict[str, dict[str, float]]] = {}
+    columns = dict(before)  # the policies not run now keep their returns
     for policy in policies:
         if policy == PRESET_POLICY:  # the grid's own jobs: read, not retrained
             columns[policy] = merged(before.get(policy, {}), job_returns(GRID, env, "oracle", seeds, None))
@@ -86,7 +86,7 @@ def run_domain(env: str, seeds: list[int], episodes: int, policies: tuple[str, .
                               overrides=overrides, tasks=missing, episodes=episodes)
         columns[policy] = merged(before.get(policy, {}), job_returns(JOBS / policy, env, "oracle", seeds, overrides))
     random_policy = merged(kept["random_policy"], job_returns(GRID, env, "random", seeds, None))
-    return {"data_steps": steps, "oracle": columns, "random_policy": random_policy, "commit": git_revision()}
+    return {"data_steps": steps, "oracle": {p: columns[p] for p in POLICIES if p in columns}, "random_policy": random_policy, "commit": git_revision()}
 
 
 def cell(runs: dict[str, float] | None) -> str:
