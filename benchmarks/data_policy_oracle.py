@@ -86,7 +86,8 @@ def run_domain(env: str, seeds: list[int], episodes: int, policies: tuple[str, .
                               overrides=overrides, tasks=missing, episodes=episodes)
         columns[policy] = merged(before.get(policy, {}), job_returns(JOBS / policy, env, "oracle", seeds, overrides))
     random_policy = merged(kept["random_policy"], job_returns(GRID, env, "random", seeds, None))
-    return {"data_steps": steps, "oracle": {p: columns[p] for p in POLICIES if p in columns}, "random_policy": random_policy, "commit": git_revision()}
+    columns = {p: columns[p] for p in POLICIES if p in columns}  # benchmark order
+    return {"data_steps": steps, "oracle": columns, "random_policy": random_policy, "commit": git_revision()}
 
 
 def cell(runs: dict[str, float] | None) -> str:
