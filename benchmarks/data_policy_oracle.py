@@ -78,13 +78,14 @@ def run_domain(env: str, seeds: list[int], episodes: int, policies: tuple[str, .
             columns[policy] = merged(before.get(policy, {}), job_returns(GRID, env, "oracle", seeds, None))
             continue
         overrides = data_overrides(env, policy)
+        done = merged(before.get(policy, {}), job_returns(JOBS / policy, env, "oracle", seeds, overrides))
         for seed in [] if report_only else seeds:
-            done = merged(before.get(policy, {}), job_returns(JOBS / policy, env, "oracle", [seed], overrides))
             missing = [t for t in sc_envs.tasks(sc_envs.domain_of(env)) if str(seed) not in done.get(t, {})]
             if missing:
                 run_zero_shot([env], ["oracle"], [seed], out=JOBS / policy, runs=RUNS / policy, data=DATA,
                               overrides=overrides, tasks=missing, episodes=episodes)
-        columns[policy] = merged(before.get(policy, {}), job_returns(JOBS / policy, env, "oracle", seeds, overrides))
+                done = merged(done, job_returns(JOBS / policy, env, "oracle", [seed], overrides))
+        columns[policy] = done
     random_policy = merged(kept["random_policy"], job_returns(GRID, env, "random", seeds, None))
     columns = {p: columns[p] for p in POLICIES if p in columns}  # benchmark order
     return {"data_steps": steps, "oracle": columns, "random_policy": random_policy, "commit": git_revision()}

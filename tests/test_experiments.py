@@ -1,6 +1,7 @@
 """The zero-shot grid runner: bootstrap intervals against rliable, job keys, resuming, failures, backends."""
 
 import os
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -151,9 +152,11 @@ def test_runner_survives_a_failing_job_and_skips_finished_ones(tmp_path, monkeyp
 
 
 def _dies_on_seed_0(job, data, device, threads):
-    """A worker that dies without returning (as one killed for memory) on seed 0's job."""
+    """A worker that dies without returning (as one killed for memory) on seed 0's job; the others start
+    late, so that the pool is seen broken before one of them could finish and let seed 2 into it."""
     if job.seed == 0:
         os._exit(1)
+    time.sleep(3)
     return execute(job, data, device, threads)
 
 

@@ -10,6 +10,7 @@ import contextlib
 import multiprocessing
 import os
 import traceback
+from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -50,7 +51,7 @@ def run_local(jobs: Sequence[Job], datasets: Mapping[str, OfflineDataset], on_do
             on_done(execute(job, datasets[job.env_id], device, threads=1))
         return
     paths = {env: str(data.path) for env, data in datasets.items()}
-    queue = list(reversed(jobs))
+    queue = deque(jobs)
     with _environ(dict.fromkeys(THREAD_VARIABLES, "1")):
         while queue:  # at most `workers` jobs in flight, so that a dead worker's pool takes only those down
             pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
@@ -59,7 +60,7 @@ def run_local(jobs: Sequence[Job], datasets: Mapping[str, OfflineDataset], on_do
                 broken = False
                 while running or (queue and not broken):
                     while queue and not broken and len(running) < workers:
-                        job = queue.pop()
+                        job = queue.popleft()
                         running[pool.submit(execute, job, paths[job.env_id], device, 1)] = job
                     done, _ = wait(running, return_when=FIRST_COMPLETED)
                     for future in done:

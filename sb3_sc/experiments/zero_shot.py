@@ -93,12 +93,13 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
     for env in envs:
         env_id = resolve_env(env)
         spec, chosen = dataset_spec(env_id, preset, general), eval_tasks(env_id, tasks)
+        collection = {k: v for k, v in spec.items() if k != "seed"}  # what a preset's `dataset` entry holds
         for name in algos:
             algo = ALGORITHMS[name]
             if not algo.applies(env_id):
                 continue
             config = algo.configure(env_id, preset, {**general, **scoped[name]})
-            if "dataset" in config and config["dataset"] != {k: v for k, v in spec.items() if k != "seed"}:
+            if config.get("dataset", collection) != collection:
                 raise ValueError(f"{name} on {env_id}: its preset's dataset {config['dataset']} is not the grid's "
                                  f"{spec} (every algorithm of an env trains on one dataset: override `dataset`, "
                                  f"not `{name}.dataset`, and keep zoo_configs' entries equal)")
