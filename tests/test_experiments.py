@@ -2,6 +2,10 @@
 
 import os
 import time
+from collections import deque
+from concurrent.futures import Future
+from concurrent.futures.process import BrokenProcessPool
+from types import SimpleNamespace
 
 import gymnasium as gym
 import numpy as np
@@ -168,6 +172,29 @@ def test_a_dead_worker_fails_its_job_and_the_queued_jobs_still_run(tmp_path, mon
     assert all(f["error"].startswith("its worker process died") for f in report["failed"])
     finished = report["tasks"]["point_mass_maze"]["reach_top_left"]["sf-lap"]["seeds"]
     assert 2 in finished and sorted(finished + [int(s[4:]) for s in died]) == [0, 1, 2]  # no job lost
+
+
+class _PoolThatBreaksAfter:
+    """Takes ``accepts`` jobs (each done at once, returning its seed), then refuses them as a pool whose worker
+    died before any of its futures said so."""
+
+    def __init__(self, accepts: int):
+        self.accepts = accepts
+
+    def submit(self, fn, job, *args):
+        if not self.accepts:
+            raise BrokenProcessPool("a worker died")
+        self.accepts -= 1
+        future = Future()
+        future.set_result(job.seed)
+        return future
+
+
+def test_a_pool_found_broken_on_submit_keeps_the_job_for_the_next_pool():
+    queue = deque(SimpleNamespace(seed=seed, env_id="maze") for seed in range(3))
+    outputs = []
+    backends._run_until_broken(_PoolThatBreaksAfter(1), queue, {"maze": "data"}, outputs.append, 2, "cpu")
+    assert outputs == [0] and [job.seed for job in queue] == [1, 2]
 
 
 def test_the_random_reference_acts_uniformly_and_runs_in_the_grid(tmp_path):

@@ -53,25 +53,38 @@ def run_local(jobs: Sequence[Job], datasets: Mapping[str, OfflineDataset], on_do
     paths = {env: str(data.path) for env, data in datasets.items()}
     queue = deque(jobs)
     with _environ(dict.fromkeys(THREAD_VARIABLES, "1")):
-        while queue:  # at most `workers` jobs in flight, so that a dead worker's pool takes only those down
+        while queue:  # a pool that a dead worker broke is replaced: the queued jobs go on in a new one
             pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
             try:
-                running: dict[Future[JobOutput], Job] = {}
-                broken = False
-                while running or (queue and not broken):
-                    while queue and not broken and len(running) < workers:
-                        job = queue.popleft()
-                        running[pool.submit(execute, job, paths[job.env_id], device, 1)] = job
-                    done, _ = wait(running, return_when=FIRST_COMPLETED)
-                    for future in done:
-                        job = running.pop(future)
-                        try:
-                            on_done(future.result())
-                        except BrokenProcessPool:  # the queued jobs go on in a new pool
-                            broken = True
-                            on_done(_died(job))
+                _run_until_broken(pool, queue, paths, on_done, workers, device)
             finally:
                 pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_until_broken(pool: ProcessPoolExecutor, queue: deque[Job], paths: Mapping[str, str], on_done: OnDone,
+                      workers: int, device: str) -> None:
+    """Feed ``pool`` from ``queue`` until the queue is empty or the pool breaks; every job taken from the
+    queue reaches ``on_done``. At most ``workers`` jobs are in flight, so that a dead worker takes only those down.
+    """
+    running: dict[Future[JobOutput], Job] = {}
+    broken = False
+    while running or (queue and not broken):
+        while queue and not broken and len(running) < workers:
+            job = queue.popleft()
+            try:
+                running[pool.submit(execute, job, paths[job.env_id], device, 1)] = job
+            except BrokenProcessPool:  # broke before a failed future said so: the job waits for the next pool
+                queue.appendleft(job)
+                broken = True
+        done, _ = wait(running, return_when=FIRST_COMPLETED)
+        for future in done:
+            job = running.pop(future)
+            try:
+                output = future.result()
+            except BrokenProcessPool:
+                broken = True
+                output = _died(job)
+            on_done(output)
 
 
 def _died(job: Job) -> JobOutput:
