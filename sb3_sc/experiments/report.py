@@ -237,7 +237,8 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
              "from 10,000 relabelled transitions of the dataset; `oracle`: SB3 TD3 trained offline on the same data "
              "with the task's true reward (one per task, same gradient steps, batch, learning rate and width); `goal`: "
              "GoalTD3 handed the true goal state; `random`: uniform actions. "
-             "Datasets, shared by all algorithms: " + datasets +
+             "Datasets (one specification per domain, the same for every algorithm; the digests below say which "
+             "collection each job trained on): " + datasets +
              " (mazes: collected from starts anywhere in the free space; evaluation from the URLB start). "
              + (f"Gradient steps: {steps}. " if steps else "") + (f"The oracle's networks: {oracles}." if oracles
                                                                   else ""), "",
