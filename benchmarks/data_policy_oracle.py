@@ -108,7 +108,9 @@ def markdown(result: dict[str, dict[str, Any]], command: str) -> str:
              "true reward (the zero-shot grid's oracle, cpu preset: its gradient steps, networks and dataset size) "
              "on a dataset collected by each policy (dataset seed 0), mean over training seeds with each seed's "
              "return in parentheses; `random policy`: uniform actions, no training. `rnd` is the grid's oracle "
-             "(results/zero_shot); blank: not run yet. What each dataset visits: results/dataset_coverage.md.", ""]
+             "(results/zero_shot); blank: not run yet. Each job's file (results/data_policy_oracle/<policy>/jobs, "
+             "results/zero_shot/jobs for rnd) records the digest of the dataset it trained on. What each dataset "
+             "visits: results/dataset_coverage.md.", ""]
     for domain, entry in result.items():
         policies = list(entry["oracle"])
         lines += [f"## {domain} ({entry['data_steps']:,} transitions per dataset)", "",
