@@ -7,6 +7,9 @@ Learning Benchmark"): stock dm_control tasks where they exist; the URLB custom t
 cheetah walk / walk_backward / run_backward, quadruped stand / jump) are small subclasses of the
 stock ones. The custom XMLs of URLB differ from stock only visually, so the stock models are used.
 
+The quadruped's reset and toe positions avoid BLAS (the stock ones round differently on different
+CPUs; see :class:`QuadrupedMove`), so that a seed collects the same quadruped data on every machine.
+
 The point-mass maze is ExORL's (its tasks are in :mod:`sc_envs.point_mass_maze`), the MJCF written
 from ExORL's XML. One deliberate difference from ExORL: the top-left-room start draws from the task
 RNG, not NumPy's global RNG, so that a seeded reset is reproducible. ``start="uniform"`` starts
@@ -17,6 +20,7 @@ never leaves the first room).
 from __future__ import annotations
 
 import collections
+import math
 import os
 from collections.abc import Callable
 from typing import Any
@@ -76,7 +80,34 @@ class CheetahSpeed(cheetah.Cheetah):
                                        margin=self._speed, value_at_margin=0, sigmoid="linear"))
 
 
-class QuadrupedStand(quadruped.Move):
+class QuadrupedPhysics(quadruped.Physics):
+    """dm_control's quadruped physics with the toe positions computed without BLAS.
+
+    ``np.dot`` goes through OpenBLAS, whose kernel (and so the last bit of a product) depends on the
+    CPU; summing the three products in NumPy gives the same bits on every machine."""
+
+    def toe_positions(self) -> np.ndarray:
+        torso_frame = self.named.data.xmat["torso"].reshape(3, 3)
+        torso_to_toe = self.named.data.xpos[quadruped._TOES] - self.named.data.xpos["torso"]
+        return (torso_to_toe[:, :, None] * torso_frame[None, :, :]).sum(axis=1)
+
+
+class QuadrupedMove(quadruped.Move):
+    """dm_control's ``quadruped.Move`` with a machine-independent start.
+
+    The stock reset normalises a random quaternion with ``np.linalg.norm`` (a BLAS dot product):
+    its last bit, and after a few hundred contact-rich steps the whole trajectory, changed with the
+    CPU, so the same seed collected different quadruped datasets on different machines. Here the
+    norm is ``math.hypot`` (IEEE arithmetic only); the random draws are the stock ones."""
+
+    def initialize_episode(self, physics: quadruped.Physics) -> None:
+        orientation = self.random.randn(4)
+        orientation /= math.hypot(*orientation)
+        quadruped._find_non_contacting_height(physics, orientation)
+        super(quadruped.Move, self).initialize_episode(physics)
+
+
+class QuadrupedStand(QuadrupedMove):
     """URLB ``quadruped_stand``: reward = upright."""
 
     def __init__(self, random: Any = None) -> None:
@@ -86,7 +117,7 @@ class QuadrupedStand(quadruped.Move):
         return float(quadruped._upright_reward(physics))
 
 
-class QuadrupedJump(quadruped.Move):
+class QuadrupedJump(QuadrupedMove):
     """URLB ``quadruped_jump``: upright times tolerance(com_z, (1, inf), margin 1, linear, 0.5)."""
 
     def __init__(self, random: Any = None) -> None:
@@ -103,12 +134,12 @@ def _walker_task(task: str, random: Any) -> walker.PlanarWalker:
     return WalkerFlip(random) if task == "flip" else walker.PlanarWalker(WALKER_SPEEDS[task], random=random)
 
 
-def _quadruped_task(task: str, random: Any) -> quadruped.Move:
+def _quadruped_task(task: str, random: Any) -> QuadrupedMove:
     if task == "stand":
         return QuadrupedStand(random)
     if task == "jump":
         return QuadrupedJump(random)
-    return quadruped.Move(QUADRUPED_SPEEDS[task], random=random)
+    return QuadrupedMove(QUADRUPED_SPEEDS[task], random=random)
 
 
 def check_task(domain: str, task: str | None) -> None:
@@ -141,7 +172,7 @@ def load(domain: str, task: str | None = None, random: Any = None) -> control.En
         return control.Environment(physics, CheetahSpeed(speed, sign, random), time_limit=cheetah._DEFAULT_TIME_LIMIT,
                                    **kwargs)
     floor = quadruped._DEFAULT_TIME_LIMIT * QUADRUPED_SPEEDS.get(name, quadruped._WALK_SPEED)
-    physics = quadruped.Physics.from_xml_string(quadruped.make_model(floor_size=floor), common.ASSETS)
+    physics = QuadrupedPhysics.from_xml_string(quadruped.make_model(floor_size=floor), common.ASSETS)
     return control.Environment(physics, _quadruped_task(name, random), time_limit=quadruped._DEFAULT_TIME_LIMIT,
                                control_timestep=quadruped._CONTROL_TIMESTEP, **kwargs)
 

@@ -1,6 +1,9 @@
 """The SC/* environments: shapes, checker, resets, and batched rewards against independent references."""
 
 import os
+import platform
+import subprocess
+import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # as sc_envs does, since dm_control is imported here first
 
@@ -153,6 +156,42 @@ def test_quadruped_action_scale():
     env.step(np.ones(12, np.float32))
     ctrl = env.unwrapped.physics.data.ctrl
     np.testing.assert_allclose(ctrl, env.unwrapped.physics.model.actuator_ctrlrange[:, 1])
+
+
+def test_quadruped_matches_stock_dm_control():
+    """The BLAS-free reset and toe positions are dm_control's quadruped up to rounding."""
+    from sc_envs import dmc
+
+    ours = dmc.load("quadruped", "walk", random=3)
+    stock = suite.load("quadruped", "walk", task_kwargs={"random": 3}, environment_kwargs={"flat_observation": True})
+    np.testing.assert_allclose(ours.reset().observation["observations"], stock.reset().observation["observations"],
+                               atol=1e-12)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        action = rng.uniform(-1, 1, 12)
+        np.testing.assert_allclose(ours.step(action).observation["observations"],
+                                   stock.step(action).observation["observations"], atol=1e-9)
+
+
+QUADRUPED_DIGEST = """
+import gymnasium as gym, hashlib, numpy as np, sc_envs
+env, rng, h = gym.make("SC/quadruped-v0"), np.random.default_rng(0), hashlib.sha256()
+for episode in range(3):
+    h.update(env.reset(seed=episode)[0].tobytes())
+    for _ in range(50):
+        h.update(env.step(rng.uniform(-1, 1, 12).astype(np.float32))[0].tobytes())
+print(h.hexdigest())
+"""
+
+
+@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="OpenBLAS core types are x86 names")
+def test_quadruped_rollout_is_the_same_whatever_blas_kernel():
+    """A seeded quadruped rollout does not depend on the CPU: OpenBLAS's SSE3 and AVX2 kernels give the same
+    bits (dm_control's own reset and toe positions go through BLAS and did not)."""
+    digests = {subprocess.run([sys.executable, "-c", QUADRUPED_DIGEST], capture_output=True, text=True, check=True,
+                              env={**os.environ, "OPENBLAS_CORETYPE": core}).stdout.strip()
+               for core in ("Prescott", "Haswell")}
+    assert len(digests) == 1
 
 
 @pytest.mark.parametrize("map_name", list(pointmaze.MAPS))
