@@ -8,7 +8,7 @@ cheetah walk / walk_backward / run_backward, quadruped stand / jump) are small s
 stock ones. The custom XMLs of URLB differ from stock only visually, so the stock models are used.
 
 The quadruped's reset and toe positions avoid BLAS (the stock ones round differently on different
-CPUs; see :class:`QuadrupedMove`), so that a seed collects the same quadruped data on every machine.
+CPUs; see :class:`QuadrupedMove`), so that a seeded quadruped rollout is the same on every machine.
 
 The point-mass maze is ExORL's (its tasks are in :mod:`sc_envs.point_mass_maze`), the MJCF written
 from ExORL's XML. One deliberate difference from ExORL: the top-left-room start draws from the task
