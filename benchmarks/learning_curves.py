@@ -1,0 +1,429 @@
+"""Learning curves past the cpu budget: zero-shot quality against gradient steps, resumable.
+
+Question: does our SC keep improving with more gradient steps than the cpu preset's 20-40k, or does it
+plateau, and where does it stand beside FB and the oracle (SB3 TD3 on the true reward) trained for as
+many steps on the same data?
+
+A *run* is one curve, one seed: an agent trained offline on the env's dataset of the zero-shot grid (the
+cpu preset's collection, seed 0, so the curves and the grid share data) and evaluated every
+``eval_every`` gradient steps as the grid evaluates it (10 episodes per task from the standard start,
+task vectors inferred from 10,000 relabelled transitions). Runs:
+
+- ``maze-sc``: SC (cpu preset) on the four-room maze, to 300k steps; success on the 20 evaluation goals
+  of the plain SC policy and of the planning agent in its ``switch`` and ``plan`` modes.
+- ``walker-sc``, ``walker-fb``, ``walker-oracle``: walker's four tasks to 200k steps (the oracle is one
+  TD3 per task, all four trained side by side to each evaluation step).
+
+Each evaluation point is written to ``results/learning_curves/<run>-seed<k>.json`` as soon as it exists,
+with the commit that trained it, the machine and the dataset's digest. The training state (model,
+optimisers, every random generator, the K-Means empty counters) is checkpointed at each point under
+``results/learning_curves/checkpoints/`` and removed when the run is complete: a run stopped at any time
+resumes from its last point and gives the same numbers as an uninterrupted one on the same machine
+(the evaluation does not touch the training's random streams). A resumed run refuses data whose digest
+differs from the one it started on.
+
+Run (one torch thread per run, two runs use the two cores)::
+
+    OMP_NUM_THREADS=1 python benchmarks/learning_curves.py run maze-sc --seed 0
+    OMP_NUM_THREADS=1 python benchmarks/learning_curves.py run walker-sc --seed 0 --steps 100000
+    python benchmarks/learning_curves.py report      # README.md table + curves.png from every run's json
+
+``--steps`` stops a run early (a later call continues it); ``--allow-dirty`` trains from a tree with
+uncommitted changes (refused otherwise: every point names a clean commit).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import shutil
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from sb3_sc import FBTD3, SCTD3, HierarchicalSC, experiment
+from sb3_sc.common.io import atomic_path, write_json, write_text
+from sb3_sc.experiments.algorithms import ALGORITHMS, fit_oracle, oracle_model
+from sb3_sc.experiments.zero_shot import dataset_folder, dataset_spec, git_revision
+from sb3_sc.features.clustering import OnlineKMeans
+from sb3_sc.zero_shot import evaluate_zero_shot
+from sb3_sc.zoo import RUN_KEYS
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results" / "learning_curves"
+PRESET = "cpu"
+EPISODES = 10
+MAZE_GOALS = tuple(f"goal_{i:02d}" for i in range(20))
+WALKER_TASKS = ("stand", "walk", "run", "flip")
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One learning curve.
+
+    :param env_id: the env (its dataset: the grid's, from the cpu preset)
+    :param algo: a name of the zero-shot grid's algorithms (``sc``, ``fb``, ``oracle``)
+    :param steps: gradient steps at the end of the curve
+    :param eval_every: gradient steps between two evaluations
+    :param tasks: the tasks evaluated (the oracle trains one TD3 per task)
+    :param planning_modes: the planning agent's modes evaluated beside the plain policy (SC only)
+    """
+
+    env_id: str
+    algo: str
+    steps: int
+    eval_every: int
+    tasks: tuple[str, ...]
+    planning_modes: tuple[str, ...] = ()
+
+
+CURVES = {
+    "maze-sc": Curve("SC/point_mass_maze-v0", "sc", 300_000, 10_000, MAZE_GOALS, ("switch", "plan")),
+    "walker-sc": Curve("SC/walker-v0", "sc", 200_000, 10_000, WALKER_TASKS),
+    "walker-fb": Curve("SC/walker-v0", "fb", 200_000, 10_000, WALKER_TASKS),
+    "walker-oracle": Curve("SC/walker-v0", "oracle", 200_000, 10_000, WALKER_TASKS),
+}
+
+
+# --- the training state ----------------------------------------------------------------------
+
+
+def random_state(models: dict[str, Any]) -> dict[str, Any]:
+    """Every random stream and unsaved buffer training reads: torch's and NumPy's global generators (SB3's
+    replay buffer samples with NumPy), each zero-shot model's sampler generator, and the K-Means counters
+    of empty clusters (a buffer SB3's save leaves out)."""
+    state: dict[str, Any] = {"torch": torch.get_rng_state(), "numpy": np.random.get_state()}
+    for name, model in models.items():
+        sampler = getattr(model, "sampler", None)
+        if sampler is not None:
+            state[f"{name}/sampler"] = sampler.generator.get_state()
+        clusterer = getattr(getattr(model, "policy", None), "clusterer", None)
+        if isinstance(clusterer, OnlineKMeans):
+            state[f"{name}/empty_for"] = clusterer.empty_for.clone()
+    return state
+
+
+def restore_random_state(models: dict[str, Any], state: dict[str, Any]) -> None:
+    """Undo :func:`random_state`'s reading: put every stream back where it was."""
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    for name, model in models.items():
+        if f"{name}/sampler" in state:
+            model.sampler.generator.set_state(state[f"{name}/sampler"])
+        if f"{name}/empty_for" in state:
+            model.policy.clusterer.empty_for.copy_(state[f"{name}/empty_for"])
+
+
+@contextmanager
+def untouched_random_state(models: dict[str, Any]) -> Iterator[None]:
+    """Whatever runs inside (an evaluation) leaves the training's random streams as it found them."""
+    state = random_state(models)
+    try:
+        yield
+    finally:
+        restore_random_state(models, state)
+
+
+class Trainer:
+    """The models of one run, trained in segments to any gradient step and checkpointed between them.
+
+    :param models: name -> model (the task's name for the oracle's TD3s, the algorithm's otherwise)
+    :param folder: the checkpoint folder
+    :param logs: the oracles' progress.csv folders (one per task)
+    :param overrides: preset values (the tests' tiny networks)
+    """
+
+    def __init__(self, curve: Curve, data: Any, seed: int, folder: Path, logs: Path,
+                 overrides: dict[str, Any] | None = None) -> None:
+        self.curve, self.data, self.seed, self.folder, self.logs = curve, data, seed, folder, logs
+        self.config = ALGORITHMS[curve.algo].configure(curve.env_id, PRESET, overrides or {})
+        self.models = self._build()
+
+    def _build(self) -> dict[str, Any]:
+        curve, seed = self.curve, self.seed
+        if curve.algo == "oracle":
+            return {task: oracle_model(curve.env_id, self.data, task, self.config, seed, self.logs / task)
+                    for task in curve.tasks}
+        cls = {"sc": SCTD3, "fb": FBTD3}[curve.algo]
+        kwargs = {k: v for k, v in self.config.items() if k not in (*RUN_KEYS, "policy")}
+        return {curve.algo: cls("MlpPolicy", gym.make(curve.env_id), dataset=self.data, seed=seed, verbose=0,
+                                **kwargs)}
+
+    @property
+    def step(self) -> int:
+        return int(next(iter(self.models.values()))._n_updates)
+
+    def train_to(self, step: int) -> None:
+        """Train every model to ``step`` gradient steps (from where it is)."""
+        for model in self.models.values():
+            more = step - int(model._n_updates)
+            if self.curve.algo == "oracle":
+                fit_oracle(model, more)
+            else:
+                model.learn(more, reset_num_timesteps=False)
+
+    def save(self) -> None:
+        """Checkpoint the models and the random state (each file written atomically, the state last: a
+        checkpoint is whole when its ``state.pt`` names its step)."""
+        for name, model in self.models.items():
+            with atomic_path(self.folder / f"{name}.zip") as tmp:
+                model.save(tmp)
+        with atomic_path(self.folder / "state.pt") as tmp:
+            torch.save({"step": self.step, "random": random_state(self.models)}, tmp)
+
+    def load(self) -> bool:
+        """Resume from the checkpoint folder; False when it holds none."""
+        state_file = self.folder / "state.pt"
+        if not state_file.exists():
+            return False
+        state = torch.load(state_file, weights_only=False)
+        for name, model in self.models.items():
+            model.set_parameters(str(self.folder / f"{name}.zip"), exact_match=True)
+            model._n_updates = model.num_timesteps = state["step"]
+        restore_random_state(self.models, state["random"])
+        return True
+
+
+# --- evaluation ------------------------------------------------------------------------------
+
+
+def evaluate(trainer: Trainer) -> dict[str, dict[str, dict[str, Any]]]:
+    """agent -> task -> {return, success}: the grid's evaluation of the run's models at their current step."""
+    curve, seed = trainer.curve, trainer.seed
+    with untouched_random_state(trainer.models):
+        if curve.algo == "oracle":
+            results: dict[str, dict[str, dict[str, Any]]] = {"oracle": {}}
+            for task, model in trainer.models.items():
+                results["oracle"].update(evaluate_zero_shot(model, curve.env_id, [task], n_episodes=EPISODES,
+                                                            seed=seed, conditions={task: np.zeros(0, np.float32)}))
+            return _summaries(results)
+        model = trainer.models[curve.algo]
+        agents: dict[str, Any] = {curve.algo: model}
+        for mode in curve.planning_modes:
+            agents[mode] = HierarchicalSC(model, mode=mode, seed=seed)
+        return _summaries({name: evaluate_zero_shot(agent, curve.env_id, list(curve.tasks), n_episodes=EPISODES,
+                                                    seed=seed) for name, agent in agents.items()})
+
+
+def _summaries(results: dict[str, dict[str, dict[str, Any]]]) -> dict[str, dict[str, dict[str, Any]]]:
+    return {agent: {task: {"return": r["return"], "success": r["success"]} for task, r in tasks.items()}
+            for agent, tasks in results.items()}
+
+
+# --- a run -----------------------------------------------------------------------------------
+
+
+def run_name(name: str, seed: int) -> str:
+    return f"{name}-seed{seed}"
+
+
+def machine() -> str:
+    """The CPU model (other CPUs give other numbers: torch picks its kernels by CPU) and the core count."""
+    model = platform.processor() or platform.machine()
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.exists():
+        names = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
+                 if line.startswith("model name")]
+        model = names[0] if names else model
+    return f"{model}, {os.cpu_count()} cores, {torch.get_num_threads()} torch thread(s)"
+
+
+def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Path, results: Path) -> Path:
+    """Train and evaluate ``name`` at ``seed`` from where it stopped to ``stop`` (default: the curve's end)."""
+    curve = CURVES[name]
+    revision = git_revision()
+    if revision["dirty"] and not allow_dirty:
+        raise SystemExit("the tree has uncommitted changes: commit them (every point names the commit that "
+                         "trained it) or pass --allow-dirty")
+    stop = min(stop or curve.steps, curve.steps)
+    out = results / f"{run_name(name, seed)}.json"
+    record = json.loads(out.read_text()) if out.exists() else None
+    spec = dataset_spec(curve.env_id, PRESET, {})
+    data = experiment.dataset_for(curve.env_id, {"dataset": spec}, dataset_folder(data_root, curve.env_id, spec),
+                                  spec["seed"])
+    digest = data.digest()
+    if record is not None and record["dataset"]["digest"] != digest:
+        raise SystemExit(f"{out} was trained on dataset {record['dataset']['digest']}; {data.path} is {digest} "
+                         "(another machine collected other data): delete the run's json and checkpoint to restart")
+    trainer = Trainer(curve, data, seed, results / "checkpoints" / run_name(name, seed),
+                      ROOT / "runs" / "learning_curves" / run_name(name, seed))
+    resumed = trainer.load()
+    if record is not None and record["points"] and not resumed:
+        if record["points"][-1]["step"] >= stop:
+            return out  # already there
+        raise SystemExit(f"{out} stops at step {record['points'][-1]['step']} but its checkpoint "
+                         f"{trainer.folder} is gone: delete the json to restart the run")
+    if record is None:
+        config = {k: v for k, v in trainer.config.items() if k != "n_timesteps"}
+        record = {"curve": name, "seed": seed, "env_id": curve.env_id, "algo": curve.algo, "preset": PRESET,
+                  "config": config, "episodes": EPISODES, "tasks": list(curve.tasks),
+                  "dataset": {**spec, "digest": digest}, "points": []}
+    points = [p for p in record["points"] if p["step"] <= trainer.step]  # a point past the checkpoint reruns
+    record["points"] = points
+    steps = [s for s in range(curve.eval_every, stop + 1, curve.eval_every) if s > trainer.step]
+    if trainer.step > 0 and (not points or points[-1]["step"] != trainer.step):
+        steps.insert(0, trainer.step)  # the checkpoint's own point was never written
+    for step in tqdm(steps, desc=run_name(name, seed), unit="point"):
+        start = time.perf_counter()
+        trainer.train_to(step)
+        trained = time.perf_counter() - start
+        results_now = evaluate(trainer)
+        trainer.save()
+        points.append({"step": step, "commit": revision["commit"], "dirty": revision["dirty"],
+                       "machine": machine(), "train_s": round(trained, 1),
+                       "eval_s": round(time.perf_counter() - start - trained, 1),
+                       "finished": datetime.datetime.now().isoformat(timespec="seconds"), "agents": results_now})
+        write_json(out, record)
+        tqdm.write(f"{run_name(name, seed)} at {step}: {headline(curve, results_now)}")
+    if trainer.step >= curve.steps:  # complete: the curve is the result, the checkpoint is no longer needed
+        shutil.rmtree(trainer.folder, ignore_errors=True)
+    return out
+
+
+def headline(curve: Curve, agents: dict[str, dict[str, dict[str, Any]]]) -> str:
+    """One line per point: goal success on the mazes, mean return elsewhere, per agent."""
+    parts = []
+    for agent, tasks in agents.items():
+        successes = [r["success"] for r in tasks.values() if r["success"] is not None]
+        value = f"{100 * np.mean(successes):.0f}% of goals" if successes else \
+            f"return {np.mean([r['return'] for r in tasks.values()]):.1f}"
+        parts.append(f"{agent} {value}")
+    return ", ".join(parts)
+
+
+# --- the report ------------------------------------------------------------------------------
+
+
+def load_runs(results: Path) -> list[dict[str, Any]]:
+    return [json.loads(p.read_text()) for p in sorted(results.glob("*-seed*.json"))]
+
+
+def series(run: dict[str, Any], agent: str, score: Callable[[dict[str, dict[str, Any]]], float]) \
+        -> tuple[np.ndarray, np.ndarray]:
+    points = [p for p in run["points"] if agent in p["agents"]]
+    return np.array([p["step"] for p in points]), np.array([score(p["agents"][agent]) for p in points])
+
+
+def goal_success(tasks: dict[str, dict[str, Any]]) -> float:
+    return 100 * float(np.mean([r["success"] for r in tasks.values()]))
+
+
+def mean_return(tasks: dict[str, dict[str, Any]]) -> float:
+    return float(np.mean([r["return"] for r in tasks.values()]))
+
+
+def oracle_share(run: dict[str, Any], agent: str, oracle: dict[int, dict[str, dict[str, Any]]]) \
+        -> tuple[np.ndarray, np.ndarray]:
+    """% of the oracle at the same step: the mean over tasks of return / the oracle's return (the grid's)."""
+    steps, shares = [], []
+    for p in run["points"]:
+        if agent in p["agents"] and p["step"] in oracle:
+            tasks = p["agents"][agent]
+            shares.append(100 * np.mean([tasks[t]["return"] / oracle[p["step"]][t]["return"] for t in tasks]))
+            steps.append(p["step"])
+    return np.array(steps), np.array(shares)
+
+
+def report(results: Path) -> None:
+    """``README.md`` (question, command, table, figure) and ``curves.png`` from every run's json."""
+    runs = load_runs(results)
+    lines = ["# Learning curves past the cpu budget", "",
+             "Zero-shot quality against gradient steps (the cpu preset trains 20-40k). Written by "
+             "`python benchmarks/learning_curves.py report` from the per-run json files beside it; each run is "
+             "trained by `OMP_NUM_THREADS=1 python benchmarks/learning_curves.py run <curve> --seed <k>` "
+             "(see the script's docstring). 10 episodes per task from the standard start; the maze's numbers "
+             "are success over its 20 evaluation goals, walker's the mean return over stand, walk, run and flip "
+             "and the share of the oracle (SB3 TD3 trained on each task's true reward, as many steps, same data).",
+             ""]
+    oracles = {r["seed"]: {p["step"]: p["agents"]["oracle"] for p in r["points"]}
+               for r in runs if r["curve"] == "walker-oracle"}
+    lines += ["| run | agent | " + " | ".join(f"{k}k" for k in (10, 20, 50, 100, 150, 200, 300)) + " | commits | "
+              "machine | dataset |", "|---|---|" + "---:|" * 7 + "---|---|---|"]
+    for r in runs:
+        for agent in r["points"][0]["agents"] if r["points"] else []:
+            by_step = {p["step"]: p["agents"][agent] for p in r["points"] if agent in p["agents"]}
+            cells = []
+            for k in (10, 20, 50, 100, 150, 200, 300):
+                tasks = by_step.get(1000 * k)
+                if tasks is None:
+                    cells.append("")
+                elif r["env_id"].startswith("SC/point_mass_maze"):
+                    cells.append(f"{goal_success(tasks):.0f}%")
+                else:
+                    oracle = oracles.get(r["seed"], {}).get(1000 * k)
+                    share = "" if oracle is None or agent == "oracle" else \
+                        f" ({100 * np.mean([tasks[t]['return'] / oracle[t]['return'] for t in tasks]):.0f}%)"
+                    cells.append(f"{mean_return(tasks):.0f}{share}")
+            commits = sorted({p["commit"][:7] + ("+dirty" if p["dirty"] else "") for p in r["points"]})
+            machines = sorted({p["machine"] for p in r["points"]})
+            lines.append(f"| {r['curve']} s{r['seed']} | {agent} | " + " | ".join(cells) +
+                         f" | {', '.join(commits)} | {'; '.join(machines)} | {r['dataset']['digest']} |")
+    lines += ["", "Walker cells: mean return (its share of the oracle at the same step).", "",
+              "![learning curves](curves.png)", ""]
+    write_text(results / "README.md", "\n".join(lines))
+    plot(runs, oracles, results / "curves.png")
+
+
+def plot(runs: list[dict[str, Any]], oracles: dict[int, dict[int, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (maze, walker, share) = plt.subplots(1, 3, figsize=(16, 4.5))
+    for r in runs:
+        for agent in {a for p in r["points"] for a in p["agents"]}:
+            label = f"{agent} s{r['seed']}"
+            if r["env_id"].startswith("SC/point_mass_maze"):
+                maze.plot(*series(r, agent, goal_success), marker=".", label=label)
+            else:
+                walker.plot(*series(r, agent, mean_return), marker=".", label=label)
+                if agent != "oracle" and r["seed"] in oracles:
+                    share.plot(*oracle_share(r, agent, oracles[r["seed"]]), marker=".", label=label)
+    for ax, title, ylabel in ((maze, "four-room maze", "% of the 20 goals reached"),
+                              (walker, "walker (4 tasks)", "mean return"),
+                              (share, "walker", "% of the oracle")):
+        ax.set(title=title, xlabel="gradient steps", ylabel=ylabel)
+        ax.grid(alpha=0.3)
+        if ax.lines:
+            ax.legend(fontsize=8)
+    share.axhline(70, color="grey", ls="--", lw=1)
+    maze.axhline(60, color="grey", ls="--", lw=1)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True)
+    run_parser = commands.add_parser("run", help="train and evaluate one curve from where it stopped")
+    run_parser.add_argument("curve", choices=list(CURVES))
+    run_parser.add_argument("--seed", type=int, default=0)
+    run_parser.add_argument("--steps", type=int, help="stop at this gradient step (default: the curve's end)")
+    run_parser.add_argument("--allow-dirty", action="store_true", help="train from a tree with uncommitted changes")
+    run_parser.add_argument("--data", type=Path, default=ROOT / "data" / "zero_shot", help="dataset folders")
+    run_parser.add_argument("--results", type=Path, default=RESULTS)
+    report_parser = commands.add_parser("report", help="write README.md and curves.png from the runs")
+    report_parser.add_argument("--results", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    if args.command == "run":
+        torch.set_num_threads(1)
+        run(args.curve, args.seed, args.steps, args.allow_dirty, args.data, args.results)
+    report(args.results)
+
+
+if __name__ == "__main__":
+    main()

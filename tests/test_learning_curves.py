@@ -1,0 +1,58 @@
+"""The learning-curve study resumes exactly: a run stopped at a point and resumed in new objects ends with
+the same weights as one that went on, evaluating in between (benchmarks/learning_curves.py)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import pytest
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import learning_curves as lc
+
+from sb3_sc import OfflineDataset
+
+MAZE = "SC/point_mass_maze-v0"
+TINY_NETS = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+OVERRIDES = {
+    "sc": {"n_clusters": 6, "latent_dim": 4, "batch_size": 32, "policy_kwargs": TINY_NETS},
+    "fb": {"z_dim": 8, "batch_size": 32, "policy_kwargs": {"hidden_dim": 32, "feature_dim": 16,
+                                                            "backward_hidden_dim": 32}},
+    "oracle": {"batch_size": 32, "policy_kwargs": TINY_NETS},
+}
+
+
+@pytest.fixture(scope="module")
+def data() -> OfflineDataset:
+    return OfflineDataset.collect(gym.make(MAZE), 2_000, policy="ou", seed=0, progress_bar=False)
+
+
+def weights(trainer: lc.Trainer) -> dict[str, torch.Tensor]:
+    return {f"{name}/{key}": value for name, model in trainer.models.items()
+            for key, value in model.policy.state_dict().items()}
+
+
+@pytest.mark.parametrize("algo", ["sc", "fb", "oracle"])
+def test_resumed_run_matches_an_uninterrupted_one(algo: str, data: OfflineDataset, tmp_path: Path) -> None:
+    curve = lc.Curve(MAZE, algo, steps=40, eval_every=20, tasks=("goal_00",))
+
+    def trainer(folder: str) -> lc.Trainer:
+        return lc.Trainer(curve, data, seed=0, folder=tmp_path / folder, logs=tmp_path / "logs",
+                          overrides=OVERRIDES[algo])
+
+    went_on = trainer("a")
+    went_on.train_to(20)
+    assert set(lc.evaluate(went_on)) == {"oracle" if algo == "oracle" else algo}
+    went_on.save()
+    went_on.train_to(40)
+
+    resumed = trainer("a")
+    assert resumed.load() and resumed.step == 20
+    resumed.train_to(40)
+    ours, theirs = weights(went_on), weights(resumed)
+    assert ours.keys() == theirs.keys()
+    assert all(torch.equal(ours[k], theirs[k]) for k in ours), [k for k in ours if not torch.equal(ours[k], theirs[k])]
+    assert not trainer("fresh").load()
