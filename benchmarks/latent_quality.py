@@ -24,6 +24,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from distance_quality import distance_quality, sample_pairs
+from studies.levers import LeverSCTD3
 
 from sb3_sc import SCTD3, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
@@ -31,7 +32,7 @@ from sb3_sc.common.io import write_json, write_text
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 # the cpu preset's SCTD3 arguments for the mazes (zoo_configs/sctd3.yml), the schedule aside
 CPU = {"n_clusters": 100, "latent_dim": 50, "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.99, "tau": 0.01,
-       "goal_mix": (0.2, 0.5, 0.3), "policy_kwargs": {"hidden_dim": 256, "feature_dim": 128,
+       "goal_reacher_kwargs": {"goal_mix": (0.2, 0.5, 0.3)}, "policy_kwargs": {"hidden_dim": 256, "feature_dim": 128,
                                                         "encoder_hidden_dim": 256}}
 MEASURES = ("latent_cross_room", "latent_all", "model_cross_room", "euclidean_cross_room", "euclidean_all")
 
@@ -40,11 +41,9 @@ def sequential(env_id: str, dataset: OfflineDataset, features: str, reacher_step
                seed: int, encoder_kwargs: dict[str, Any] | None = None) -> SCTD3:
     """An SCTD3 whose sequential schedule trains the goal reacher, then the encoder, then fits the clusters once.
 
-    :param encoder_kwargs: the encoder's arguments (``graph_kwargs`` or ``temporal_kwargs`` of the policy)"""
-    policy_kwargs = {**CPU["policy_kwargs"], **({f"{features}_kwargs": encoder_kwargs} if encoder_kwargs else {})}
-    return SCTD3("MlpPolicy", gym.make(env_id), dataset=dataset, seed=seed, features=features,
-                 experimental={"phase_steps": (reacher_steps, encoder_steps, 0)},
-                 **{**CPU, "policy_kwargs": policy_kwargs})
+    :param encoder_kwargs: the encoder's arguments (SCTD3's ``features_kwargs``)"""
+    return LeverSCTD3("MlpPolicy", gym.make(env_id), dataset=dataset, seed=seed, features=features,
+                      phase_steps=(reacher_steps, encoder_steps, 0), features_kwargs=encoder_kwargs, **CPU)
 
 
 def train_encoder(base: SCTD3 | None, env_id: str, dataset: OfflineDataset, features: str, encoder_steps: int,

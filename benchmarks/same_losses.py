@@ -29,15 +29,19 @@ from typing import Any
 
 MAZE = "SC/point_mass_maze-v0"
 TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
-SC_TINY = {"n_clusters": 6, "latent_dim": 4, "policy_kwargs": TINY}
+# the defaults of 0.1.0 spelled out (0.2.0 moved them to the cpu preset's), in names both releases accept
+OLD_DEFAULTS = {"learning_rate": 1e-4}
+OLD_GOAL_MIX = {"goal_mix": (0.5, 0.0, 0.5)}
+SC_TINY = {"n_clusters": 6, "latent_dim": 4, "policy_kwargs": TINY, **OLD_DEFAULTS, **OLD_GOAL_MIX}
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "sctd3": ("SCTD3", SC_TINY),
     "sctd3_kcenters_goal_n_step3": ("SCTD3", {**SC_TINY, "clustering": "kcenters", "goal_n_step": 3,
                                               "kcenters_interval": 100, "kcenters_points": 500}),
-    "sctd3_laplacian": ("SCTD3", {**SC_TINY, "features": "laplacian"}),
-    "goaltd3": ("GoalTD3", {"policy_kwargs": {"hidden_dim": 32, "feature_dim": 16}}),
+    "sctd3_laplacian": ("SCTD3", {**{k: v for k, v in SC_TINY.items() if k != "goal_mix"},
+                                  "features": "laplacian"}),
+    "goaltd3": ("GoalTD3", {"policy_kwargs": {"hidden_dim": 32, "feature_dim": 16}, **OLD_DEFAULTS, **OLD_GOAL_MIX}),
     "fbtd3": ("FBTD3", {"z_dim": 8, "policy_kwargs": {"hidden_dim": 32, "feature_dim": 16,
-                                                      "backward_hidden_dim": 32}}),
+                                                      "backward_hidden_dim": 32}, **OLD_DEFAULTS}),
     "sb3_td3_oracle": ("TD3", {"policy_kwargs": {"net_arch": [32, 32]}}),
 }
 

@@ -38,7 +38,7 @@ import sc_envs
 from sb3_sc import SCTD3, GoalTD3, HierarchicalSC, experiment
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.zero_shot import evaluate_zero_shot
-from sb3_sc.zoo import goal_td3_kwargs, load_preset, parse_hyperparams
+from sb3_sc.zoo import goal_td3_kwargs, load_preset, parse_hyperparams, with_overrides
 from sc_envs import point_mass_maze
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
@@ -164,7 +164,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=None, help="gradient steps (default: the cpu preset's)")
     parser.add_argument("--goal-steps", type=int, default=None, help="GoalTD3 gradient steps (default: --steps)")
     parser.add_argument("--hyperparams", nargs="+", metavar="KEY:VALUE", default=[],
-                        help="override cpu preset values (SCTD3, and GoalTD3's goal_n_step/goal_gamma/...)")
+                        help="override cpu preset values (SCTD3's; GoalTD3 follows goal_reacher_kwargs)")
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--runs", type=Path, default=Path("runs/zero_shot_maze"))
     parser.add_argument("--results", type=Path, default=RESULTS / "zero_shot_maze",
@@ -175,7 +175,7 @@ def main() -> None:
                         help="reuse what is under --runs: a seed's results (seed<N>.json), else its trained models")
     args = parser.parse_args()
     overrides = parse_hyperparams(args.hyperparams)
-    preset = {**load_preset(ENV, "cpu"), **overrides}
+    preset = with_overrides(load_preset(ENV, "cpu"), overrides)
     steps = args.steps or preset["n_timesteps"]
     goal_steps = args.goal_steps or steps
     settings = {"steps": steps, "goal_steps": goal_steps, "hyperparams": overrides}

@@ -53,13 +53,15 @@ def _info(data: OfflineDataset, heatmap: Path | None) -> None:
 
 def _train(args: argparse.Namespace) -> Any:
     from sb3_sc import experiment
-    from sb3_sc.zoo import load_preset, parse_hyperparams
+    from sb3_sc.sctd3 import SCTD3
+    from sb3_sc.zoo import RUN_KEYS, load_preset, parse_hyperparams, with_overrides
 
     usage.env_id(args.env)
     with usage.input_errors():
-        preset = load_preset(args.env, args.preset)
+        preset = with_overrides(load_preset(args.env, args.preset), parse_hyperparams(args.hyperparams))
         overrides = parse_hyperparams(args.hyperparams)
-    data = experiment.dataset_for(args.env, {**preset, **overrides}, args.dataset, args.seed)
+        SCTD3.check_options(**{key: value for key, value in preset.items() if key not in RUN_KEYS})  # before any work
+    data = experiment.dataset_for(args.env, preset, args.dataset, args.seed)
     usage.dataset_matches(data, args.env)
     model = experiment.train(args.env, data, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
                              device=args.device, **overrides)
@@ -157,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto")
     p.add_argument("--hyperparams", nargs="+", metavar="KEY:VALUE",
-                   help="override preset values, e.g. goal_n_step:5 schedule:sequential")
+                   help="override preset values, e.g. batch_size:512 'goal_reacher_kwargs:{n_step: 5}'")
     p.add_argument("--evaluate", action="store_true", help="then evaluate zero-shot on all tasks")
     p.add_argument("--episodes", type=int, default=10)
 

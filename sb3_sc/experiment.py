@@ -15,7 +15,7 @@ from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.sctd3 import SCTD3
 from sb3_sc.zero_shot import evaluate_zero_shot
-from sb3_sc.zoo import RUN_KEYS, load_preset
+from sb3_sc.zoo import RUN_KEYS, load_preset, with_overrides
 
 
 def dataset_for(env_id: str, preset: dict[str, Any], path: str | os.PathLike, seed: int) -> OfflineDataset:
@@ -35,7 +35,7 @@ def train(env_id: str, dataset: OfflineDataset, out: str | os.PathLike, preset: 
           steps: int | None = None, seed: int = 0, device: str = "auto", **overrides: Any) -> SCTD3:
     """Train SCTD3 offline with a preset; writes ``model.zip``, ``progress.csv`` and ``training_curves.png``."""
     out = Path(out)
-    args = {**load_preset(env_id, preset), **overrides}
+    args = with_overrides(load_preset(env_id, preset), overrides)
     n_steps = steps or args.pop("n_timesteps")
     for key in RUN_KEYS:
         args.pop(key, None)

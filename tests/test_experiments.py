@@ -229,7 +229,7 @@ def test_job_keys_follow_the_whole_configuration():
     graph, temporal = make_jobs([MAZE], ["sc-graph", "sc-temporal"], [0], tasks=["goal_00"])
     assert (graph.config["features"], graph.config["clustering"]) == ("graph", "kmeans")
     assert temporal.config["features"] == "temporal"
-    assert temporal.config["policy_kwargs"]["temporal_kwargs"]["gamma"] == 0.999
+    assert temporal.config["features_kwargs"]["gamma"] == 0.999
 
 
 def test_every_sctd3_algorithm_of_the_grid_builds_its_model(maze_dataset):
@@ -256,7 +256,8 @@ def test_an_oracle_evaluated_on_the_way_trains_as_one_trained_straight(tmp_path,
 
 
 # keys of committed grid jobs (results/zero_shot/jobs/walker/): a change here reruns the committed grid
-WALKER_KEYS = {"oracle/seed0-stand": "2f601b5721b3", "sc/seed0": "1ac54d4511ae", "fb/seed0": "1bd18a2b1e9e"}
+# the grid keys of these jobs (sc: since the 0.2 option layout; results/zero_shot was renamed to them)
+WALKER_KEYS = {"oracle/seed0-stand": "2f601b5721b3", "sc/seed0": "a22c2035cf56", "fb/seed0": "1bd18a2b1e9e"}
 
 
 def test_the_preset_picks_the_oracle_networks_and_only_the_oracle_reads_it(tmp_path, maze_dataset):

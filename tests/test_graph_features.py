@@ -199,7 +199,7 @@ def test_sctd3_with_graph_features_learns_saves_and_resumes(maze_dataset, tmp_pa
     maze_dataset.save(tmp_path / "data")
     graph = {"n_cells": 40, "graph_start": 10, "rebuild_every": 10, "max_transitions": 500}
     model = SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, features="graph", n_clusters=6, latent_dim=4,
-                  batch_size=32, seed=0, policy_kwargs={**TINY, "graph_kwargs": graph})
+                  batch_size=32, seed=0, features_kwargs=graph, policy_kwargs=TINY)
     model.learn(25)
     encoder = model.policy.encoder
     assert isinstance(encoder, GraphEncoder) and encoder._table is not None and int(encoder.updates) == 25
@@ -220,7 +220,7 @@ def test_sctd3_with_graph_features_learns_saves_and_resumes(maze_dataset, tmp_pa
 
 def test_sctd3_with_temporal_features_learns_without_a_goal_reacher(maze_dataset, tmp_path):
     model = SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, features="temporal", n_clusters=6, latent_dim=4,
-                  batch_size=32, seed=0, gamma=0.98, policy_kwargs={**TINY, "temporal_kwargs": {"expectile": 0.8}})
+                  batch_size=32, seed=0, gamma=0.98, features_kwargs={"expectile": 0.8}, policy_kwargs=TINY)
     model.learn(20)
     encoder = model.policy.encoder
     assert isinstance(encoder, TemporalEncoder) and model.policy.goal_reacher is None
@@ -240,16 +240,17 @@ def test_sctd3_with_temporal_features_learns_without_a_goal_reacher(maze_dataset
         SCTD3("MlpPolicy", gym.make(MAZE), features="temporal", policy_kwargs=TINY)
     with pytest.raises(ValueError, match="expectile must be in"):
         TemporalEncoder(4, expectile=1.0)
-    with pytest.raises(ValueError, match="temporal_kwargs are TemporalEncoder arguments"):
-        SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset,
-              policy_kwargs={**TINY, "temporal_kwargs": {"expectile": 0.8}})
+    with pytest.raises(ValueError, match="features_kwargs has no key 'expectile' for features='minpath'"):
+        SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, features_kwargs={"expectile": 0.8},
+              policy_kwargs=TINY)
 
 
 def test_temporal_latent_with_a_goal_reacher_drives_the_planning_agent(maze_dataset, tmp_path):
-    """with_goal_reacher=True: the latent is the temporal one (no reacher feeds it), the reacher trains
+    """goal_reacher_kwargs with a temporal latent: the latent is the temporal one (no reacher feeds it), the reacher trains
     beside it (its TD3 logs), and the planning agent cuts its cells in that latent and drives with it."""
-    model = SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, features="temporal", with_goal_reacher=True,
-                  n_clusters=6, latent_dim=4, batch_size=32, seed=0, goal_mix=(0.2, 0.5, 0.3), policy_kwargs=TINY)
+    model = SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, features="temporal", n_clusters=6,
+                  latent_dim=4, batch_size=32, seed=0, goal_reacher_kwargs={"goal_mix": (0.2, 0.5, 0.3)},
+                  policy_kwargs=TINY)
     model.learn(20)
     assert isinstance(model.policy.encoder, TemporalEncoder) and model.policy.goal_reacher is not None
     assert {"latent_loss", "goal_q_loss", "psi_loss"} <= set(model._last_logs), sorted(model._last_logs)
@@ -260,12 +261,14 @@ def test_temporal_latent_with_a_goal_reacher_drives_the_planning_agent(maze_data
     assert agent.predict(obs[:3], episode_start=np.ones(3, bool))[0].shape == (3, 2)
     model.save(tmp_path / "model")
     loaded = SCTD3.load(tmp_path / "model", dataset=maze_dataset)
-    assert loaded.with_goal_reacher and loaded.policy.goal_reacher is not None
+    assert loaded.goal_reacher_kwargs is not None and loaded.policy.goal_reacher is not None
     goal_obs = np.concatenate([obs[:5], obs[5:10]], 1)
     np.testing.assert_array_equal(loaded.policy.goal_reacher.actor(torch.as_tensor(goal_obs)).detach().numpy(),
                                   model.policy.goal_reacher.actor(torch.as_tensor(goal_obs)).detach().numpy())
-    with pytest.raises(ValueError, match="with_goal_reacher=False is only for 'temporal' and 'laplacian'"):
-        SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, with_goal_reacher=False, policy_kwargs=TINY)
+    with pytest.warns(FutureWarning, match=r"with_goal_reacher=True\) is deprecated: pass goal_reacher_kwargs"):
+        old = SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, features="temporal", with_goal_reacher=True,
+                    n_clusters=6, latent_dim=4, batch_size=32, policy_kwargs=TINY)
+    assert old.policy.goal_reacher is not None
 
 
 def test_graph_features_reject_bad_arguments(maze_dataset):
@@ -273,8 +276,8 @@ def test_graph_features_reject_bad_arguments(maze_dataset):
         GraphEncoder(4, n_cells=0)
     with pytest.raises(ValueError, match="graph_start must be >= 0"):
         GraphEncoder(4, graph_start=-1)
-    with pytest.raises(ValueError, match="graph_kwargs are GraphEncoder arguments"):
-        SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, features="minpath",
-              policy_kwargs={**TINY, "graph_kwargs": {"n_cells": 10}})
+    with pytest.raises(ValueError, match="features_kwargs has no key 'n_cells' for features='minpath'"):
+        SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, features="minpath", features_kwargs={"n_cells": 10},
+              policy_kwargs=TINY)
     with pytest.raises(ValueError, match="features='graph' learns offline"):
         SCTD3("MlpPolicy", gym.make(MAZE), features="graph", policy_kwargs=TINY)

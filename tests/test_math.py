@@ -7,6 +7,8 @@ observations. Every policy then has the same transition matrix P, so psi has one
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -20,6 +22,9 @@ from sb3_sc.common.networks import actor_step
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.common.tasks import normalize_task
 from sb3_sc.goal import GoalReacher
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from studies.levers import LeverSCTD3
 
 S = 5  # ring states
 GAMMA = 0.8
@@ -52,8 +57,8 @@ def ring_model(centres: list[int], **kwargs: Any) -> SCTD3:
     """An SC model on the ring whose cluster centres are the latents of ``centres``: each of those
     states is its own cluster's centre, the others join the nearest. Only the USFA trains
     (``feature_steps=0`` freezes the encoder and the clusters)."""
-    model = SCTD3("MlpPolicy", Ring(), dataset=ring_dataset(), features="laplacian", n_clusters=len(centres),
-                  latent_dim=4, gamma=GAMMA, feature_steps=0, batch_size=64, seed=0, policy_kwargs=TINY, **kwargs)
+    model = LeverSCTD3("MlpPolicy", Ring(), dataset=ring_dataset(), features="laplacian", n_clusters=len(centres),
+                       latent_dim=4, gamma=GAMMA, feature_steps=0, batch_size=64, seed=0, policy_kwargs=TINY, **kwargs)
     clusterer = model.policy.clusterer
     assert clusterer is not None
     with torch.no_grad():
@@ -255,7 +260,7 @@ def test_task_from_occupancy_recovers_the_models_own_occupancies() -> None:
 
 def test_td3_bc_actor_loss_is_the_normalised_q_plus_behaviour_cloning(tmp_path: Any) -> None:
     """TD3+BC (Fujimoto & Gu, 2021): -alpha Q / mean|Q| + ||mu(s) - a||^2 on the lower twin; with alpha 0 the
-    actor fits the dataset's actions; SCTD3's ``bc_alpha`` reaches the USFA and survives save/load."""
+    actor fits the dataset's actions; the study's ``bc_alpha`` reaches the USFA and survives save/load."""
     torch.manual_seed(0)
     actor = nn.Sequential(nn.Linear(8, 2), nn.Tanh())  # one-hot inputs: any 8 actions in (-1, 1) are reachable
     critic = nn.Linear(2, 2)  # the twin Q of the action
@@ -279,4 +284,4 @@ def test_td3_bc_actor_loss_is_the_normalised_q_plus_behaviour_cloning(tmp_path: 
     model.learn(4)
     assert model.policy.usfa.bc_alpha == 2.5
     model.save(tmp_path / "bc")
-    assert SCTD3.load(tmp_path / "bc", dataset=ring_dataset()).policy.usfa.bc_alpha == 2.5
+    assert LeverSCTD3.load(tmp_path / "bc", dataset=ring_dataset()).policy.usfa.bc_alpha == 2.5

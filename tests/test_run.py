@@ -16,8 +16,7 @@ MAZE = "SC/point_mass_maze-v0"
 
 def tiny(env, data, **kwargs):
     kwargs.setdefault("n_clusters", 6)
-    return SCTD3("MlpPolicy", env, dataset=data, latent_dim=4, batch_size=32, seed=0, policy_kwargs=TINY,
-                 log_interval_steps=20, **kwargs)
+    return SCTD3("MlpPolicy", env, dataset=data, latent_dim=4, batch_size=32, seed=0, policy_kwargs=TINY, **kwargs)
 
 
 @pytest.mark.parametrize(("features", "clustering"), [("minpath", "kmeans"), ("laplacian", "kmeans"),
@@ -25,14 +24,15 @@ def tiny(env, data, **kwargs):
                                                       ("minpath", "kcenters"), ("laplacian", "kcenters")])
 def test_learn_every_variant(maze_dataset, features, clustering):
     env = gym.make(MAZE)
-    model = tiny(env, maze_dataset, features=features, clustering=clustering, kcenters_interval=10,
-                 kcenters_points=200)
+    refits = {"refit_every": 10, "n_points": 200} if clustering == "kcenters" else None
+    goal = {} if features == "laplacian" else None  # a goal reacher beside the Laplacian latent, for the planner
+    model = tiny(env, maze_dataset, features=features, clustering=clustering, clustering_kwargs=refits,
+                 goal_reacher_kwargs=goal)
     model.learn(40)
     assert model.num_timesteps == 40 and model._n_updates == 40
     logs = model._last_logs
     assert "psi_loss" in logs and "actor_loss" in logs
-    if features == "minpath":
-        assert "goal_q_loss" in logs and "latent_loss" in logs
+    assert "goal_q_loss" in logs and "latent_loss" in logs
     w = model.infer_task(maze_dataset.next_observations, maze_dataset.relabel("goal_05"))
     assert w.shape == (model.task_dim,)
     obs = maze_dataset.observations[:5]
@@ -53,8 +53,8 @@ def test_same_seed_same_result(maze_dataset):
 
 def test_online_reward_free_learning():
     env = gym.make(MAZE)
-    model = SCTD3("MlpPolicy", env, n_clusters=6, latent_dim=4, batch_size=32, learning_starts=50, seed=0,
-                  policy_kwargs=TINY)
+    model = SCTD3("MlpPolicy", env, n_clusters=6, latent_dim=4, batch_size=32, seed=0, policy_kwargs=TINY,
+                  online_kwargs={"learning_starts": 50})
     model.learn(150)
     assert model.replay_buffer.size() == 150 and model._n_updates > 0
     tasks = model._exploration
@@ -139,7 +139,7 @@ def test_bad_arguments(maze_dataset):
         tiny(env, maze_dataset, features="pixels")
     with pytest.raises(ValueError, match="Unknown clustering 'dbscan'"):
         tiny(env, maze_dataset, clustering="dbscan")
-    with pytest.raises(ValueError, match=r"SCTD3 no longer has schedule: .*experimental=\{'phase_steps'"):
+    with pytest.raises(ValueError, match=r"SCTD3 no longer has schedule='sequential': .*benchmarks/studies/levers"):
         tiny(env, maze_dataset, schedule="sequential")
     model = tiny(env, maze_dataset)
     with pytest.raises(ValueError, match=r"task must have shape \(6,\)"):
@@ -168,7 +168,8 @@ def test_bf16_step_agrees_with_fp32(maze_dataset, algo):
     def make(precision):
         if algo == "goaltd3":
             return GoalTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, batch_size=32, seed=0,
-                           precision=precision, policy_kwargs={"hidden_dim": 32, "feature_dim": 16})
+                           goal_mix=(0.5, 0.0, 0.5), precision=precision,
+                           policy_kwargs={"hidden_dim": 32, "feature_dim": 16})
         return tiny(gym.make(MAZE), maze_dataset, features="laplacian", clustering=None, precision=precision)
 
     models = {p: make(p) for p in ("fp32", "bf16")}

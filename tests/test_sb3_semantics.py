@@ -1,6 +1,8 @@
 """SB3's names mean what they mean in SB3's TD3: refused offline where they cannot apply, honoured otherwise."""
 
 import csv
+import inspect
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -10,6 +12,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
 
 from sb3_sc import FBTD3, SCTD3, GoalTD3
+from sb3_sc.common.conditioned import ConditionedTD3
+from sb3_sc.sctd3.sctd3 import SC_CHANGES
 
 TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
 MAZE = "SC/point_mass_maze-v0"
@@ -37,29 +41,34 @@ class EveryStep(BaseCallback):
 
 @pytest.mark.parametrize("name", ["buffer_size", "learning_starts", "train_freq", "gradient_steps"])
 def test_offline_refuses_what_cannot_apply(maze_dataset, name):
-    with pytest.raises(ValueError, match=f"{name} does not apply offline"):
-        tiny(maze_dataset, **{name: 10})
+    with pytest.raises(ValueError, match=rf"online_kwargs \({name}\) do not apply offline"):
+        tiny(maze_dataset, online_kwargs={name: 10})
 
 
 def test_online_honours_buffer_size_and_learning_starts():
-    model = SCTD3("MlpPolicy", MAZE, n_clusters=6, latent_dim=4, batch_size=16, buffer_size=300,
-                  learning_starts=40, seed=0, policy_kwargs=TINY)
+    model = SCTD3("MlpPolicy", MAZE, n_clusters=6, latent_dim=4, batch_size=16, seed=0, policy_kwargs=TINY,
+                  online_kwargs={"buffer_size": 300, "learning_starts": 40})
     model.learn(60)
     assert model.replay_buffer.buffer_size == 300 and model._n_updates == 60 - 40
 
 
 def test_future_goals_and_n_step_need_a_dataset():
+    """Online batches carry no later states: future-state goals and n-step targets are refused, and the
+    default hindsight mix online is the paper's, which needs none."""
     with pytest.raises(ValueError, match=r"future-state goals \(goal_mix\[1\] > 0\) need a dataset"):
-        SCTD3("MlpPolicy", MAZE, goal_mix=(0.2, 0.5, 0.3), policy_kwargs=TINY)
+        SCTD3("MlpPolicy", MAZE, goal_reacher_kwargs={"goal_mix": (0.2, 0.5, 0.3)}, policy_kwargs=TINY)
     with pytest.raises(ValueError, match="future-state goals"):
         GoalTD3("MlpPolicy", MAZE, goal_mix=(0.2, 0.5, 0.3))
-    SCTD3("MlpPolicy", MAZE, features="laplacian", goal_mix=(0.2, 0.5, 0.3), policy_kwargs=TINY)  # no goal reacher
+    with pytest.raises(ValueError, match="n-step targets"):
+        SCTD3("MlpPolicy", MAZE, goal_reacher_kwargs={"n_step": 3}, policy_kwargs=TINY)
+    assert SCTD3("MlpPolicy", MAZE, policy_kwargs=TINY).policy.goal_reacher.goal_mix == (0.5, 0.0, 0.5)
+    assert GoalTD3("MlpPolicy", MAZE).goal_mix == (0.5, 0.0, 0.5)
 
 
 @pytest.mark.parametrize("algo", ["sctd3", "goaltd3", "fbtd3"])
 def test_policy_delay(maze_dataset, algo):
-    """policy_delay=2: the critics step every gradient step, the actors (and the targets) every second one,
-    and the actor losses are logged on those steps only, as SB3's TD3 does."""
+    """policy_delay=2 (deprecated, honoured for a release): the critics step every gradient step, the actors (and
+    the targets) every second one, and the actor losses are logged on those steps only, as SB3's TD3 does."""
     if algo == "sctd3":
         model = tiny(maze_dataset, policy_delay=2)
     elif algo == "goaltd3":
@@ -112,17 +121,17 @@ def test_learning_rate_schedule_reaches_every_optimiser(maze_dataset):
 
 
 def test_logged_losses_are_means_since_the_last_dump(maze_dataset, tmp_path):
-    model = tiny(maze_dataset, log_interval_steps=4)
+    model = tiny(maze_dataset)
     model.set_logger(configure(str(tmp_path), ["csv"]))
     steps = EveryStep()
-    model.learn(8, callback=steps)
+    model.learn(8, callback=steps, log_interval=4)
     with open(tmp_path / "progress.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 2
     for row, logged in zip(rows, (steps.logs[:4], steps.logs[4:]), strict=True):
         for key in ("psi_loss", "actor_loss", "goal_q_loss", "latent_loss"):
             assert float(row[f"train/{key}"]) == pytest.approx(np.mean([s[key] for s in logged]), rel=1e-6)
-        assert float(row["train/learning_rate"]) == pytest.approx(1e-4)
+        assert float(row["train/learning_rate"]) == pytest.approx(3e-4)  # the default
 
 
 def test_policy_kwargs_net_arch_and_optimizer(maze_dataset, tmp_path):
@@ -150,37 +159,75 @@ def test_policy_kwargs_net_arch_and_optimizer(maze_dataset, tmp_path):
 
 
 @pytest.mark.parametrize(("name", "value"), [("psi_loss", "kl"), ("hindsight_ratio", 1.0), ("usfa_n_step", 5),
-                                             ("schedule", "sequential")])
+                                             ("schedule", "sequential"), ("bc_alpha", 2.5), ("feature_steps", 10)])
 def test_a_model_saved_with_a_removed_option_fails_to_load(maze_dataset, tmp_path, name, value):
     """Saved at the value the model still behaves as, the option is dropped; at any other, load names it."""
     model = tiny(maze_dataset)
-    kept = SCTD3.removed_options[name][0]
+    kept = SC_CHANGES[name].neutral
     setattr(model, name, kept)
     model.save(tmp_path / "kept")
     assert name not in SCTD3.load(tmp_path / "kept", dataset=maze_dataset).__dict__
     setattr(model, name, value)
     model.save(tmp_path / "removed")
-    with pytest.raises(ValueError, match=f"saved with {name}={value!r}, an option SCTD3 no longer has"):
+    with pytest.raises(ValueError, match=f"this model was saved with {name}={value!r}: "):
         SCTD3.load(tmp_path / "removed", dataset=maze_dataset)
-    with pytest.raises(ValueError, match=f"SCTD3 no longer has {name}: "):
+    with pytest.raises(ValueError, match=f"SCTD3 no longer has {name}={value!r}: "):
         tiny(maze_dataset, **{name: value})
 
 
-def test_experimental_phase_steps_train_one_part_after_the_other(maze_dataset):
-    """The sequential schedule (experimental): goal reacher, then encoder, then clusters, then USFA."""
-    model = tiny(maze_dataset, experimental={"phase_steps": [3, 2, 1]})
-    steps = EveryStep()
-    model.learn(8, callback=steps)
-    parts = [("goal_q_loss" in logs, "latent_loss" in logs, "psi_loss" in logs) for logs in steps.logs]
-    assert parts[:3] == [(True, False, False)] * 3 and parts[3] == (True, True, False)  # _last_logs keeps old keys
-    assert int(next(iter(model.policy.encoder.optimizer.state.values()))["step"]) == 2
-    assert int(next(iter(model.critic.optimizer.state.values()))["step"]) == 2  # steps 7 and 8
-    with pytest.raises(ValueError, match="feature_steps does nothing under the experimental phase_steps"):
-        tiny(maze_dataset, experimental={"phase_steps": (3, 2, 1)}, feature_steps=5)
-    with pytest.raises(ValueError, match="Unknown experimental option 'psi_loss'"):
-        tiny(maze_dataset, experimental={"psi_loss": "kl"})
-    with pytest.raises(ValueError, match="3 non-negative step counts"):
-        tiny(maze_dataset, experimental={"phase_steps": (3, 2)})
+def test_a_model_saved_with_the_flat_options_loads_with_them_in_their_dicts(maze_dataset, tmp_path):
+    """0.1's flat goal reacher and K-Means options, saved as attributes, come back in their dicts (no warning:
+    the model loads as it trained)."""
+    model = tiny(maze_dataset, goal_reacher_kwargs={"goal_mix": (0.3, 0.4, 0.3)}, clustering_kwargs={"alpha": 0.2})
+    model.learn(2)
+    del model.goal_reacher_kwargs, model.clustering_kwargs
+    model.goal_gamma, model.goal_mix, model.goal_n_step = None, (0.3, 0.4, 0.3), 1
+    model.kmeans_alpha, model.kmeans_reseed_after, model.kcenters_interval = 0.2, 100, 1000
+    model.with_goal_reacher, model.goal_max_steps, model.bc_alpha, model.experimental = None, 1000, None, {}
+    model.save(tmp_path / "old")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FutureWarning)
+        loaded = SCTD3.load(tmp_path / "old", dataset=maze_dataset)
+    assert loaded.goal_reacher_kwargs == {"gamma": None, "goal_mix": [0.3, 0.4, 0.3], "n_step": 1}  # saved as json
+    assert loaded.clustering_kwargs == {"alpha": 0.2, "reseed_after": 100}
+    assert loaded.policy.goal_reacher.goal_mix == (0.3, 0.4, 0.3) and loaded.policy.clusterer.alpha == 0.2
+    np.testing.assert_array_equal(loaded.cluster(maze_dataset.observations[:50]),
+                                  model.cluster(maze_dataset.observations[:50]))
+
+
+def test_moved_options_warn_and_keep_working(maze_dataset):
+    with pytest.warns(FutureWarning, match=r"SCTD3\(kmeans_alpha=...\) is deprecated: pass clustering_kwargs="):
+        model = tiny(maze_dataset, kmeans_alpha=0.2, goal_n_step=2)
+    assert model.clustering_kwargs == {"alpha": 0.2} and model.goal_reacher_kwargs == {"n_step": 2}
+    assert model.policy.clusterer.alpha == 0.2 and model.policy.goal_reacher.n_step == 2
+    with pytest.warns(FutureWarning, match=r"pass online_kwargs=\{'learning_starts': ...\}"):
+        SCTD3("MlpPolicy", MAZE, n_clusters=6, latent_dim=4, batch_size=32, learning_starts=5, policy_kwargs=TINY)
+    with pytest.raises(ValueError, match=r"kmeans_alpha and clustering_kwargs\['alpha'\] both given"):
+        tiny(maze_dataset, kmeans_alpha=0.2, clustering_kwargs={"alpha": 0.3})
+
+
+def test_every_option_lives_in_one_place_and_is_checked_before_any_data():
+    """At most 25 options (SB3's TD3 has 25); combinations that cannot train are one error, before any data."""
+    base = [p for p in inspect.signature(ConditionedTD3.__init__).parameters.values()
+            if p.kind is not p.VAR_KEYWORD and p.name not in ("self", "policy", "env", "dataset")]
+    for cls in (SCTD3, FBTD3, GoalTD3):
+        own = [p for p in inspect.signature(cls.__init__).parameters.values()
+               if p.kind is not p.VAR_KEYWORD and p.name != "self"]
+        names = {p.name for p in own} | ({p.name for p in base} if cls is not SCTD3 else set())
+        assert len(names) <= 25, (cls.__name__, len(names))
+    with pytest.raises(ValueError, match="policy_kwargs has no key 'kmeans_alpha'"):
+        SCTD3.check_options(policy_kwargs={"kmeans_alpha": 0.1})
+    with pytest.raises(ValueError, match="batch_size 32 < n_clusters 100"):
+        SCTD3.check_options(batch_size=32)
+    with pytest.raises(ValueError, match="clustering_kwargs has no key 'alpha' for clustering=None"):
+        SCTD3.check_options(clustering=None, clustering_kwargs={"alpha": 0.1})
+    with pytest.raises(ValueError, match="goal_mix does nothing under features='laplacian'"):
+        SCTD3.check_options(features="laplacian", goal_mix=(0.5, 0.0, 0.5))
+    with pytest.raises(ValueError, match="features_kwargs has no key 'n_cells' for features='minpath'"):
+        SCTD3.check_options(features_kwargs={"n_cells": 10})
+    with pytest.raises(ValueError, match="unexpected keyword argument 'n_cluster'"):
+        SCTD3.check_options(n_cluster=10)
+    SCTD3.check_options(features="laplacian", goal_reacher_kwargs={})  # a goal reacher for the planning agent
 
 
 def test_checkpoints_from_before_the_usfa_module_load(maze_dataset):

@@ -15,7 +15,7 @@ import yaml
 import sc_envs
 from sb3_sc import FBTD3, SCTD3, GoalTD3, OfflineDataset, experiment
 from sb3_sc.common.conditioned import ConditionedTD3
-from sb3_sc.zoo import RUN_KEYS, goal_td3_kwargs, load_preset, parse_hyperparams, preset_file, presets
+from sb3_sc.zoo import RUN_KEYS, goal_td3_kwargs, load_preset, parse_hyperparams, preset_file, presets, with_overrides
 
 MAZE = "SC/point_mass_maze-v0"
 MAZES = [spec.env_id for name, spec in sc_envs.DOMAINS.items() if sc_envs.geometry(name) is not None]
@@ -23,18 +23,21 @@ MAZES = [spec.env_id for name, spec in sc_envs.DOMAINS.items() if sc_envs.geomet
 PINNED = {
     ("sctd3", MAZE, "cpu"): {
         "n_timesteps": 30000, "dataset": {"steps": 200000, "policy": "ou"}, "n_clusters": 100, "latent_dim": 50,
-        "batch_size": 256, "goal_mix": [0.2, 0.5, 0.3], "learning_rate": 3e-4, "gamma": 0.99, "tau": 0.01,
-        "mix_ratio": 0.5, "kmeans_alpha": 0.1, "target_policy_noise": 0.2, "target_noise_clip": 0.3,
+        "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.99, "tau": 0.01, "mix_ratio": 0.5,
+        "goal_reacher_kwargs": {"goal_mix": [0.2, 0.5, 0.3]}, "clustering_kwargs": {"alpha": 0.1},
+        "target_policy_noise": 0.2, "target_noise_clip": 0.3,
         "policy_kwargs": {"hidden_dim": 256, "feature_dim": 128, "encoder_hidden_dim": 256}},
     ("sctd3", "SC/quadruped-v0", "paper"): {
         "n_timesteps": 1000000, "dataset": {"steps": 5000000, "policy": "random"}, "n_clusters": 50,
         "latent_dim": 50, "batch_size": 1024, "learning_rate": 1e-4, "gamma": 0.98, "tau": 0.01, "mix_ratio": 0.5,
-        "kmeans_alpha": 0.1, "target_policy_noise": 0.2, "target_noise_clip": 0.3,
+        "goal_reacher_kwargs": {"goal_mix": [0.5, 0.0, 0.5]}, "clustering_kwargs": {"alpha": 0.1},
+        "target_policy_noise": 0.2, "target_noise_clip": 0.3,
         "policy_kwargs": {"hidden_dim": 1024, "feature_dim": 512, "encoder_hidden_dim": 512}},
     ("sctd3", "SC/pointmaze-u-v0", "cpu"): {
         "n_timesteps": 20000, "dataset": {"steps": 200000, "policy": "ou"}, "n_clusters": 50, "latent_dim": 50,
-        "batch_size": 256, "goal_mix": [0.2, 0.5, 0.3], "learning_rate": 3e-4, "gamma": 0.99, "tau": 0.01,
-        "mix_ratio": 0.5, "kmeans_alpha": 0.1, "target_policy_noise": 0.2, "target_noise_clip": 0.3,
+        "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.99, "tau": 0.01, "mix_ratio": 0.5,
+        "goal_reacher_kwargs": {"goal_mix": [0.2, 0.5, 0.3]}, "clustering_kwargs": {"alpha": 0.1},
+        "target_policy_noise": 0.2, "target_noise_clip": 0.3,
         "policy_kwargs": {"hidden_dim": 256, "feature_dim": 128, "encoder_hidden_dim": 256}},
     ("fbtd3", "SC/walker-v0", "paper"): {
         "n_timesteps": 1000000, "dataset": {"steps": 5000000, "policy": "random"}, "z_dim": 50, "batch_size": 1024,
@@ -76,7 +79,8 @@ def test_every_env_has_cpu_and_paper_presets(env_id):
     cpu, paper = load_preset(env_id, "cpu"), load_preset(env_id, "paper")
     assert paper["batch_size"] == 1024 and paper["learning_rate"] == 1e-4
     assert paper["policy_kwargs"]["hidden_dim"] == 1024
-    assert paper["n_timesteps"] == 1_000_000 and paper["mix_ratio"] == 0.5 and paper["kmeans_alpha"] == 0.1
+    assert paper["n_timesteps"] == 1_000_000 and paper["mix_ratio"] == 0.5
+    assert paper["clustering_kwargs"] == {"alpha": 0.1}
     assert paper["gamma"] == (0.99 if "maze" in env_id else 0.98)
     assert cpu["policy_kwargs"]["hidden_dim"] <= 256
 
@@ -96,23 +100,23 @@ def test_unknown_preset_raises():
 
 
 def test_hyperparams_parse_as_yaml():
-    parsed = parse_hyperparams(["goal_n_step:5", "learning_rate: 1e-4", "tau:1.0e-2", "phase_steps:[25000, 5000, 1000]",
+    parsed = parse_hyperparams(["batch_size:512", "learning_rate: 1e-4", "tau:1.0e-2", "goal_reacher_kwargs:{n_step: 5}",
                                 "clustering:null", "features:laplacian"])
-    assert parsed == {"goal_n_step": 5, "learning_rate": 1e-4, "tau": 0.01, "phase_steps": [25000, 5000, 1000],
+    assert parsed == {"batch_size": 512, "learning_rate": 1e-4, "tau": 0.01, "goal_reacher_kwargs": {"n_step": 5},
                       "clustering": None, "features": "laplacian"}
     with pytest.raises(ValueError, match="expected key:value"):
         parse_hyperparams(["goal_n_step=5"])
 
 
 def test_goal_td3_matches_the_presets_goal_reacher():
-    preset = {**load_preset(MAZE, "cpu"), "goal_max_steps": 150}
+    preset = with_overrides(load_preset(MAZE, "cpu"), {"goal_reacher_kwargs": {"n_step": 3, "gamma": 0.995}})
     data = OfflineDataset.collect(gym.make(MAZE), 300, policy="ou", seed=0, progress_bar=False)  # future-state goals
     goal = GoalTD3("MlpPolicy", MAZE, dataset=data, **goal_td3_kwargs(preset))
-    assert goal.goal_mix == tuple(preset["goal_mix"]) and goal.learning_rate == preset["learning_rate"]
+    assert goal.goal_mix == (0.2, 0.5, 0.3) and goal.learning_rate == preset["learning_rate"]
     sc = SCTD3("MlpPolicy", MAZE, dataset=data, **{k: v for k, v in preset.items() if k not in RUN_KEYS})
-    assert goal.policy.goal_reacher.max_steps == sc.policy.goal_reacher.max_steps == 150
-    obs = torch.as_tensor(data.observations[:64])
-    assert float(sc.policy.goal_reacher.distance(obs, obs.flip(0)).max()) <= 150 + 1e-4  # the cap, Eq. (5)
+    for name in ("goal_mix", "n_step", "gamma", "max_steps"):
+        assert getattr(goal.policy.goal_reacher, name) == getattr(sc.policy.goal_reacher, name), name
+    assert sc.policy.goal_reacher.n_step == 3 and sc.policy.goal_reacher.gamma == 0.995
 
 
 # --- rl_zoo3: python -m sb3_sc.zoo train|enjoy, -optimize -------------------------------------

@@ -10,6 +10,7 @@ SC/point_mass_maze-v0: &maze
   tau: 0.01
   gamma: 0.99
   n_step: 1
+  goal_mix: [0.5, 0.0, 0.5]
   policy_kwargs: {hidden_dim: 1024, feature_dim: 512}
 
 SC/pointmaze-four_rooms-v0: &pointmaze

@@ -15,12 +15,12 @@ SC/point_mass_maze-v0: &maze
   n_clusters: 100
   latent_dim: 50
   batch_size: 256
-  goal_mix: [0.2, 0.5, 0.3]
   learning_rate: 3.0e-4
   gamma: 0.99
   tau: 0.01
   mix_ratio: 0.5
-  kmeans_alpha: 0.1
+  goal_reacher_kwargs: {goal_mix: [0.2, 0.5, 0.3]}
+  clustering_kwargs: {alpha: 0.1}
   target_policy_noise: 0.2
   target_noise_clip: 0.3
   policy_kwargs: {hidden_dim: 256, feature_dim: 128, encoder_hidden_dim: 256}
@@ -36,7 +36,8 @@ SC/walker-v0: &dmc
   gamma: 0.98
   tau: 0.01
   mix_ratio: 0.5
-  kmeans_alpha: 0.1
+  goal_reacher_kwargs: {goal_mix: [0.5, 0.0, 0.5]}
+  clustering_kwargs: {alpha: 0.1}
   target_policy_noise: 0.2
   target_noise_clip: 0.3
   policy_kwargs: {hidden_dim: 256, feature_dim: 128, encoder_hidden_dim: 256}

@@ -14,7 +14,8 @@ SC/point_mass_maze-v0: &maze
   gamma: 0.99
   tau: 0.01
   mix_ratio: 0.5
-  kmeans_alpha: 0.1
+  goal_reacher_kwargs: {goal_mix: [0.5, 0.0, 0.5]}
+  clustering_kwargs: {alpha: 0.1}
   target_policy_noise: 0.2
   target_noise_clip: 0.3
   policy_kwargs: {hidden_dim: 1024, feature_dim: 512, encoder_hidden_dim: 512}

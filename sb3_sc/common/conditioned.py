@@ -21,12 +21,13 @@ import torch
 from stable_baselines3 import TD3
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import NormalActionNoise
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import update_learning_rate
 
 from sb3_sc.common.buffers import OfflineReplayBuffer
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.networks import ConditionedActor
+from sb3_sc.common.options import Change, Deprecated, Moved, check_keys, upgrade
 from sb3_sc.common.policies import ConditionedPolicy
 from sb3_sc.common.sampler import TransitionBatch, TransitionSampler
 from sb3_sc.common.wrappers import dict_observation
@@ -34,30 +35,39 @@ from sb3_sc.common.wrappers import dict_observation
 SelfConditionedTD3 = TypeVar("SelfConditionedTD3", bound="ConditionedTD3")
 
 
+ONLINE_OPTIONS: dict[str, Any] = {"buffer_size": 1_000_000, "learning_starts": 1_000, "train_freq": 1,
+                                  "gradient_steps": 1, "action_noise": None, "stats_window_size": 100}
+"""``online_kwargs`` keys and defaults: SB3's TD3 options of online collection (``action_noise`` None: Gaussian,
+sigma 0.2)."""
+OFFLINE_LOG_INTERVAL = 1_000  # gradient steps between two logger dumps of an offline learn()
+
+BASE_CHANGES: dict[str, Change] = {
+    **{name: Moved("online_kwargs", name, " (they apply to online learning only)") for name in ONLINE_OPTIONS},
+    "policy_delay": Deprecated("the actors update at every gradient step (the paper's); it goes in the next release"),
+    "log_interval_steps": Deprecated("pass learn(log_interval=...) (gradient steps, offline); it goes in the next "
+                                     "release"),
+}
+
+
 class ConditionedTD3(TD3):
     """Base of the zero-shot agents. Subclasses define :meth:`_condition_dim`, :meth:`_gradient_step`
     and :meth:`_exploration_condition`.
 
     The arguments SB3's ``TD3`` has mean what they mean there, with the paper's defaults where it
-    differs: ``policy_delay=1`` (an actor update, and the Polyak updates, every gradient step),
-    ``tau=0.01``, target smoothing ``target_policy_noise=0.2`` clipped at ``target_noise_clip=0.3``
-    (controllable_agent's). The target action is the online actor's at s' (controllable_agent's; there
-    is no actor target). Offline, the replay buffer is the dataset and every timestep is one gradient
-    step, so ``buffer_size``, ``learning_starts``, ``train_freq`` and ``gradient_steps`` do not apply and
-    are refused.
+    differs: ``tau=0.01``, target smoothing ``target_policy_noise=0.2`` clipped at ``target_noise_clip=0.3``
+    (controllable_agent's), and the actors (with the Polyak updates) at every gradient step. The target action
+    is the online actor's at s' (controllable_agent's; there is no actor target). Offline, the replay buffer
+    is the dataset and every timestep is one gradient step.
 
     :param dataset: reward-free offline data; with it ``learn()`` is offline
-    :param buffer_size: replay capacity of online learning (None: 1M); refused offline
-    :param learning_starts: online steps collected before the first gradient step (None: 1,000); refused offline
-    :param train_freq: online: SB3's (None: every step); refused offline
-    :param gradient_steps: online: SB3's (None: 1); refused offline
-    :param log_interval_steps: gradient steps between two logger dumps in offline ``learn()``
     :param precision: ``"fp32"``, or ``"bf16"``: bfloat16 autocast of the gradient steps with fp32
-        master weights and optimiser states (fast on CPUs with AMX and on recent GPUs)
+        master weights and optimiser states (fast on CPUs with AMX and on recent GPUs, at the paper's sizes)
+    :param online_kwargs: SB3's options of online collection, for ``learn()`` without a dataset:
+        ``buffer_size`` (1M), ``learning_starts`` (1,000), ``train_freq`` (1), ``gradient_steps`` (1),
+        ``action_noise`` (Gaussian, sigma 0.2), ``stats_window_size`` (100); refused with a dataset
     """
 
     condition_name: ClassVar[str] = "task"
-    removed_options: ClassVar[dict[str, tuple[Any, str]]] = {}  # see _check_removed_options
     observation_space: gym.spaces.Box
     action_space: gym.spaces.Box
     policy_class: type[ConditionedPolicy]
@@ -71,56 +81,69 @@ class ConditionedTD3(TD3):
         policy: str | type,
         env: GymEnv | str | None,
         dataset: OfflineDataset | None = None,
-        learning_rate: float = 1e-4,
-        buffer_size: int | None = None,
-        learning_starts: int | None = None,
+        learning_rate: float | Schedule = 3e-4,
         batch_size: int = 256,
         tau: float = 0.01,
         gamma: float = 0.99,
-        train_freq: int | tuple[int, str] | None = None,
-        gradient_steps: int | None = None,
-        action_noise: Any = None,
-        policy_delay: int = 1,
         target_policy_noise: float = 0.2,
         target_noise_clip: float = 0.3,
-        log_interval_steps: int = 1_000,
         precision: str = "fp32",
-        stats_window_size: int = 100,
-        tensorboard_log: str | None = None,
+        online_kwargs: dict[str, Any] | None = None,
         policy_kwargs: dict[str, Any] | None = None,
+        tensorboard_log: str | None = None,
         verbose: int = 0,
         seed: int | None = None,
         device: torch.device | str = "auto",
         _init_setup_model: bool = True,
+        **deprecated: Any,
     ) -> None:
-        online_only = {"buffer_size": buffer_size, "learning_starts": learning_starts, "train_freq": train_freq,
-                       "gradient_steps": gradient_steps}
-        offline = [name for name, value in online_only.items() if value is not None]
-        if dataset is not None and offline:
-            raise ValueError(f"{offline[0]} does not apply offline: the replay buffer is the dataset and every "
-                             "timestep is a gradient step (leave it unset, or learn online without dataset=)")
-        if policy_delay < 1:
-            raise ValueError(f"policy_delay must be >= 1, got {policy_delay}")
+        options = upgrade(type(self).__name__, deprecated, BASE_CHANGES, {"online_kwargs": online_kwargs})
+        if options.get("policy_delay", 1) < 1:
+            raise ValueError(f"policy_delay must be >= 1, got {options['policy_delay']}")
+        self.check_base_options(dataset is not None, batch_size, tau, gamma, precision, options["online_kwargs"])
+        online = {**ONLINE_OPTIONS, **(options["online_kwargs"] or {})}
         super().__init__(
             policy, env,  # type: ignore[arg-type]  # SB3's TD3 types env without None, but load() passes None
-            learning_rate=learning_rate, buffer_size=1_000_000 if buffer_size is None else buffer_size,
-            learning_starts=1_000 if learning_starts is None else learning_starts,
-            batch_size=batch_size, tau=tau, gamma=gamma, train_freq=1 if train_freq is None else train_freq,
-            gradient_steps=1 if gradient_steps is None else gradient_steps,
-            action_noise=action_noise, policy_delay=policy_delay, target_policy_noise=target_policy_noise,
-            target_noise_clip=target_noise_clip,
-            stats_window_size=stats_window_size, tensorboard_log=tensorboard_log, policy_kwargs=policy_kwargs,
-            verbose=verbose, seed=seed, device=device, _init_setup_model=False,
+            learning_rate=learning_rate, buffer_size=online["buffer_size"], learning_starts=online["learning_starts"],
+            batch_size=batch_size, tau=tau, gamma=gamma, train_freq=online["train_freq"],
+            gradient_steps=online["gradient_steps"], action_noise=online["action_noise"],
+            policy_delay=options.get("policy_delay", 1), target_policy_noise=target_policy_noise,
+            target_noise_clip=target_noise_clip, stats_window_size=online["stats_window_size"],
+            tensorboard_log=tensorboard_log, policy_kwargs=policy_kwargs, verbose=verbose, seed=seed, device=device,
+            _init_setup_model=False,
         )
         self.dataset_path: str | None = None  # set by _setup_model from the dataset's folder
         self.dataset = dataset
-        if precision not in ("fp32", "bf16"):
-            raise ValueError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
-        self.log_interval_steps, self.precision = log_interval_steps, precision
+        self.precision = precision
+        self.log_interval_steps = options.get("log_interval_steps", OFFLINE_LOG_INTERVAL)
         self.sampler: TransitionSampler | None = None
         self._exploration: np.ndarray | None = None
         if _init_setup_model:
             self._setup_model()
+
+    @staticmethod
+    def check_base_options(offline: bool, batch_size: int, tau: float, gamma: float, precision: str,
+                           online_kwargs: dict[str, Any] | None) -> None:
+        """The checks of the options every zero-shot agent has, before anything is built.
+
+        :raises ValueError: naming the option and what it must be
+        """
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        if not 0.0 < tau <= 1.0:
+            raise ValueError(f"tau must be in (0, 1], got {tau}")
+        if not 0.0 < gamma < 1.0:
+            raise ValueError(f"gamma must be in (0, 1), got {gamma}")
+        if precision not in ("fp32", "bf16"):
+            raise ValueError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
+        online = check_keys("online_kwargs", "online_kwargs", online_kwargs, ONLINE_OPTIONS)
+        if offline and online_kwargs:
+            raise ValueError(f"online_kwargs ({', '.join(online_kwargs)}) do not apply offline: the replay buffer is "
+                             "the dataset and every timestep is a gradient step (leave them unset, or learn online "
+                             "without dataset=)")
+        if online["learning_starts"] < 0 or online["buffer_size"] < 1:
+            raise ValueError(f"online_kwargs: buffer_size must be >= 1 and learning_starts >= 0, got "
+                             f"{online['buffer_size']} and {online['learning_starts']}")
 
     # --- to be defined by subclasses -------------------------------------------------------
 
@@ -138,6 +161,10 @@ class ConditionedTD3(TD3):
     def _exploration_condition(self, n: int) -> np.ndarray:
         """(n, cond_dim) conditioning vectors for online exploration, resampled per episode."""
         raise NotImplementedError
+
+    def _offline(self) -> bool:
+        """Whether the model learns from a dataset (given, or the folder a loaded model names)."""
+        return self._dataset is not None or self.dataset_path is not None
 
     def _n_step(self) -> int:
         """States after s that each batch carries, for n-step targets (1: none)."""
@@ -177,16 +204,12 @@ class ConditionedTD3(TD3):
     def dataset(self, dataset: OfflineDataset | None) -> None:
         self._dataset = dataset
 
-    def _check_removed_options(self) -> None:
-        """A loaded model's saved attributes hold no option this class no longer has, except at the value it
-        still behaves as (``removed_options``: name -> (that value, None for any; what to do instead))."""
-        for name, (kept, instead) in self.removed_options.items():
-            if name in self.__dict__ and (value := self.__dict__.pop(name)) != kept and kept is not None:
-                raise ValueError(f"this model was saved with {name}={value!r}, an option {type(self).__name__} no "
-                                 f"longer has ({instead}): load it with the sb3_sc version that trained it")
+    def _upgrade_saved_options(self) -> None:
+        """Move the options of a model saved by an earlier release (its loaded attributes) to where they live
+        now (see ``changed_options``); the class's own options only, SB3's keep their attributes."""
 
     def _setup_model(self) -> None:
-        self._check_removed_options()
+        self._upgrade_saved_options()
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         cond_dim = self._condition_dim()
@@ -282,9 +305,12 @@ class ConditionedTD3(TD3):
         counts.clear()
         self.logger.record("train/n_updates", self._n_updates)
 
-    def learn(self, total_timesteps: int, callback: MaybeCallback = None, log_interval: int = 4,
+    def learn(self, total_timesteps: int, callback: MaybeCallback = None, log_interval: int | None = None,
               tb_log_name: str = "run", reset_num_timesteps: bool = True, progress_bar: bool = False) -> ConditionedTD3:
-        """Offline with a dataset (one timestep = one gradient step), otherwise online TD3 collection."""
+        """Offline with a dataset (one timestep = one gradient step), otherwise online TD3 collection.
+
+        :param log_interval: offline: gradient steps between two logger dumps (1,000); online: SB3's, episodes (4)
+        """
         if self.sampler is None and self.dataset_path is not None:  # loaded without its dataset
             if self.dataset is None:
                 raise FileNotFoundError(f"the dataset this model learns from, {self.dataset_path}, is gone: "
@@ -295,8 +321,9 @@ class ConditionedTD3(TD3):
                 n_act = int(np.prod(self.action_space.shape))
                 self.action_noise = NormalActionNoise(np.zeros(n_act), 0.2 * np.ones(n_act))
             self._exploration = self._exploration_condition(self.n_envs)
-            return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps,
+            return super().learn(total_timesteps, callback, log_interval or 4, tb_log_name, reset_num_timesteps,
                                  progress_bar)
+        interval = log_interval or self.log_interval_steps
         total_timesteps, callback = self._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name,
                                                       progress_bar)
         callback.on_training_start(locals(), globals())
@@ -304,7 +331,7 @@ class ConditionedTD3(TD3):
             self.num_timesteps += 1  # then the progress and the gradient step, as after SB3's collection step
             self._update_current_progress_remaining(self.num_timesteps, self._total_timesteps)
             self.train(1, self.batch_size)
-            if self.num_timesteps % self.log_interval_steps == 0 or self.num_timesteps == total_timesteps:
+            if self.num_timesteps % interval == 0 or self.num_timesteps == total_timesteps:
                 self._record_logs()
                 self.logger.record("time/gradient_steps", self.num_timesteps)
                 self.logger.dump(step=self.num_timesteps)

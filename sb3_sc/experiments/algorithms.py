@@ -26,7 +26,7 @@ from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3
-from sb3_sc.zoo import ORACLE_KEYS, RUN_KEYS, goal_td3_kwargs, load_preset
+from sb3_sc.zoo import ORACLE_KEYS, RUN_KEYS, goal_td3_kwargs, load_preset, with_overrides
 from sc_envs import point_mass_maze, pointmaze
 
 if TYPE_CHECKING:
@@ -42,6 +42,9 @@ DEFAULT_ORACLE_POLICY = "MlpPolicy"
 ORACLE_POLICIES: dict[str, str | type[TD3Policy]] = {DEFAULT_ORACLE_POLICY: "MlpPolicy", "URLBTD3Policy": URLBTD3Policy}
 # the temporal latent's horizon and target rate that rank the four-room maze's distances (results/latent_quality_*)
 TEMPORAL_KWARGS = {"gamma": 0.999, "tau": 0.05}
+# a variant's options that drop the preset's goal reacher (a latent learned without one) or its clustering (SF)
+NO_GOAL_REACHER: dict[str, Any] = {"goal_reacher_kwargs": None}
+NO_CLUSTERS: dict[str, Any] = {"clustering": None, "clustering_kwargs": None}
 
 
 @dataclass(frozen=True)
@@ -76,21 +79,18 @@ def _without_oracle_keys(config: dict[str, Any]) -> dict[str, Any]:
     return {key: value for key, value in config.items() if key not in ORACLE_KEYS}
 
 
-def sctd3_config(policy_kwargs: dict[str, Any] | None = None, **variant: Any) -> Configure:
-    """The SCTD3 preset with the overrides, then ``variant`` (what makes the algorithm, e.g. clustering=None);
-    ``policy_kwargs`` are merged into the preset's (its network sizes kept)."""
+def sctd3_config(**variant: Any) -> Configure:
+    """The SCTD3 preset with the overrides, then ``variant`` (what makes the algorithm, e.g. clustering=None;
+    its dict options merged key by key into the preset's)."""
     def configure(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
-        config = _without_oracle_keys({**load_preset(env_id, preset), **overrides, **variant})
-        if policy_kwargs:
-            config["policy_kwargs"] = {**config.get("policy_kwargs", {}), **policy_kwargs}
-        return config
+        return _without_oracle_keys(with_overrides(load_preset(env_id, preset), overrides, variant))
     return configure
 
 
 def preset_config(algo: str) -> Configure:
     """The preset of ``zoo_configs/<algo>.yml`` with the overrides."""
-    return lambda env_id, preset, overrides: _without_oracle_keys({**load_preset(env_id, preset, algo=algo),
-                                                                    **overrides})
+    return lambda env_id, preset, overrides: _without_oracle_keys(
+        with_overrides(load_preset(env_id, preset, algo=algo), overrides))
 
 
 def oracle_kwargs(preset: dict[str, Any]) -> dict[str, Any]:
@@ -114,11 +114,11 @@ def oracle_kwargs(preset: dict[str, Any]) -> dict[str, Any]:
 
 
 def _oracle_config(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
-    return oracle_kwargs({**load_preset(env_id, preset), **overrides})
+    return oracle_kwargs(with_overrides(load_preset(env_id, preset), overrides))
 
 
 def _goal_config(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
-    resolved = {**load_preset(env_id, preset), **overrides}
+    resolved = with_overrides(load_preset(env_id, preset), overrides)
     return {"n_timesteps": resolved["n_timesteps"], **goal_td3_kwargs(resolved)}
 
 
@@ -259,12 +259,12 @@ def _is_maze(env_id: str) -> bool:
 
 ALGORITHMS: dict[str, Algorithm] = {
     "sc": Algorithm(sctd3_config(features="minpath", clustering="kmeans"), _train_sctd3),  # the paper's SC+Minpath
-    "sc-lap": Algorithm(sctd3_config(features="laplacian"), _train_sctd3),
-    "sf-minpath": Algorithm(sctd3_config(clustering=None), _train_sctd3),
-    "sf-lap": Algorithm(sctd3_config(features="laplacian", clustering=None), _train_sctd3),
+    "sc-lap": Algorithm(sctd3_config(features="laplacian", **NO_GOAL_REACHER), _train_sctd3),
+    "sf-minpath": Algorithm(sctd3_config(**NO_CLUSTERS), _train_sctd3),
+    "sf-lap": Algorithm(sctd3_config(features="laplacian", **NO_GOAL_REACHER, **NO_CLUSTERS), _train_sctd3),
     "sc-graph": Algorithm(sctd3_config(features="graph", clustering="kmeans"), _train_sctd3),
-    "sc-temporal": Algorithm(sctd3_config({"temporal_kwargs": TEMPORAL_KWARGS}, features="temporal",
-                                          clustering="kmeans"), _train_sctd3),
+    "sc-temporal": Algorithm(sctd3_config(features="temporal", clustering="kmeans", features_kwargs=TEMPORAL_KWARGS,
+                                          **NO_GOAL_REACHER), _train_sctd3),
     "fb": Algorithm(preset_config("fbtd3"), zero_shot_class(FBTD3)),
     "goal": Algorithm(_goal_config, zero_shot_class(GoalTD3), conditions=_true_goals, reference=True, applies=_is_maze),
     "oracle": Algorithm(_oracle_config, _train_oracle_job, conditions=_no_condition, per_task=True, reference=True),

@@ -31,7 +31,7 @@ from sb3_sc.experiments.algorithms import ALGORITHMS, DEFAULT_ORACLE_POLICY
 from sb3_sc.experiments.jobs import ERROR_FILE, Job, JobOutput
 from sb3_sc.experiments.report import write_report
 from sb3_sc.experiments.scores import REPS
-from sb3_sc.zoo import load_preset
+from sb3_sc.zoo import load_preset, with_overrides
 
 DATASET_SEED = 0  # datasets are seed-independent: every seed of every algorithm trains on the same data
 
@@ -58,7 +58,7 @@ def resolve_env(env: str) -> str:
 
 def dataset_spec(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
     """How the env's shared dataset is collected: the SCTD3 preset's ``dataset`` entry (or its override)."""
-    return {**{**load_preset(env_id, preset), **overrides}["dataset"], "seed": DATASET_SEED}
+    return {**with_overrides(load_preset(env_id, preset), overrides)["dataset"], "seed": DATASET_SEED}
 
 
 def dataset_folder(root: str | os.PathLike, env_id: str, spec: dict[str, Any]) -> Path:

@@ -158,7 +158,7 @@ class TemporalEncoder(nn.Module):
     states of the same trajectory, or random dataset states with probability ``random_goal_ratio``.
     Two value networks, each with a Polyak target; the latent is the first.
 
-    :param gamma: discount of the temporal distance (SCTD3 passes the model's unless ``temporal_kwargs``
+    :param gamma: discount of the temporal distance (SCTD3 passes the model's unless ``features_kwargs``
         sets it); its horizon 1 / (1 - gamma) must cover the distances to rank. On the four-room maze
         (100-400 steps across rooms) 0.99 saturates and the latent folds (cross-room Spearman rho with
         the geodesic below 0), 0.999 ranks them (0.907 over 3 seeds, ``results/latent_quality_maze_temporal.md``)

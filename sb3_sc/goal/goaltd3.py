@@ -10,8 +10,15 @@ from stable_baselines3.common.type_aliases import GymEnv
 
 from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.common.options import Change, Removed, upgrade
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.goal.policies import GoalTD3Policy
+from sb3_sc.goal.reacher import check_goal_mix, default_goal_mix
+
+GOAL_CHANGES: dict[str, Change] = {
+    "max_steps": Removed(1000, "a study lever, measured to give nothing; benchmarks/studies/levers.py keeps it"),
+}
+"""GoalTD3's options that went (see :mod:`sb3_sc.common.options`)."""
 
 
 class GoalTD3(ConditionedTD3):
@@ -20,9 +27,11 @@ class GoalTD3(ConditionedTD3):
     Given a reward instead of a goal, :meth:`infer_task` takes the best-rewarded sample state as
     the goal (as HILP's goal-conditioned baseline does).
 
-    :param goal_mix: hindsight mix (s', geometric future state, random batch state)
-    :param max_steps: distances are capped at this many steps
+    :param goal_mix: hindsight mix (s', geometric future state, random batch state); None: (0.2, 0.5, 0.3)
+        offline, which learns longer distances than the paper's (0.5, 0, 0.5), and the paper's online
     :param n_step: steps of the TD targets (1: one-step; see :class:`~sb3_sc.goal.GoalReacher`)
+
+    The other options are :class:`~sb3_sc.common.conditioned.ConditionedTD3`'s (SB3's TD3's).
     """
 
     condition_name: ClassVar[str] = "goal"
@@ -30,11 +39,18 @@ class GoalTD3(ConditionedTD3):
     policy: GoalTD3Policy
 
     def __init__(self, policy: str | type[GoalTD3Policy], env: GymEnv | str | None,
-                 dataset: OfflineDataset | None = None, goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
-                 max_steps: int = 1000, n_step: int = 1, **kwargs: Any) -> None:
+                 dataset: OfflineDataset | None = None, goal_mix: tuple[float, float, float] | None = None,
+                 n_step: int = 1, **kwargs: Any) -> None:
+        if goal_mix is not None:
+            check_goal_mix(goal_mix)
+        if n_step < 1:
+            raise ValueError(f"n_step must be >= 1, got {n_step}")
         init = kwargs.pop("_init_setup_model", True)
+        own = {name: kwargs.pop(name) for name in list(kwargs) if name in GOAL_CHANGES}
+        upgrade(type(self).__name__, own, GOAL_CHANGES, {})
         super().__init__(policy, env, dataset=dataset, _init_setup_model=False, **kwargs)
-        self.goal_mix, self.max_steps, self.n_step = tuple(goal_mix), max_steps, n_step
+        self.goal_mix = tuple(goal_mix or default_goal_mix(dataset is not None))
+        self.n_step = n_step
         self._goal: np.ndarray | None = None
         if init:
             self._setup_model()
@@ -44,9 +60,13 @@ class GoalTD3(ConditionedTD3):
 
     def _policy_kwargs(self) -> dict[str, Any]:
         return {"obs_dim": self.obs_dim, "goal_kwargs": {
-            "gamma": self.gamma, "goal_mix": self.goal_mix, "max_steps": self.max_steps, "n_step": self.n_step,
+            "gamma": self.gamma, "goal_mix": self.goal_mix, "n_step": self.n_step,
             "tau": self.tau, "target_policy_noise": self.target_policy_noise,
             "target_noise_clip": self.target_noise_clip}}
+
+    def _upgrade_saved_options(self) -> None:
+        saved = {name: self.__dict__.pop(name) for name in list(self.__dict__) if name in GOAL_CHANGES}
+        upgrade(type(self).__name__, saved, GOAL_CHANGES, {}, saved=True)
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.goal_reacher.actor.optimizer", "policy.goal_reacher.critic.optimizer"], []

@@ -16,7 +16,7 @@ from sb3_sc.goal.reacher import GoalReacher
 class GoalTD3Policy(ConditionedPolicy):
     """Wraps a :class:`GoalReacher`; ``actor`` is pi(s; g) over ``[s, g]``.
 
-    :param goal_kwargs: GoalReacher arguments (gamma, goal_mix, max_steps, tau, ...)
+    :param goal_kwargs: GoalReacher arguments (gamma, goal_mix, n_step, tau, ...)
     :param net_arch: SB3's: hidden widths of the actor's and the critic's heads, one list for both or
         ``dict(pi=[...], qf=[...])`` (default: one layer of ``hidden_dim``)
     :param optimizer_class: SB3's (default Adam, fused)

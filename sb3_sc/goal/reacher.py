@@ -19,6 +19,20 @@ from sb3_sc.common.networks import (
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.common.targets import n_step_return
 
+OFFLINE_GOAL_MIX = (0.2, 0.5, 0.3)  # learns longer distances than the paper's (s', future states, random states)
+ONLINE_GOAL_MIX = (0.5, 0.0, 0.5)  # the paper's: online batches carry no future states
+
+
+def default_goal_mix(offline: bool) -> tuple[float, float, float]:
+    """The hindsight mix a model uses when none is given: with future states offline, the paper's online."""
+    return OFFLINE_GOAL_MIX if offline else ONLINE_GOAL_MIX
+
+
+def check_goal_mix(goal_mix: Sequence[float]) -> None:
+    """:raises ValueError: unless ``goal_mix`` is 3 non-negative fractions summing to 1"""
+    if len(goal_mix) != 3 or min(goal_mix) < 0 or not math.isclose(sum(goal_mix), 1.0):
+        raise ValueError(f"goal_mix must be 3 non-negative fractions summing to 1, got {goal_mix}")
+
 
 class GoalReacher(nn.Module):
     """Q(s, a; g) with reward -1 per step, done when s' == g, and its actor pi(s; g) (Listing 4).
@@ -37,12 +51,11 @@ class GoalReacher(nn.Module):
 
     def __init__(self, obs_dim: int, action_dim: int, hidden_dim: int = 256, feature_dim: int = 128,
                  gamma: float = 0.99, learning_rate: float = 1e-4, tau: float = 0.01, target_policy_noise: float = 0.2,
-                 target_noise_clip: float = 0.3, goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
+                 target_noise_clip: float = 0.3, goal_mix: tuple[float, float, float] = (0.2, 0.5, 0.3),
                  max_steps: int = 1000, n_step: int = 1, actor_arch: Sequence[int] | None = None,
                  critic_arch: Sequence[int] | None = None, optimizer: OptimizerFactory = adam) -> None:
         super().__init__()
-        if len(goal_mix) != 3 or min(goal_mix) < 0 or not math.isclose(sum(goal_mix), 1.0):
-            raise ValueError(f"goal_mix must be 3 non-negative fractions summing to 1, got {goal_mix}")
+        check_goal_mix(goal_mix)
         if n_step < 1:
             raise ValueError(f"n_step must be >= 1, got {n_step}")
         self.gamma, self.tau = gamma, tau

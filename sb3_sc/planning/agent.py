@@ -122,7 +122,7 @@ class HierarchicalSC:
         policy = getattr(model, "policy", None)
         if getattr(policy, "goal_reacher", None) is None:
             return ("HierarchicalSC needs a model with a goal reacher (SCTD3 with features='minpath' or 'graph', "
-                    "or with_goal_reacher=True)")
+                    "or goal_reacher_kwargs={} with the others)")
         clusterer = getattr(policy, "clusterer", None)
         if clusterer is None or not bool(clusterer.fitted):
             return ("HierarchicalSC needs a trained clustered model (SCTD3 with clustering='kmeans' or 'kcenters', "

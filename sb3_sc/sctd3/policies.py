@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import inspect
+import warnings
 from typing import Any
 
 import gymnasium as gym
 import torch
 from stable_baselines3.common.type_aliases import Schedule
+from torch import nn
 
 from sb3_sc.common.networks import optimizer_factory, split_net_arch
 from sb3_sc.common.policies import ConditionedPolicy
@@ -15,45 +18,70 @@ from sb3_sc.features.encoders import GraphEncoder, LaplacianEncoder, MinpathEnco
 from sb3_sc.goal.reacher import GoalReacher
 from sb3_sc.sctd3.usfa import USFA
 
-FEATURES = ("minpath", "graph", "temporal", "laplacian")
+FEATURE_LEARNERS: dict[str, type[nn.Module]] = {"minpath": MinpathEncoder, "graph": GraphEncoder,
+                                                "temporal": TemporalEncoder, "laplacian": LaplacianEncoder}
+FEATURES = tuple(FEATURE_LEARNERS)
 GOAL_FEATURES = ("minpath", "graph")  # the feature learners fed by a goal reacher
 CLUSTERINGS = ("kmeans", "kcenters", None)
+ENCODER_SIZES = ("obs_dim", "latent_dim", "hidden_dim", "learning_rate")  # what the policy gives every encoder
+ARCHITECTURE = ("hidden_dim", "feature_dim", "encoder_hidden_dim", "feature_lr_coef", "net_arch", "optimizer_class",
+                "optimizer_kwargs")
+"""The ``policy_kwargs`` a user sets: the networks' sizes and optimisers."""
+MOVED_POLICY_KWARGS = {"graph_kwargs": "graph", "temporal_kwargs": "temporal"}  # now features_kwargs
 
 
-def trains_goal_reacher(features: str, with_goal_reacher: bool | None) -> bool:
-    """Whether a model with these ``features`` trains a goal reacher: always for those fed by one, else when
-    asked (``with_goal_reacher=True``: for the planning agent)."""
-    return features in GOAL_FEATURES or bool(with_goal_reacher)
+def feature_options(features: str) -> dict[str, Any]:
+    """The ``features_kwargs`` keys of a feature learner and their defaults (its encoder's own arguments;
+    ``gamma`` None: the model's)."""
+    params = inspect.signature(FEATURE_LEARNERS[features].__init__).parameters
+    options = {name: p.default for name, p in params.items() if name not in ("self", *ENCODER_SIZES)}
+    return {**options, "gamma": None} if "gamma" in options else options
+
+
+def split_policy_kwargs(owner: str, policy_kwargs: dict[str, Any] | None,
+                        warn: bool = True) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``policy_kwargs`` as (the architecture, the feature learner's options that moved out of it).
+
+    :raises ValueError: a key that is not the policy's (an algorithm option), naming where it goes
+    """
+    architecture, moved = {}, {}
+    for key, value in (policy_kwargs or {}).items():
+        if key in MOVED_POLICY_KWARGS:
+            if warn:
+                warnings.warn(f"{owner}: policy_kwargs['{key}'] is deprecated: pass features_kwargs instead",
+                              FutureWarning, stacklevel=4)
+            moved.update(value or {})
+        elif key in ARCHITECTURE:
+            architecture[key] = value
+        else:
+            raise ValueError(f"{owner}: policy_kwargs has no key {key!r}: they set the networks "
+                             f"({', '.join(ARCHITECTURE)}); the algorithm's options are {owner}'s own "
+                             "(goal_reacher_kwargs, features_kwargs, clustering_kwargs, ...)")
+    return architecture, moved
 
 
 class SCTD3Policy(ConditionedPolicy):
     """All networks of Algorithm 1. Observations are ``[s, w]`` (the task appended).
 
-    :param features: ``"minpath"`` (latent of Eq. 9, fed by a goal reacher), ``"graph"`` (Eq. 9 with the
-        route length through the data's graph of cells, :class:`~sb3_sc.features.GraphEncoder`), ``"temporal"``
-        (an offline temporal distance, :class:`~sb3_sc.features.TemporalEncoder`: no goal reacher) or ``"laplacian"``
-    :param clustering: ``"kmeans"``, ``"kcenters"`` or None (SF: the latent itself is the reward feature)
-    :param n_clusters: number of clusters d (the task dim when clustered)
-    :param latent_dim: latent dim n (the task dim when not clustered)
+    The user-facing arguments (``policy_kwargs``) are the sizes and optimisers; :class:`~sb3_sc.SCTD3` passes
+    the rest from its own options.
+
     :param hidden_dim: hidden units of psi, the actor and the goal reacher (paper: 1024)
     :param feature_dim: units of each pre-processing branch (paper: 512)
     :param encoder_hidden_dim: hidden units of the latent encoder (paper: 512)
     :param feature_lr_coef: the encoder learns at this multiple of the base learning rate (5 in controllable_agent)
-    :param kmeans_reseed_after: see :class:`~sb3_sc.features.OnlineKMeans`
-    :param goal_kwargs: GoalReacher arguments (gamma, goal_mix, max_steps, ...)
-    :param graph_kwargs: GraphEncoder arguments (n_cells, graph_start, rebuild_every, ...; ``features="graph"``)
-    :param temporal_kwargs: TemporalEncoder arguments (gamma, default the model's; expectile, ...;
-        ``features="temporal"``)
-    :param with_goal_reacher: train a goal reacher (Eq. 5's goal-conditioned TD3) beside the latent. None:
-        where the feature learner needs one (``"minpath"``, ``"graph"``); True with ``"temporal"`` or
-        ``"laplacian"``: for the planning agent (:class:`~sb3_sc.HierarchicalSC`) to drive, the latent
-        learned without it
     :param net_arch: SB3's: hidden widths of the heads after the two input branches, one list for every
         actor and critic (the USFA's and the goal reacher's), or ``dict(pi=[...], qf=[...])`` (default: one
         layer of ``hidden_dim``, the paper's)
     :param optimizer_class: SB3's, for every network (default Adam, fused)
     :param optimizer_kwargs: SB3's, passed to every optimiser
-    :param usfa_kwargs: USFA arguments (tau, target_policy_noise, target_noise_clip, bc_alpha)
+    :param obs_dim: dimension of s (set by SCTD3, as the options below)
+    :param features: the feature learner's name (:data:`FEATURE_LEARNERS`)
+    :param clustering: ``"kmeans"``, ``"kcenters"`` or None (SF: the latent itself is the reward feature)
+    :param goal_reacher_kwargs: GoalReacher arguments; None: no goal reacher
+    :param features_kwargs: the feature learner's own arguments
+    :param clustering_kwargs: OnlineKMeans arguments (``alpha``, ``reseed_after``)
+    :param usfa_kwargs: USFA arguments (tau, target_policy_noise, target_noise_clip)
     """
 
     encoder: MinpathEncoder | TemporalEncoder | LaplacianEncoder
@@ -66,23 +94,20 @@ class SCTD3Policy(ConditionedPolicy):
         obs_dim: int,
         features: str = "minpath",
         clustering: str | None = "kmeans",
-        n_clusters: int = 50,
+        n_clusters: int = 100,
         latent_dim: int = 50,
         gamma: float = 0.99,
         hidden_dim: int = 256,
         feature_dim: int = 128,
         encoder_hidden_dim: int = 256,
         feature_lr_coef: float = 5.0,
-        kmeans_alpha: float = 0.1,
-        kmeans_reseed_after: int | None = 100,
-        goal_kwargs: dict[str, Any] | None = None,
-        graph_kwargs: dict[str, Any] | None = None,
-        temporal_kwargs: dict[str, Any] | None = None,
-        with_goal_reacher: bool | None = None,
+        goal_reacher_kwargs: dict[str, Any] | None = None,
+        features_kwargs: dict[str, Any] | None = None,
+        clustering_kwargs: dict[str, Any] | None = None,
+        usfa_kwargs: dict[str, Any] | None = None,
         net_arch: list[int] | dict[str, list[int]] | None = None,
         optimizer_class: type[torch.optim.Optimizer] = torch.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
-        usfa_kwargs: dict[str, Any] | None = None,
     ) -> None:
         super().__init__(observation_space, action_space, optimizer_class=optimizer_class,
                          optimizer_kwargs=optimizer_kwargs, squash_output=True)
@@ -90,25 +115,18 @@ class SCTD3Policy(ConditionedPolicy):
             raise ValueError(f"Unknown features {features!r}: expected one of {FEATURES}")
         if clustering not in CLUSTERINGS:
             raise ValueError(f"Unknown clustering {clustering!r}: expected one of {CLUSTERINGS}")
+        if goal_reacher_kwargs is None and features in GOAL_FEATURES:
+            raise ValueError(f"features={features!r} learns its latent from a goal reacher: goal_reacher_kwargs "
+                             "must be given")
         self.obs_dim, self.features_name, self.clustering_name = obs_dim, features, clustering
         self.n_clusters, self.latent_dim, self.gamma = n_clusters, latent_dim, gamma
         self.hidden_dim, self.feature_dim, self.encoder_hidden_dim = hidden_dim, feature_dim, encoder_hidden_dim
-        self.feature_lr_coef, self.kmeans_alpha, self.kmeans_reseed_after = (feature_lr_coef, kmeans_alpha,
-                                                                             kmeans_reseed_after)
-        self.goal_kwargs = dict(goal_kwargs or {})
-        self.graph_kwargs = dict(graph_kwargs or {})
-        self.temporal_kwargs = dict(temporal_kwargs or {})
-        self.net_arch = net_arch
+        self.feature_lr_coef = feature_lr_coef
+        self.goal_reacher_kwargs = None if goal_reacher_kwargs is None else dict(goal_reacher_kwargs)
+        self.features_kwargs = dict(features_kwargs or {})
+        self.clustering_kwargs = dict(clustering_kwargs or {})
         self.usfa_kwargs = dict(usfa_kwargs or {})
-        if self.graph_kwargs and features != "graph":
-            raise ValueError(f"graph_kwargs are GraphEncoder arguments (features='graph'), not for {features!r}")
-        if self.temporal_kwargs and features != "temporal":
-            raise ValueError(f"temporal_kwargs are TemporalEncoder arguments (features='temporal'), "
-                             f"not for {features!r}")
-        if with_goal_reacher is False and features in GOAL_FEATURES:
-            raise ValueError(f"features={features!r} learns its latent from a goal reacher: "
-                             "with_goal_reacher=False is only for 'temporal' and 'laplacian'")
-        self.with_goal_reacher = with_goal_reacher
+        self.net_arch = net_arch
         self.task_dim = n_clusters if clustering else latent_dim
         expected = obs_dim + self.task_dim
         if observation_space.shape != (expected,):
@@ -122,29 +140,21 @@ class SCTD3Policy(ConditionedPolicy):
         pi_arch, qf_arch = split_net_arch(self.net_arch)
         make_optimizer = optimizer_factory(self.optimizer_class, self.optimizer_kwargs)
         self.goal_reacher = None
-        if trains_goal_reacher(self.features_name, self.with_goal_reacher):
-            kwargs = {"gamma": self.gamma, **self.goal_kwargs}
+        if self.goal_reacher_kwargs is not None:
+            kwargs = {"gamma": self.gamma, **self.goal_reacher_kwargs}
             self.goal_reacher = GoalReacher(self.obs_dim, act_dim, self.hidden_dim, self.feature_dim,
                                             learning_rate=lr, actor_arch=pi_arch, critic_arch=qf_arch,
                                             optimizer=make_optimizer, **kwargs)
-        if self.features_name == "graph":
-            self.encoder = GraphEncoder(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
-                                        lr * self.feature_lr_coef, **self.graph_kwargs)
-        elif self.features_name == "minpath":
-            self.encoder = MinpathEncoder(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
-                                          lr * self.feature_lr_coef)
-        elif self.features_name == "temporal":
-            self.encoder = TemporalEncoder(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
-                                           lr * self.feature_lr_coef, **{"gamma": self.gamma, **self.temporal_kwargs})
-        else:
-            self.encoder = LaplacianEncoder(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
-                                            lr * self.feature_lr_coef)
+        options = {k: v for k, v in self.features_kwargs.items() if not (k == "gamma" and v is None)}
+        if "gamma" in feature_options(self.features_name):
+            options.setdefault("gamma", self.gamma)
+        self.encoder = FEATURE_LEARNERS[self.features_name](self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
+                                                            lr * self.feature_lr_coef, **options)
         trained = [p for group in self.encoder.optimizer.param_groups for p in group["params"]]
         self.encoder.optimizer = make_optimizer(trained, lr * self.feature_lr_coef)  # SB3's optimizer_class
         self.clusterer: Clustering | None = None
         if self.clustering_name == "kmeans":
-            self.clusterer = OnlineKMeans(self.n_clusters, self.latent_dim, self.kmeans_alpha,
-                                          self.kmeans_reseed_after)
+            self.clusterer = OnlineKMeans(self.n_clusters, self.latent_dim, **self.clustering_kwargs)
         elif self.clustering_name == "kcenters":
             self.clusterer = KCenters(self.n_clusters, self.latent_dim)
         self.usfa = USFA(self.obs_dim, self.task_dim, act_dim, self.hidden_dim, self.feature_dim,
@@ -159,10 +169,8 @@ class SCTD3Policy(ConditionedPolicy):
                     n_clusters=self.n_clusters, latent_dim=self.latent_dim, gamma=self.gamma,
                     hidden_dim=self.hidden_dim, feature_dim=self.feature_dim,
                     encoder_hidden_dim=self.encoder_hidden_dim, feature_lr_coef=self.feature_lr_coef,
-                    kmeans_alpha=self.kmeans_alpha, kmeans_reseed_after=self.kmeans_reseed_after,
-                    goal_kwargs=self.goal_kwargs, graph_kwargs=self.graph_kwargs,
-                    temporal_kwargs=self.temporal_kwargs, with_goal_reacher=self.with_goal_reacher,
-                    net_arch=self.net_arch,
+                    goal_reacher_kwargs=self.goal_reacher_kwargs, features_kwargs=self.features_kwargs,
+                    clustering_kwargs=self.clustering_kwargs, net_arch=self.net_arch,
                     optimizer_class=self.optimizer_class, optimizer_kwargs=self.optimizer_kwargs,
                     usfa_kwargs=self.usfa_kwargs, lr_schedule=self._dummy_schedule)
         return data

@@ -2,23 +2,57 @@
 
 from __future__ import annotations
 
+import inspect
+import warnings
 from typing import Any, ClassVar
 
 import numpy as np
 import torch
-from stable_baselines3.common.type_aliases import GymEnv
+from stable_baselines3.common.type_aliases import GymEnv, Schedule
 
-from sb3_sc.common.conditioned import TaskConditionedTD3
+from sb3_sc.common.conditioned import BASE_CHANGES, TaskConditionedTD3
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.networks import ConditionedCritic
+from sb3_sc.common.options import Change, Moved, Removed, check_keys, upgrade
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.common.tasks import cluster_mean_task, normalize_task, sample_tasks
 from sb3_sc.features.clustering import KCenters, OnlineKMeans
 from sb3_sc.features.encoders import GraphEncoder, TemporalEncoder
+from sb3_sc.goal.reacher import check_goal_mix, default_goal_mix
 from sb3_sc.sctd3.explain import Explanation, explain
-from sb3_sc.sctd3.policies import SCTD3Policy, trains_goal_reacher
+from sb3_sc.sctd3.policies import FEATURES, GOAL_FEATURES, SCTD3Policy, feature_options, split_policy_kwargs
 
-EXPERIMENTAL = ("phase_steps",)
+GOAL_REACHER_OPTIONS: dict[str, Any] = {"gamma": None, "goal_mix": None, "n_step": 1}
+"""``goal_reacher_kwargs`` keys and defaults (``gamma`` None: the model's; ``goal_mix`` None:
+:func:`~sb3_sc.goal.reacher.default_goal_mix`)."""
+CLUSTERING_OPTIONS: dict[str | None, dict[str, Any]] = {
+    "kmeans": {"alpha": 0.1, "reseed_after": 100},
+    "kcenters": {"refit_every": 1_000, "n_points": 10_000},
+    None: {},
+}
+"""``clustering_kwargs`` keys and defaults of each clustering."""
+STUDY_LEVER = ("a study lever, measured to give nothing; benchmarks/studies/levers.py keeps it (LeverSCTD3), with "
+               "the CHANGELOG's measurements")
+SC_CHANGES: dict[str, Change] = {
+    "goal_gamma": Moved("goal_reacher_kwargs", "gamma"),
+    "goal_mix": Moved("goal_reacher_kwargs", "goal_mix"),
+    "goal_n_step": Moved("goal_reacher_kwargs", "n_step"),
+    "kmeans_alpha": Moved("clustering_kwargs", "alpha"),
+    "kmeans_reseed_after": Moved("clustering_kwargs", "reseed_after"),
+    "kcenters_interval": Moved("clustering_kwargs", "refit_every"),
+    "kcenters_points": Moved("clustering_kwargs", "n_points"),
+    "goal_max_steps": Removed(1000, STUDY_LEVER),
+    "bc_alpha": Removed(None, STUDY_LEVER),
+    "feature_steps": Removed(None, STUDY_LEVER),
+    "experimental": Removed({}, STUDY_LEVER),
+    "schedule": Removed("joint", STUDY_LEVER),
+    "phase_steps": Removed(None, STUDY_LEVER),
+    "hindsight_ratio": Removed(0.0, "measured to give nothing on the maze"),
+    "usfa_n_step": Removed(1, "measured to give nothing on the maze"),
+    "psi_loss": Removed("mse", "measured to give nothing on the maze"),
+}
+"""SCTD3's options that moved (a warning, for one release) or went (see :mod:`sb3_sc.common.options`)."""
+SAVED_GOAL_OPTIONS = ("goal_gamma", "goal_mix", "goal_n_step")  # a saved model's goal reacher options
 
 
 class SCTD3(TaskConditionedTD3):
@@ -31,49 +65,33 @@ class SCTD3(TaskConditionedTD3):
     as an offline temporal distance by expectile regression, with no goal reacher
     (:class:`~sb3_sc.features.TemporalEncoder`, HILP's phi).
 
+    Every gradient step runs Algorithm 1's lines 4-7 in turn: the goal reacher's TD3 step, the
+    encoder's, the clusters' update and the USFA's TD3 step (:class:`~sb3_sc.sctd3.usfa.USFA`).
+    The defaults are the ``cpu`` preset's for the four-room maze (``make demo``).
+
     :param dataset: reward-free :class:`OfflineDataset`; ``learn()`` is then offline
     :param n_clusters: d, the number of clusters (= task dim for SC)
     :param latent_dim: n, the latent dim (= task dim for SF)
-    :param features: ``"minpath"``, ``"graph"``, ``"temporal"`` or ``"laplacian"`` (``"graph"`` and
-        ``"temporal"`` learn offline only)
-    :param clustering: ``"kmeans"`` (online non-stationary), ``"kcenters"`` (farthest-first) or None
-    :param mix_ratio: share of training tasks taken from the features of random dataset states
-    :param goal_gamma: discount of the goal reacher (None: ``gamma``); its horizon bounds the distances it can measure
-    :param goal_mix: goal reacher hindsight mix (s', future state, random state)
-    :param goal_n_step: steps of the goal reacher's TD targets (1: the paper's; see :class:`~sb3_sc.goal.GoalReacher`)
-    :param goal_max_steps: the goal reacher's distances (Eq. 5) are capped at this many steps; past a few horizons
-        1/(1 - goal_gamma) its Q is near saturation and the step count mostly noise
-    :param kmeans_alpha: smoothing of the online K-Means (Table 1: 0.1)
-    :param kmeans_reseed_after: K-Means clusters empty in this many consecutive batches are reseeded
-        at a batch point (None: never, as the paper's listing)
-    :param kcenters_interval: K-Centers refit period (gradient steps) while features are learned
-    :param kcenters_points: latent points per K-Centers fit
-    :param with_goal_reacher: train a goal reacher with a latent learned without one (``"temporal"``,
-        ``"laplacian"``), for the planning agent (:class:`~sb3_sc.HierarchicalSC`) to drive; None: only where
-        the features need one (``"minpath"``, ``"graph"``)
-    :param feature_steps: after this many steps the goal reacher, encoder and clusters freeze (None: never)
-    :param bc_alpha: the USFA's actor by TD3+BC (Fujimoto & Gu, 2021): -alpha Q / mean|Q| + ||pi(s; w) - a||^2
-        keeps it near the dataset's actions, where psi is fitted (2.5 is theirs); None: plain TD3, as the paper
-    :param experimental: options for studies, measured to give nothing on the maze
-        (results/zero_shot_maze_variants.md). One so far: ``{"phase_steps": (g, e, c)}``, the sequential
-        schedule: the goal reacher alone for g gradient steps, then the encoder for e, the clusters for c,
-        then the USFA (a latent's quality can be measured after g + e steps; ``feature_steps`` then
-        does nothing and is refused)
-
-    Every gradient step runs Algorithm 1's lines 4-7 in turn: the goal reacher's TD3 step, the
-    encoder's, the clusters' update and the USFA's TD3 step (:class:`~sb3_sc.sctd3.usfa.USFA`).
-    ``schedule``, ``hindsight_ratio``, ``usfa_n_step`` and ``psi_loss`` were removed (measured to give
-    nothing on the maze; the table keeps the commit that measured them); a model saved with one of
-    them set fails to load, naming it.
+    :param features: the feature learner: ``"minpath"``, ``"graph"``, ``"temporal"`` or ``"laplacian"``
+        (``"graph"`` and ``"temporal"`` learn offline only)
+    :param clustering: ``"kmeans"`` (online non-stationary), ``"kcenters"`` (farthest-first) or None (SF)
+    :param learning_rate: of every network (the encoder's at ``policy_kwargs["feature_lr_coef"]`` times it)
+    :param mix_ratio: share of training tasks taken from the features of random dataset states (Section 4.3)
+    :param goal_reacher_kwargs: the goal reacher (:class:`~sb3_sc.goal.GoalReacher`): ``gamma`` (None: the
+        model's; its horizon bounds the distances it can measure), ``goal_mix`` (hindsight fractions of s',
+        future states, random states; default (0.2, 0.5, 0.3) offline, which learns longer distances than the
+        paper's (0.5, 0, 0.5), and the paper's online, whose batches carry no future states),
+        ``n_step`` (steps of its TD targets; 1 is the paper's). ``"minpath"`` and ``"graph"`` always train one;
+        with ``"temporal"`` or ``"laplacian"``, passing these kwargs (``{}`` for the defaults) trains one beside
+        the latent, for the planning agent (:class:`~sb3_sc.HierarchicalSC`) to drive
+    :param features_kwargs: options of the feature learner: ``"graph"``: ``n_cells``, ``graph_start``,
+        ``rebuild_every``, ``min_count``, ``max_transitions``; ``"temporal"``: ``gamma`` (None: the model's),
+        ``expectile``, ``random_goal_ratio``, ``tau``, ``goal_dims``; ``"laplacian"``: ``ortho_coef``;
+        ``"minpath"``: none (see each encoder's class)
+    :param clustering_kwargs: ``"kmeans"``: ``alpha`` (smoothing, Table 1: 0.1), ``reseed_after`` (clusters
+        empty in this many consecutive batches move to a batch point; None: never, as the paper's listing);
+        ``"kcenters"``: ``refit_every`` (gradient steps between refits), ``n_points`` (latent points per fit)
     """
-
-    removed_options: ClassVar[dict[str, tuple[Any, str]]] = {
-        "schedule": ("joint", "the sequential schedule is experimental={'phase_steps': (g, e, c)}"),
-        "phase_steps": (None, "pass experimental={'phase_steps': (g, e, c)}"),
-        "hindsight_ratio": (0.0, "measured to give nothing on the maze"),
-        "usfa_n_step": (1, "measured to give nothing on the maze"),
-        "psi_loss": ("mse", "measured to give nothing on the maze"),
-    }
 
     policy_aliases: ClassVar[dict[str, type]] = {"MlpPolicy": SCTD3Policy}
     # SB3's TD3 declares these as its TD3Policy and ContinuousCritic, which ours do not derive from
@@ -86,74 +104,178 @@ class SCTD3(TaskConditionedTD3):
         policy: str | type[SCTD3Policy],
         env: GymEnv | str | None,
         dataset: OfflineDataset | None = None,
-        n_clusters: int = 50,
+        n_clusters: int = 100,
         latent_dim: int = 50,
         features: str = "minpath",
         clustering: str | None = "kmeans",
+        learning_rate: float | Schedule = 3e-4,
+        batch_size: int = 256,
+        tau: float = 0.01,
+        gamma: float = 0.99,
         mix_ratio: float = 0.5,
-        goal_gamma: float | None = None,
-        goal_mix: tuple[float, float, float] = (0.5, 0.0, 0.5),
-        goal_n_step: int = 1,
-        goal_max_steps: int = 1000,
-        kmeans_alpha: float = 0.1,
-        kmeans_reseed_after: int | None = 100,
-        kcenters_interval: int = 1_000,
-        kcenters_points: int = 10_000,
-        with_goal_reacher: bool | None = None,
-        feature_steps: int | None = None,
-        bc_alpha: float | None = None,
-        experimental: dict[str, Any] | None = None,
-        **kwargs: Any,
+        target_policy_noise: float = 0.2,
+        target_noise_clip: float = 0.3,
+        precision: str = "fp32",
+        goal_reacher_kwargs: dict[str, Any] | None = None,
+        features_kwargs: dict[str, Any] | None = None,
+        clustering_kwargs: dict[str, Any] | None = None,
+        online_kwargs: dict[str, Any] | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: torch.device | str = "auto",
+        _init_setup_model: bool = True,
+        **deprecated: Any,
     ) -> None:
-        removed = sorted(set(kwargs) & set(self.removed_options))
-        if removed:
-            raise ValueError(f"SCTD3 no longer has {removed[0]}: {self.removed_options[removed[0]][1]}")
-        experimental = dict(experimental or {})
-        unknown = set(experimental) - set(EXPERIMENTAL)
-        if unknown:
-            raise ValueError(f"Unknown experimental option {sorted(unknown)[0]!r}: expected one of {EXPERIMENTAL}")
-        if "phase_steps" in experimental:
-            phases = experimental["phase_steps"] = tuple(experimental["phase_steps"])
-            if len(phases) != 3 or min(phases) < 0:
-                raise ValueError(f"experimental phase_steps must be 3 non-negative step counts, got {phases}")
-            if feature_steps is not None:
-                raise ValueError("feature_steps does nothing under the experimental phase_steps (the phases "
-                                 "decide what trains): pass one of them")
-        init = kwargs.pop("_init_setup_model", True)
-        if init and features == "graph" and dataset is None:
-            raise ValueError("features='graph' learns offline: its graph is drawn from a dataset (pass dataset=)")
-        if init and features == "temporal" and dataset is None:
-            raise ValueError("features='temporal' learns offline: its goals are future states of the dataset's "
-                             "trajectories (pass dataset=)")
-        super().__init__(policy, env, dataset=dataset, _init_setup_model=False, **kwargs)
+        parts = self.check_sc_options(n_clusters, latent_dim, features, clustering, batch_size, mix_ratio,
+                                      goal_reacher_kwargs, features_kwargs, clustering_kwargs, policy_kwargs,
+                                      deprecated)
+        if _init_setup_model and features in ("graph", "temporal") and dataset is None:
+            raise ValueError(f"features={features!r} learns offline: its {'graph' if features == 'graph' else 'goals'} "
+                             "come from a dataset (pass dataset=)")
+        super().__init__(policy, env, dataset=dataset, learning_rate=learning_rate, batch_size=batch_size, tau=tau,
+                         gamma=gamma, target_policy_noise=target_policy_noise, target_noise_clip=target_noise_clip,
+                         precision=precision, online_kwargs=online_kwargs, policy_kwargs=parts["policy_kwargs"],
+                         tensorboard_log=tensorboard_log, verbose=verbose, seed=seed, device=device,
+                         _init_setup_model=False, **parts["base"])
         self.n_clusters, self.latent_dim = n_clusters, latent_dim
-        self.feature_learner, self.clustering = features, clustering
-        self.mix_ratio = mix_ratio
-        self.goal_gamma, self.goal_mix, self.kmeans_alpha = goal_gamma, tuple(goal_mix), kmeans_alpha
-        self.goal_n_step, self.goal_max_steps = goal_n_step, goal_max_steps
-        self.kmeans_reseed_after = kmeans_reseed_after
-        self.kcenters_interval, self.kcenters_points = kcenters_interval, kcenters_points
-        self.with_goal_reacher = with_goal_reacher
-        self.feature_steps, self.experimental, self.bc_alpha = feature_steps, experimental, bc_alpha
+        self.feature_learner, self.clustering, self.mix_ratio = features, clustering, mix_ratio
+        self.goal_reacher_kwargs = parts["goal_reacher_kwargs"]
+        self.features_kwargs = dict(parts["features_kwargs"] or {})
+        self.clustering_kwargs = dict(parts["clustering_kwargs"] or {})
         self._task: torch.Tensor | None = None
-        if init:
+        if _init_setup_model:
             self._setup_model()
+
+    @classmethod
+    def check_sc_options(cls, n_clusters: int, latent_dim: int, features: str, clustering: str | None,
+                         batch_size: int, mix_ratio: float, goal_reacher_kwargs: dict[str, Any] | None,
+                         features_kwargs: dict[str, Any] | None, clustering_kwargs: dict[str, Any] | None,
+                         policy_kwargs: dict[str, Any] | None, deprecated: dict[str, Any]) -> dict[str, Any]:
+        """SCTD3's own options checked, before anything is built, with the deprecated ones in their new places.
+
+        :return: ``goal_reacher_kwargs`` (None: no goal reacher asked for), ``features_kwargs`` and
+            ``clustering_kwargs`` as given (upgraded), ``policy_kwargs`` (architecture only), and ``base``: the
+            deprecated options for :class:`ConditionedTD3`
+        :raises ValueError: naming the option, or the combination, that cannot train
+        """
+        owner = cls.__name__
+        deprecated = dict(deprecated)
+        if deprecated.pop("with_goal_reacher", None):
+            warnings.warn(f"{owner}(with_goal_reacher=True) is deprecated: pass goal_reacher_kwargs={{}} instead",
+                          FutureWarning, stacklevel=3)
+            goal_reacher_kwargs = goal_reacher_kwargs if goal_reacher_kwargs is not None else {}
+        own = {name: deprecated.pop(name) for name in list(deprecated) if name in SC_CHANGES}
+        idle = [name for name in own if name in SAVED_GOAL_OPTIONS]
+        if idle and features not in GOAL_FEATURES and goal_reacher_kwargs is None:
+            raise ValueError(f"{owner}: {idle[0]} does nothing under features={features!r}, which trains no goal "
+                             "reacher (pass goal_reacher_kwargs to train one for the planning agent)")
+        policy_kwargs, moved = split_policy_kwargs(owner, policy_kwargs)
+        parts = upgrade(owner, own, SC_CHANGES, {"goal_reacher_kwargs": goal_reacher_kwargs,
+                                                  "features_kwargs": {**moved, **(features_kwargs or {})},
+                                                  "clustering_kwargs": clustering_kwargs})
+        if features not in FEATURES:
+            raise ValueError(f"Unknown features {features!r}: expected one of {FEATURES}")
+        if clustering not in CLUSTERING_OPTIONS:
+            raise ValueError(f"Unknown clustering {clustering!r}: expected one of {tuple(CLUSTERING_OPTIONS)}")
+        for name, value in (("n_clusters", n_clusters), ("latent_dim", latent_dim)):
+            if value < 1:
+                raise ValueError(f"{name} must be >= 1, got {value}")
+        if not 0.0 <= mix_ratio <= 1.0:
+            raise ValueError(f"mix_ratio must be in [0, 1], got {mix_ratio}")
+        check_keys(owner, "features_kwargs", parts["features_kwargs"], feature_options(features),
+                   f" for features={features!r}")
+        clusters = check_keys(owner, "clustering_kwargs", parts["clustering_kwargs"], CLUSTERING_OPTIONS[clustering],
+                              f" for clustering={clustering!r}")
+        goal = check_keys(owner, "goal_reacher_kwargs", parts["goal_reacher_kwargs"], GOAL_REACHER_OPTIONS)
+        if goal["goal_mix"] is not None:
+            check_goal_mix(goal["goal_mix"])
+        if goal["n_step"] < 1:
+            raise ValueError(f"goal_reacher_kwargs n_step must be >= 1, got {goal['n_step']}")
+        if clustering == "kmeans" and batch_size < n_clusters:
+            raise ValueError(f"batch_size {batch_size} < n_clusters {n_clusters}: K-Means starts its {n_clusters} "
+                             "centres at distinct points of the first batch (raise batch_size or lower n_clusters)")
+        if clustering == "kcenters" and clusters["n_points"] < n_clusters:
+            raise ValueError(f"clustering_kwargs n_points {clusters['n_points']} < n_clusters {n_clusters}: "
+                             "K-Centers picks its centres among them")
+        return {**parts, "policy_kwargs": policy_kwargs, "base": deprecated}
+
+    @classmethod
+    def check_options(cls, offline: bool = True, **kwargs: Any) -> None:
+        """Raise the error that ``SCTD3("MlpPolicy", env, dataset=..., **kwargs)`` would raise for these options,
+        without building anything (the command line checks its options before collecting data).
+
+        :param offline: check them as for an offline model (a dataset given)
+        """
+        bound = inspect.signature(cls.__init__).bind(None, "MlpPolicy", None, **kwargs)
+        bound.apply_defaults()
+        args = bound.arguments
+        try:
+            cls._check_all(offline, args)
+        except TypeError as e:  # an option that never existed: a usage error like the others
+            raise ValueError(str(e)) from e
+
+    @classmethod
+    def _check_all(cls, offline: bool, args: dict[str, Any]) -> None:
+        parts = cls.check_sc_options(args["n_clusters"], args["latent_dim"], args["features"], args["clustering"],
+                                     args["batch_size"], args["mix_ratio"], args["goal_reacher_kwargs"],
+                                     args["features_kwargs"], args["clustering_kwargs"], args["policy_kwargs"],
+                                     args["deprecated"])
+        options = upgrade(cls.__name__, parts["base"], BASE_CHANGES, {"online_kwargs": args["online_kwargs"]})
+        cls.check_base_options(offline, args["batch_size"], args["tau"], args["gamma"], args["precision"],
+                               options["online_kwargs"])
+
+    def _upgrade_saved_options(self) -> None:
+        saved = {name: self.__dict__.pop(name) for name in list(self.__dict__) if name in SC_CHANGES}
+        if not saved:
+            return
+        with_goal_reacher = saved.pop("with_goal_reacher", None)
+        trained_reacher = self.feature_learner in GOAL_FEATURES or bool(with_goal_reacher)
+        relevant = {"kmeans": ("kmeans_alpha", "kmeans_reseed_after"),
+                    "kcenters": ("kcenters_interval", "kcenters_points")}.get(self.clustering, ())
+        saved = {name: value for name, value in saved.items() if isinstance(SC_CHANGES[name], Removed)
+                 or name in relevant or (name in SAVED_GOAL_OPTIONS and trained_reacher)}
+        saved["experimental"] = saved.get("experimental") or {}
+        policy_kwargs, moved = split_policy_kwargs(type(self).__name__, self.policy_kwargs, warn=False)
+        parts = upgrade(type(self).__name__, saved, SC_CHANGES,
+                        {"goal_reacher_kwargs": {} if trained_reacher else None, "features_kwargs": moved,
+                         "clustering_kwargs": {}}, saved=True)
+        self.policy_kwargs = policy_kwargs
+        self.goal_reacher_kwargs = parts["goal_reacher_kwargs"]
+        self.features_kwargs = dict(parts["features_kwargs"] or {})
+        self.clustering_kwargs = dict(parts["clustering_kwargs"] or {})
 
     # --- ConditionedTD3 hooks --------------------------------------------------------------
 
     def _condition_dim(self) -> int:
         return self.n_clusters if self.clustering else self.latent_dim
 
+    def _goal_reacher_options(self) -> dict[str, Any] | None:
+        """The goal reacher's arguments (:class:`~sb3_sc.goal.GoalReacher`), None when the model trains none."""
+        if not self._trains_goal_reacher():
+            return None
+        goal = {**GOAL_REACHER_OPTIONS, **(self.goal_reacher_kwargs or {})}
+        goal_mix = goal["goal_mix"] or default_goal_mix(self._offline())
+        return {"gamma": goal["gamma"] or self.gamma, "goal_mix": tuple(goal_mix), "n_step": goal["n_step"],
+                "tau": self.tau, "target_policy_noise": self.target_policy_noise,
+                "target_noise_clip": self.target_noise_clip}
+
+    def _clustering_options(self) -> dict[str, Any]:
+        """``clustering_kwargs`` completed with the clustering's defaults."""
+        return {**CLUSTERING_OPTIONS[self.clustering], **self.clustering_kwargs}
+
+    def _usfa_options(self) -> dict[str, Any]:
+        """The USFA's arguments beside its sizes (:class:`~sb3_sc.sctd3.usfa.USFA`)."""
+        return {"tau": self.tau, "target_policy_noise": self.target_policy_noise,
+                "target_noise_clip": self.target_noise_clip}
+
     def _policy_kwargs(self) -> dict[str, Any]:
-        goal_kwargs = {"gamma": self.goal_gamma or self.gamma, "goal_mix": self.goal_mix, "tau": self.tau,
-                       "n_step": self.goal_n_step, "max_steps": self.goal_max_steps,
-                       "target_policy_noise": self.target_policy_noise, "target_noise_clip": self.target_noise_clip}
+        clusterer = self._clustering_options() if self.clustering == "kmeans" else {}
         return {"obs_dim": self.obs_dim, "features": self.feature_learner, "clustering": self.clustering,
                 "n_clusters": self.n_clusters, "latent_dim": self.latent_dim, "gamma": self.gamma,
-                "kmeans_alpha": self.kmeans_alpha, "kmeans_reseed_after": self.kmeans_reseed_after,
-                "with_goal_reacher": self.with_goal_reacher, "goal_kwargs": goal_kwargs,
-                "usfa_kwargs": {"tau": self.tau, "target_policy_noise": self.target_policy_noise,
-                                "target_noise_clip": self.target_noise_clip, "bc_alpha": self.bc_alpha}}
+                "goal_reacher_kwargs": self._goal_reacher_options(), "features_kwargs": self.features_kwargs,
+                "clustering_kwargs": clusterer, "usfa_kwargs": self._usfa_options()}
 
     def _create_aliases(self) -> None:
         self.actor = self.policy.actor
@@ -167,13 +289,17 @@ class SCTD3(TaskConditionedTD3):
         return names, []
 
     def _trains_goal_reacher(self) -> bool:
-        return trains_goal_reacher(self.feature_learner, self.with_goal_reacher)
+        """Whether the model trains a goal reacher: always for the feature learners fed by one, else when
+        ``goal_reacher_kwargs`` asks for one."""
+        return self.feature_learner in GOAL_FEATURES or self.goal_reacher_kwargs is not None
 
     def _n_step(self) -> int:
-        return self.goal_n_step if self._trains_goal_reacher() else 1
+        goal = self._goal_reacher_options()
+        return 1 if goal is None else goal["n_step"]
 
     def _offline_options(self) -> list[str]:
-        future = self._trains_goal_reacher() and self.goal_mix[1] > 0  # a goal reacher's
+        goal = self._goal_reacher_options()
+        future = goal is not None and goal["goal_mix"][1] > 0
         return [*super()._offline_options(), *(["future-state goals (goal_mix[1] > 0)"] if future else [])]
 
     def _exploration_condition(self, n: int) -> np.ndarray:
@@ -183,16 +309,9 @@ class SCTD3(TaskConditionedTD3):
     # --- training (Algorithm 1) ------------------------------------------------------------
 
     def _phases(self) -> tuple[bool, bool, bool, bool]:
-        """Which of (goal reacher, encoder, clusters, USFA) train at this gradient step: all of them (the
-        first three until ``feature_steps``), or under the experimental ``phase_steps`` one after the other."""
-        n = self._n_updates
-        if "phase_steps" not in self.experimental:
-            learning = self.feature_steps is None or n < self.feature_steps
-            return learning, learning, learning, True
-        g, e, c = self.experimental["phase_steps"]
-        if self.policy.goal_reacher is None:
-            g = 0
-        return n < g, g <= n < g + e, g + e <= n < g + e + c, n >= g + e + c
+        """Which of (goal reacher, encoder, clusters, USFA) train at this gradient step: all four, as the paper's
+        benchmarks (a study may schedule them otherwise)."""
+        return True, True, True, True
 
     def _gradient_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
         policy = self.policy
@@ -217,10 +336,10 @@ class SCTD3(TaskConditionedTD3):
         if isinstance(clusterer, OnlineKMeans):
             clusterer.partial_fit(self.policy.encoder(batch.observations).float())
         elif isinstance(clusterer, KCenters) and (not bool(clusterer.fitted) or
-                                                  self._n_updates % self.kcenters_interval == 0):
+                                                  self._n_updates % self._clustering_options()["refit_every"] == 0):
             points = batch.observations
             if self.sampler is not None:
-                points = self.sampler.observations(self.sampler.sample_indices(self.kcenters_points))
+                points = self.sampler.observations(self.sampler.sample_indices(self._clustering_options()["n_points"]))
             clusterer.fit(self.policy.encoder(points).float())
 
     def _usfa_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:

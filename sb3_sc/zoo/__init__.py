@@ -67,23 +67,34 @@ def load_preset(env_id: str, preset: str = DEFAULT_PRESET, algo: str = "sctd3",
     return args
 
 
+def with_overrides(preset: dict[str, Any], *overrides: dict[str, Any] | None) -> dict[str, Any]:
+    """``preset`` with each of ``overrides`` applied in turn; a dict option (``*_kwargs``) is updated key by key,
+    so that ``policy_kwargs: {hidden_dim: 64}`` keeps the preset's other network sizes."""
+    merged = dict(preset)
+    for layer in overrides:
+        for key, value in (layer or {}).items():
+            if key.endswith("_kwargs") and isinstance(value, dict) and isinstance(merged.get(key), dict):
+                merged[key] = {**merged[key], **value}
+            else:
+                merged[key] = value
+    return merged
+
+
 def goal_td3_kwargs(preset: dict[str, Any]) -> dict[str, Any]:
     """GoalTD3 arguments that match the goal reacher inside an SCTD3 ``preset`` (the reference agent)."""
-    net = preset["policy_kwargs"]
+    net, goal = preset["policy_kwargs"], preset.get("goal_reacher_kwargs") or {}
     kwargs = {"batch_size": preset["batch_size"], "learning_rate": preset["learning_rate"], "tau": preset["tau"],
-              "gamma": preset.get("goal_gamma") or preset["gamma"], "n_step": preset.get("goal_n_step", 1),
+              "gamma": goal.get("gamma") or preset["gamma"], "n_step": goal.get("n_step", 1),
               "policy_kwargs": {"hidden_dim": net["hidden_dim"], "feature_dim": net["feature_dim"]}}
-    if "goal_mix" in preset:  # else both agents' default
-        kwargs["goal_mix"] = tuple(preset["goal_mix"])
-    if "goal_max_steps" in preset:
-        kwargs["max_steps"] = preset["goal_max_steps"]
+    if "goal_mix" in goal:  # else both agents' default
+        kwargs["goal_mix"] = tuple(goal["goal_mix"])
     return kwargs
 
 
 def parse_hyperparams(items: list[str] | None) -> dict[str, Any]:
     """``key:value`` pairs (rl-zoo's ``--hyperparams``), each value parsed as YAML.
 
-    ``["goal_n_step:5", "phase_steps:[25000, 5000, 1000]"]`` -> ``{"goal_n_step": 5, "phase_steps": [...]}``.
+    ``["batch_size:512", "clustering_kwargs:{alpha: 0.2}"]`` -> ``{"batch_size": 512, "clustering_kwargs": {...}}``.
 
     :raises ValueError: naming the item without a ``key:value`` form
     """

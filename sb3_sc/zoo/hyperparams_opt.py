@@ -24,6 +24,7 @@ def convert_sctd3_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     """SCTD3 arguments from a trial's raw parameters (``net`` names a width of :data:`SCTD3_NETS`)."""
     hyperparams = dict(sampled_params)
     hyperparams["policy_kwargs"] = dict(SCTD3_NETS[hyperparams.pop("net")])
+    hyperparams["clustering_kwargs"] = {"alpha": hyperparams.pop("kmeans_alpha")}
     return hyperparams
 
 

@@ -1,0 +1,68 @@
+"""Study levers: SCTD3 options that studies measured and found to give nothing, kept here for those studies.
+
+``LeverSCTD3`` is SCTD3 with four more options; the library's SCTD3 behaves as each at its neutral value.
+What each lever was measured to do is in the CHANGELOG (0.2.0, "Removed") and the study's results folder:
+
+- ``goal_max_steps``: the goal reacher's distances capped at this many steps (neutral: 1,000);
+  results/goal_max_steps_cheetah.
+- ``bc_alpha``: the USFA's actor by TD3+BC (Fujimoto & Gu, 2021): -alpha Q / mean|Q| + ||pi(s; w) - a||^2
+  (neutral: None, plain TD3); results/bc_alpha_cheetah.
+- ``feature_steps``: the goal reacher, encoder and clusters freeze after this many gradient steps
+  (neutral: None, never).
+- ``phase_steps``: (g, e, c), the sequential schedule: the goal reacher alone for g gradient steps, then the
+  encoder for e, the clusters for c, then the USFA (neutral: None, all four at every step);
+  benchmarks/latent_quality.py measures a latent after g + e steps with it.
+
+Use from a study script in ``benchmarks/`` (its folder is on ``sys.path``)::
+
+    from studies.levers import LeverSCTD3
+    model = LeverSCTD3("MlpPolicy", env, dataset=data, phase_steps=(10_000, 2_000, 0))
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sb3_sc import SCTD3
+
+
+class LeverSCTD3(SCTD3):
+    """SCTD3 with the study levers (see the module docstring).
+
+    :param goal_max_steps: the goal reacher's step cap
+    :param bc_alpha: TD3+BC's alpha for the USFA's actor (None: plain TD3)
+    :param feature_steps: freeze the goal reacher, encoder and clusters after this many gradient steps
+    :param phase_steps: (g, e, c) of the sequential schedule
+    """
+
+    def __init__(self, *args: Any, goal_max_steps: int = 1000, bc_alpha: float | None = None,
+                 feature_steps: int | None = None, phase_steps: tuple[int, int, int] | None = None,
+                 **kwargs: Any) -> None:
+        if phase_steps is not None:
+            phase_steps = tuple(phase_steps)  # type: ignore[assignment]
+            if len(phase_steps) != 3 or min(phase_steps) < 0:
+                raise ValueError(f"phase_steps must be 3 non-negative step counts, got {phase_steps}")
+            if feature_steps is not None:
+                raise ValueError("feature_steps does nothing under phase_steps (the phases decide what trains): "
+                                 "pass one of them")
+        # one attribute: saved and loaded with the model, apart from the names SCTD3 itself refuses
+        self.levers = {"goal_max_steps": goal_max_steps, "bc_alpha": bc_alpha, "feature_steps": feature_steps,
+                       "phase_steps": phase_steps}
+        super().__init__(*args, **kwargs)
+
+    def _goal_reacher_options(self) -> dict[str, Any] | None:
+        options = super()._goal_reacher_options()
+        return None if options is None else {**options, "max_steps": self.levers["goal_max_steps"]}
+
+    def _usfa_options(self) -> dict[str, Any]:
+        return {**super()._usfa_options(), "bc_alpha": self.levers["bc_alpha"]}
+
+    def _phases(self) -> tuple[bool, bool, bool, bool]:
+        n, feature_steps, phase_steps = self._n_updates, self.levers["feature_steps"], self.levers["phase_steps"]
+        if phase_steps is None:
+            learning = feature_steps is None or n < feature_steps
+            return learning, learning, learning, True
+        g, e, c = phase_steps
+        if self.policy.goal_reacher is None:
+            g = 0
+        return n < g, g <= n < g + e, g + e <= n < g + e + c, n >= g + e + c

@@ -1,0 +1,104 @@
+"""Constructor options that moved or were removed, handled as SB3 does: a warning naming the new place for
+one release (the option still works), or an error naming what to do instead."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Moved:
+    """An option that now lives at ``key`` of the dict option ``into``, or is the option ``into`` itself
+    (``key`` None: a rename).
+
+    :param note: what the warning adds (e.g. the release that removes it)
+    """
+
+    into: str
+    key: str | None = None
+    note: str = ""
+
+    def where(self) -> str:
+        return f"{self.into}={{'{self.key}': ...}}" if self.key else f"{self.into}=..."
+
+
+@dataclass(frozen=True)
+class Removed:
+    """An option with no replacement in the library: accepted (with a warning) only at ``neutral``, the value
+    it behaved as by default; any other value is an error that says ``instead``."""
+
+    neutral: Any
+    instead: str
+
+
+@dataclass(frozen=True)
+class Deprecated:
+    """An option that still works, for one release, and then goes: ``note`` says what to do meanwhile."""
+
+    note: str
+
+
+Change = Moved | Removed | Deprecated
+
+
+def upgrade(owner: str, given: Mapping[str, Any], changes: Mapping[str, Change], options: dict[str, Any],
+            saved: bool = False) -> dict[str, Any]:
+    """``options`` (name -> value; dict options as dicts or None) with every option of ``given`` that moved put
+    in its new place.
+
+    :param owner: the class, for the messages
+    :param given: deprecated options and their values (from a constructor's ``**kwargs`` or a saved model)
+    :param saved: they come from a model saved by an earlier release: no warning for what moved (it loads
+        as it trained); a removed option away from its neutral value still fails, naming what to do
+    :raises TypeError: an option that never existed (as Python says for an unknown keyword)
+    :raises ValueError: a removed option at another value than its neutral one, or an option given in both places
+    """
+    unknown = sorted(set(given) - set(changes))
+    if unknown:
+        raise TypeError(f"{owner}() got an unexpected keyword argument {unknown[0]!r}")
+    upgraded = {name: dict(value) if isinstance(value, Mapping) else value for name, value in options.items()}
+    for name, value in given.items():
+        change = changes[name]
+        if isinstance(change, Removed):
+            if value != change.neutral:
+                source = "this model was saved with" if saved else f"{owner} no longer has"
+                raise ValueError(f"{source} {name}={value!r}: {change.instead}")
+            if not saved:
+                warnings.warn(f"{owner}({name}=...) is deprecated and does nothing: {change.instead}",
+                              FutureWarning, stacklevel=4)
+            continue
+        if isinstance(change, Deprecated):
+            upgraded[name] = value
+            if not saved:
+                warnings.warn(f"{owner}({name}=...) is deprecated: {change.note}", FutureWarning, stacklevel=4)
+            continue
+        if change.key is None:
+            upgraded[change.into] = value
+        else:
+            part = dict(upgraded.get(change.into) or {})
+            if change.key in part and part[change.key] != value and not saved:
+                raise ValueError(f"{owner}: {name} and {change.into}['{change.key}'] both given: pass only "
+                                 f"{change.where()}")
+            part.setdefault(change.key, value)
+            upgraded[change.into] = part
+        if not saved:
+            warnings.warn(f"{owner}({name}=...) is deprecated: pass {change.where()} instead{change.note}",
+                          FutureWarning, stacklevel=4)
+    return upgraded
+
+
+def check_keys(owner: str, option: str, given: Mapping[str, Any] | None, allowed: Mapping[str, Any],
+               context: str = "") -> dict[str, Any]:
+    """``given`` (a dict option) completed with the defaults of ``allowed`` (key -> default).
+
+    :raises ValueError: naming the first key that ``allowed`` does not have, and the keys it has
+    """
+    given = dict(given or {})
+    unknown = sorted(set(given) - set(allowed))
+    if unknown:
+        keys = ", ".join(allowed) if allowed else "none"
+        raise ValueError(f"{owner}: {option} has no key {unknown[0]!r}{context}; its keys: {keys}")
+    return {**allowed, **given}
