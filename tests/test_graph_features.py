@@ -246,8 +246,8 @@ def test_sctd3_with_temporal_features_learns_without_a_goal_reacher(maze_dataset
 
 
 def test_temporal_latent_with_a_goal_reacher_drives_the_planning_agent(maze_dataset, tmp_path):
-    """goal_reacher_kwargs with a temporal latent: the latent is the temporal one (no reacher feeds it), the reacher trains
-    beside it (its TD3 logs), and the planning agent cuts its cells in that latent and drives with it."""
+    """goal_reacher_kwargs with a temporal latent: the latent is the temporal one (no reacher feeds it), the
+    reacher trains beside it (its TD3 logs), and the planning agent cuts its cells in that latent and drives with it."""
     model = SCTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, features="temporal", n_clusters=6,
                   latent_dim=4, batch_size=32, seed=0, goal_reacher_kwargs={"goal_mix": (0.2, 0.5, 0.3)},
                   policy_kwargs=TINY)

@@ -100,8 +100,8 @@ def test_unknown_preset_raises():
 
 
 def test_hyperparams_parse_as_yaml():
-    parsed = parse_hyperparams(["batch_size:512", "learning_rate: 1e-4", "tau:1.0e-2", "goal_reacher_kwargs:{n_step: 5}",
-                                "clustering:null", "features:laplacian"])
+    parsed = parse_hyperparams(["batch_size:512", "learning_rate: 1e-4", "tau:1.0e-2",
+                                "goal_reacher_kwargs:{n_step: 5}", "clustering:null", "features:laplacian"])
     assert parsed == {"batch_size": 512, "learning_rate": 1e-4, "tau": 0.01, "goal_reacher_kwargs": {"n_step": 5},
                       "clustering": None, "features": "laplacian"}
     with pytest.raises(ValueError, match="expected key:value"):
