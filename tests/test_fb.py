@@ -19,8 +19,7 @@ D = 6
 
 def tiny(data, **kwargs):
     kwargs.setdefault("z_dim", D)
-    return FBTD3("MlpPolicy", gym.make(MAZE), dataset=data, batch_size=32, seed=0, policy_kwargs=TINY,
-                 log_interval_steps=10, **kwargs)
+    return FBTD3("MlpPolicy", gym.make(MAZE), dataset=data, batch_size=32, seed=0, policy_kwargs=TINY, **kwargs)
 
 
 @pytest.fixture(scope="module")
@@ -189,8 +188,8 @@ def test_learn_predict_save_load_round_trip(maze_dataset, tmp_path):
 
 
 def test_online_reward_free_learning():
-    model = FBTD3("MlpPolicy", gym.make(MAZE), z_dim=D, batch_size=32, learning_starts=50, seed=0,
-                  policy_kwargs=TINY)
+    model = FBTD3("MlpPolicy", gym.make(MAZE), z_dim=D, batch_size=32, seed=0, policy_kwargs=TINY,
+                  online_kwargs={"learning_starts": 50})
     model.learn(120)
     assert model.replay_buffer.size() == 120 and model._n_updates > 0
     assert np.linalg.norm(model._exploration) == pytest.approx(D**0.5, rel=1e-5)

@@ -18,13 +18,13 @@ import torch
 from torch import nn
 
 from sb3_sc import SCTD3, OfflineDataset
-from sb3_sc.common.networks import actor_step
+from sb3_sc.common.networks import optimize, policy_q
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.common.tasks import normalize_task
 from sb3_sc.goal import GoalReacher
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from studies.levers import LeverSCTD3
+from studies.levers import BehaviourCloningUSFA, LeverSCTD3
 
 S = 5  # ring states
 GAMMA = 0.8
@@ -265,20 +265,23 @@ def test_td3_bc_actor_loss_is_the_normalised_q_plus_behaviour_cloning(tmp_path: 
     actor = nn.Sequential(nn.Linear(8, 2), nn.Tanh())  # one-hot inputs: any 8 actions in (-1, 1) are reachable
     critic = nn.Linear(2, 2)  # the twin Q of the action
     states, data_actions = torch.eye(8), torch.rand(8, 2) * 1.6 - 0.8
-    actor.optimizer = torch.optim.SGD(actor.parameters(), lr=0.0)  # type: ignore[assignment]
+    batch = TransitionBatch(states, data_actions, states, torch.ones(8), states)
 
-    def q_of(actions: torch.Tensor) -> torch.Tensor:
-        return critic(actions).T
+    def usfa(alpha: float) -> BehaviourCloningUSFA:
+        return BehaviourCloningUSFA(obs_dim=8, task_dim=2, action_dim=2, hidden_dim=8, feature_dim=4, bc_alpha=alpha)
 
-    loss, _ = actor_step(actor, critic, states, q_of, 0.0, 0.0, bc=(2.5, data_actions))  # type: ignore[arg-type]
+    def loss_of(alpha: float) -> torch.Tensor:
+        mu, q = policy_q(actor, critic, states, lambda actions: critic(actions).T, (0.0, 0.0))
+        return usfa(alpha).actor_loss(q.min(0).values, mu, batch)
+
     with torch.no_grad():
         mu = actor(states)
         lower = critic(mu).T.min(0).values
         expected = -2.5 * lower.mean() / lower.abs().mean() + (mu - data_actions).pow(2).mean()
-    assert torch.isclose(loss, expected)
-    actor.optimizer = torch.optim.Adam(actor.parameters(), lr=0.05)  # type: ignore[assignment]
+    assert torch.isclose(loss_of(2.5), expected)
+    optimizer = torch.optim.Adam(actor.parameters(), lr=0.05)
     for _ in range(500):
-        actor_step(actor, critic, states, q_of, 0.0, 0.0, bc=(0.0, data_actions))  # type: ignore[arg-type]
+        optimize(loss_of(0.0), optimizer)
     assert (actor(states) - data_actions).abs().max() < 0.02
     model = ring_model(list(range(S)), bc_alpha=2.5)
     model.learn(4)

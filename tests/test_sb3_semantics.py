@@ -69,14 +69,16 @@ def test_future_goals_and_n_step_need_a_dataset():
 def test_policy_delay(maze_dataset, algo):
     """policy_delay=2 (deprecated, honoured for a release): the critics step every gradient step, the actors (and
     the targets) every second one, and the actor losses are logged on those steps only, as SB3's TD3 does."""
-    if algo == "sctd3":
-        model = tiny(maze_dataset, policy_delay=2)
-    elif algo == "goaltd3":
-        model = GoalTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, batch_size=32, seed=0, policy_delay=2,
-                        policy_kwargs={"hidden_dim": 32, "feature_dim": 16})
-    else:
-        model = FBTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, z_dim=4, batch_size=32, seed=0,
-                      policy_delay=2, policy_kwargs={"hidden_dim": 32, "feature_dim": 16, "backward_hidden_dim": 32})
+    with pytest.warns(FutureWarning, match=r"policy_delay=...\) is deprecated"):
+        if algo == "sctd3":
+            model = tiny(maze_dataset, policy_delay=2)
+        elif algo == "goaltd3":
+            model = GoalTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, batch_size=32, seed=0, policy_delay=2,
+                            policy_kwargs={"hidden_dim": 32, "feature_dim": 16})
+        else:
+            model = FBTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, z_dim=4, batch_size=32, seed=0,
+                          policy_delay=2, policy_kwargs={"hidden_dim": 32, "feature_dim": 16,
+                                                         "backward_hidden_dim": 32})
     target_before = [p.clone() for p in model.policy.parameters() if not p.requires_grad]
     steps = EveryStep()
     model.learn(6, callback=steps)
@@ -91,7 +93,7 @@ def test_policy_delay(maze_dataset, algo):
         assert logs == (step % 2 == 0), step
     assert any(not torch.equal(a, b) for a, b in
                zip(target_before, [p for p in model.policy.parameters() if not p.requires_grad], strict=True))
-    with pytest.raises(ValueError, match="policy_delay must be >= 1"):
+    with pytest.raises(ValueError, match="policy_delay must be >= 1"), pytest.warns(FutureWarning):
         tiny(maze_dataset, policy_delay=0)
 
 
@@ -196,8 +198,11 @@ def test_a_model_saved_with_the_flat_options_loads_with_them_in_their_dicts(maze
 
 
 def test_moved_options_warn_and_keep_working(maze_dataset):
-    with pytest.warns(FutureWarning, match=r"SCTD3\(kmeans_alpha=...\) is deprecated: pass clustering_kwargs="):
+    with pytest.warns(FutureWarning) as caught:
         model = tiny(maze_dataset, kmeans_alpha=0.2, goal_n_step=2)
+    assert [str(w.message).split(" instead")[0] for w in caught] == [
+        "SCTD3(kmeans_alpha=...) is deprecated: pass clustering_kwargs={'alpha': ...}",
+        "SCTD3(goal_n_step=...) is deprecated: pass goal_reacher_kwargs={'n_step': ...}"]
     assert model.clustering_kwargs == {"alpha": 0.2} and model.goal_reacher_kwargs == {"n_step": 2}
     assert model.policy.clusterer.alpha == 0.2 and model.policy.goal_reacher.n_step == 2
     with pytest.warns(FutureWarning, match=r"pass online_kwargs=\{'learning_starts': ...\}"):

@@ -21,9 +21,35 @@ Use from a study script in ``benchmarks/`` (its folder is on ``sys.path``)::
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
+
+import torch
 
 from sb3_sc import SCTD3
+from sb3_sc.common.sampler import TransitionBatch
+from sb3_sc.sctd3.policies import SCTD3Policy
+from sb3_sc.sctd3.usfa import USFA
+
+
+class BehaviourCloningUSFA(USFA):
+    """The USFA whose actor learns by TD3+BC (Fujimoto & Gu, 2021) when ``bc_alpha`` is set.
+
+    :param bc_alpha: alpha of -alpha Q / mean|Q| + ||pi(s; w) - a||^2 (2.5 is theirs); None: plain TD3
+    """
+
+    def __init__(self, *args: Any, bc_alpha: float | None = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.bc_alpha = bc_alpha
+
+    def actor_loss(self, q: torch.Tensor, actions: torch.Tensor, batch: TransitionBatch) -> torch.Tensor:
+        if self.bc_alpha is None:
+            return super().actor_loss(q, actions, batch)
+        return -self.bc_alpha * q.mean() / q.abs().mean().detach().clamp_min(1e-6) \
+            + (actions - batch.actions).pow(2).mean()
+
+
+class LeverSCTD3Policy(SCTD3Policy):
+    usfa_class: ClassVar[type[USFA]] = BehaviourCloningUSFA
 
 
 class LeverSCTD3(SCTD3):
@@ -34,6 +60,8 @@ class LeverSCTD3(SCTD3):
     :param feature_steps: freeze the goal reacher, encoder and clusters after this many gradient steps
     :param phase_steps: (g, e, c) of the sequential schedule
     """
+
+    policy_aliases: ClassVar[dict[str, type]] = {"MlpPolicy": LeverSCTD3Policy}
 
     def __init__(self, *args: Any, goal_max_steps: int = 1000, bc_alpha: float | None = None,
                  feature_steps: int | None = None, phase_steps: tuple[int, int, int] | None = None,

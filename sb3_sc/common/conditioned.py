@@ -130,8 +130,8 @@ class ConditionedTD3(TD3):
         """
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-        if not 0.0 < tau <= 1.0:
-            raise ValueError(f"tau must be in (0, 1], got {tau}")
+        if not 0.0 <= tau <= 1.0:
+            raise ValueError(f"tau must be in [0, 1], got {tau}")
         if not 0.0 < gamma < 1.0:
             raise ValueError(f"gamma must be in (0, 1), got {gamma}")
         if precision not in ("fp32", "bf16"):
@@ -210,6 +210,10 @@ class ConditionedTD3(TD3):
 
     def _setup_model(self) -> None:
         self._upgrade_saved_options()
+        clash = sorted(set(self.policy_kwargs) & set(self._policy_kwargs()))
+        if clash:
+            raise ValueError(f"policy_kwargs['{clash[0]}'] is set by {type(self).__name__} from its own options: pass "
+                             f"it to {type(self).__name__}(...), not in policy_kwargs")
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         cond_dim = self._condition_dim()

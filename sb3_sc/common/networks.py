@@ -139,66 +139,32 @@ def smoothed_action(mu: torch.Tensor, sigma: float, clip: float) -> torch.Tensor
     return noisy - (noisy - noisy.clamp(-1 + 1e-6, 1 - 1e-6)).detach()
 
 
-def actor_step(actor: ConditionedActor, critic: nn.Module, actor_input: torch.Tensor,
-               q_of: Callable[[torch.Tensor], torch.Tensor], noise: float,
-               clip: float, bc: tuple[float, torch.Tensor] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-    """One TD3 actor update: ascend the smaller twin Q at the smoothed, clipped action (not at mu).
+def optimize(loss: torch.Tensor, *optimizers: torch.optim.Optimizer) -> None:
+    """One gradient step of ``loss`` for each of ``optimizers``: zero their gradients, backpropagate, step
+    them in the order given (a loss that trains several networks, as FB's trains F and B, steps them all)."""
+    for optimizer in optimizers:
+        optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    for optimizer in optimizers:
+        optimizer.step()
+
+
+def policy_q(actor: nn.Module, critic: nn.Module, actor_input: torch.Tensor,
+             q_of: Callable[[torch.Tensor], torch.Tensor], smoothing: tuple[float, float]) -> tuple[torch.Tensor,
+                                                                                                   torch.Tensor]:
+    """TD3's actor objective: the twin Q of the actor's action with target smoothing (noise, clip), where the
+    gradient reaches the actor through the action only (the critic's weights frozen).
 
     :param actor_input: ``[s, c]`` of the batch
-    :param q_of: the twin Q values (n_twins, B) of actions (B, |A|) under ``critic``, differentiable in the
-        actions (the critic's own weights are frozen meanwhile)
-    :param bc: (alpha, the batch's dataset actions): TD3+BC's loss instead (Fujimoto & Gu, 2021),
-        -alpha Q / mean|Q| + ||mu(s) - a||^2, which keeps the actor near the data's actions (None: plain TD3)
-    :return: the loss -mean_i min_k Q_k(s_i, a_i) (TD3+BC's with ``bc``) and the twin Q values, both detached
+    :param q_of: the twin Q values (n_twins, B) of actions (B, |A|) under ``critic``, differentiable in the actions
+    :return: the actor's actions mu(s; c) and the twin Q values at their smoothed copies
     """
     mu = actor(actor_input)
     with frozen(critic):
-        q = q_of(smoothed_action(mu, noise, clip))
-    lower = q.min(0).values
-    if bc is None:
-        loss = -lower.mean()
-    else:
-        alpha, dataset_actions = bc
-        loss = -alpha * lower.mean() / lower.abs().mean().detach().clamp_min(1e-6) \
-            + (mu - dataset_actions).pow(2).mean()
-    actor.optimizer.zero_grad(set_to_none=True)
-    loss.backward()
-    actor.optimizer.step()
-    return loss.detach(), q.detach()
+        return mu, q_of(smoothed_action(mu, *smoothing))
 
 
-def td3_update(critic: ConditionedCritic, critic_target: nn.Module, critic_loss: torch.Tensor, actor: ConditionedActor,
-               actor_input: torch.Tensor, q_of: Callable[[torch.Tensor], torch.Tensor], noise: float, clip: float,
-               tau: float, update_actor: bool,
-               companions: Sequence[tuple[nn.Module, nn.Module, torch.optim.Optimizer]] = (),
-               bc: tuple[float, torch.Tensor] | None = None) -> tuple[torch.Tensor, torch.Tensor] | None:
-    """One TD3 update from the critic's loss: a critic step, then, on the delayed steps (``update_actor``),
-    the actor step of :func:`actor_step` and the Polyak update of the critic's target (SB3's TD3 order).
-
-    The step of the goal reacher, the USFA and FB; ``critic`` and ``actor`` carry their ``.optimizer``.
-
-    :param companions: (network, its target, its optimiser) trained by the same loss (FB's B): stepped
-        with the critic, Polyak-updated with it
-    :param bc: the actor's behaviour-cloning term (see :func:`actor_step`; None: plain TD3)
-    :return: :func:`actor_step`'s (loss, twin Q values), or None when the actor did not update
-    """
-    critic.optimizer.zero_grad(set_to_none=True)
-    for _, _, optimizer in companions:
-        optimizer.zero_grad(set_to_none=True)
-    critic_loss.backward()
-    critic.optimizer.step()
-    for _, _, optimizer in companions:
-        optimizer.step()
-    if not update_actor:
-        return None
-    actor_out = actor_step(actor, critic, actor_input, q_of, noise, clip, bc)
-    soft_update(critic, critic_target, tau)
-    for network, target, _ in companions:
-        soft_update(network, target, tau)
-    return actor_out
-
-
-def td3_networks(obs_dim: int, cond_dim: int, action_dim: int, out_dim: int, hidden_dim: int, feature_dim: int,
+def td3_networks(*, obs_dim: int, cond_dim: int, action_dim: int, out_dim: int, hidden_dim: int, feature_dim: int,
                  learning_rate: float, actor_arch: Sequence[int] | None = None,
                  critic_arch: Sequence[int] | None = None,
                  optimizer: OptimizerFactory | None = None) -> tuple[ConditionedCritic, ConditionedCritic,

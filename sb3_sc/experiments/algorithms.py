@@ -26,6 +26,7 @@ from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3
+from sb3_sc.sctd3 import SCTD3
 from sb3_sc.zoo import ORACLE_KEYS, RUN_KEYS, goal_td3_kwargs, load_preset, with_overrides
 from sc_envs import point_mass_maze, pointmaze
 
@@ -61,6 +62,8 @@ class Algorithm:
         agent" normalisation compares (given the task, as the oracle and the goal reacher, or blind to it, as
         the random policy)
     :param applies: whether the algorithm runs on an env id (the goal reacher needs goal states)
+    :param check: raises the ValueError that building the model from a resolved config would raise, before any
+        job runs (None: nothing to check ahead)
     """
 
     configure: Configure
@@ -69,6 +72,7 @@ class Algorithm:
     per_task: bool = False
     reference: bool = False
     applies: Callable[[str], bool] = lambda env_id: True
+    check: Callable[[dict[str, Any]], None] | None = None
 
 
 # --- hyperparameters -------------------------------------------------------------------------
@@ -129,6 +133,15 @@ def _without_steps(config: dict[str, Any]) -> tuple[int, dict[str, Any]]:
     """A job config's gradient steps, and the rest without the run's keys (:data:`~sb3_sc.zoo.RUN_KEYS`): the
     algorithm's arguments."""
     return int(config["n_timesteps"]), {key: value for key, value in config.items() if key not in RUN_KEYS}
+
+
+def _check_sctd3(config: dict[str, Any]) -> None:
+    SCTD3.check_options(**{key: value for key, value in config.items() if key not in RUN_KEYS})
+
+
+def sctd3_variant(**variant: Any) -> Algorithm:
+    """An SCTD3 variant of the grid: the preset with ``variant`` (:func:`sctd3_config`), checked ahead."""
+    return Algorithm(sctd3_config(**variant), _train_sctd3, check=_check_sctd3)
 
 
 def _train_sctd3(job: Job, data: OfflineDataset, out: Path, device: str) -> Any:
@@ -258,13 +271,13 @@ def _is_maze(env_id: str) -> bool:
 
 
 ALGORITHMS: dict[str, Algorithm] = {
-    "sc": Algorithm(sctd3_config(features="minpath", clustering="kmeans"), _train_sctd3),  # the paper's SC+Minpath
-    "sc-lap": Algorithm(sctd3_config(features="laplacian", **NO_GOAL_REACHER), _train_sctd3),
-    "sf-minpath": Algorithm(sctd3_config(**NO_CLUSTERS), _train_sctd3),
-    "sf-lap": Algorithm(sctd3_config(features="laplacian", **NO_GOAL_REACHER, **NO_CLUSTERS), _train_sctd3),
-    "sc-graph": Algorithm(sctd3_config(features="graph", clustering="kmeans"), _train_sctd3),
-    "sc-temporal": Algorithm(sctd3_config(features="temporal", clustering="kmeans", features_kwargs=TEMPORAL_KWARGS,
-                                          **NO_GOAL_REACHER), _train_sctd3),
+    "sc": sctd3_variant(features="minpath", clustering="kmeans"),  # the paper's SC+Minpath
+    "sc-lap": sctd3_variant(features="laplacian", **NO_GOAL_REACHER),
+    "sf-minpath": sctd3_variant(**NO_CLUSTERS),
+    "sf-lap": sctd3_variant(features="laplacian", **NO_GOAL_REACHER, **NO_CLUSTERS),
+    "sc-graph": sctd3_variant(features="graph", clustering="kmeans"),
+    "sc-temporal": sctd3_variant(features="temporal", clustering="kmeans", features_kwargs=TEMPORAL_KWARGS,
+                                 **NO_GOAL_REACHER),
     "fb": Algorithm(preset_config("fbtd3"), zero_shot_class(FBTD3)),
     "goal": Algorithm(_goal_config, zero_shot_class(GoalTD3), conditions=_true_goals, reference=True, applies=_is_maze),
     "oracle": Algorithm(_oracle_config, _train_oracle_job, conditions=_no_condition, per_task=True, reference=True),

@@ -99,6 +99,11 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
             if not algo.applies(env_id):
                 continue
             config = algo.configure(env_id, preset, {**general, **scoped[name]})
+            if algo.check is not None:
+                try:
+                    algo.check(config)
+                except ValueError as e:
+                    raise ValueError(f"{name} on {env_id}: {e}") from e
             if config.get("dataset", collection) != collection:
                 raise ValueError(f"{name} on {env_id}: its preset's dataset {config['dataset']} is not the grid's "
                                  f"{spec} (every algorithm of an env trains on one dataset: override `dataset`, "

@@ -10,7 +10,7 @@ from stable_baselines3.common.type_aliases import GymEnv
 
 from sb3_sc.common.conditioned import TaskConditionedTD3
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.common.networks import ConditionedCritic, smoothed_action, td3_update
+from sb3_sc.common.networks import ConditionedCritic, optimize, policy_q, smoothed_action, soft_update
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.common.tasks import normalize_task, sample_tasks
 from sb3_sc.fb.policies import FBTD3Policy
@@ -145,22 +145,26 @@ class FBTD3(TaskConditionedTD3):
                 "fb_mass": mass}
 
     def _gradient_step(self, batch: TransitionBatch) -> dict[str, torch.Tensor]:
-        """One TD3 update (:func:`~sb3_sc.common.networks.td3_update`): F and B on the FB loss with B's
-        orthonormality term, then (every ``policy_delay``-th step) the actor on -mean_i min_k F_k(s_i, a_i, z_i)^T
-        z_i, a_i = pi(s_i, z_i) with clipped noise, and the Polyak updates of both targets."""
+        """One TD3 step (SB3's ``TD3.train`` order): F and B on the FB loss with B's orthonormality term, then
+        (every ``policy_delay``-th step) the actor on -mean_i min_k F_k(s_i, a_i, z_i)^T z_i, a_i = pi(s_i, z_i)
+        with clipped noise, and the Polyak updates of both targets."""
         policy, obs = self.policy, batch.observations
         z = self.sample_z(obs)
+        # F and B: one step of both on the FB loss (Touati et al., 2023) and B's orthonormality term
         logs = self.fb_losses(batch, z)
         loss = logs["fb_offdiag"] + logs["fb_diag"] + self.ortho_coef * logs["ortho_loss"]
-        oz = torch.cat([obs, z], -1)
-        actor = td3_update(self.critic, self.critic_target, loss, self.actor, oz,
-                           lambda actions: (self.critic(oz, actions) * z).sum(-1), self.target_policy_noise,
-                           self.target_noise_clip, self.tau, self._actor_due(),
-                           companions=[(policy.backward_net, policy.backward_target, policy.backward_net.optimizer)])
+        optimize(loss, self.critic.optimizer, policy.backward_net.optimizer)
         logs = {**{k: v.detach() for k, v in logs.items()}, "fb_loss": loss.detach()}
-        if actor is not None:
-            logs["actor_loss"], q = actor
-            logs["q"] = q.mean()
+        if self._actor_due():
+            # Actor: ascend F(s, a, z)^T z of the lower twin at the smoothed action; then both targets follow
+            oz = torch.cat([obs, z], -1)
+            _, q = policy_q(self.actor, self.critic, oz, lambda actions: (self.critic(oz, actions) * z).sum(-1),
+                            (self.target_policy_noise, self.target_noise_clip))
+            actor_loss = -q.min(0).values.mean()
+            optimize(actor_loss, self.actor.optimizer)
+            soft_update(self.critic, self.critic_target, self.tau)
+            soft_update(policy.backward_net, policy.backward_target, self.tau)
+            logs.update(actor_loss=actor_loss.detach(), q=q.detach().mean())
         return logs
 
     # --- zero-shot surface -----------------------------------------------------------------

@@ -12,9 +12,11 @@ from torch import nn
 from sb3_sc.common.networks import (
     OptimizerFactory,
     adam,
+    optimize,
+    policy_q,
     smoothed_action,
+    soft_update,
     td3_networks,
-    td3_update,
 )
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.common.targets import n_step_return
@@ -61,9 +63,12 @@ class GoalReacher(nn.Module):
         self.gamma, self.tau = gamma, tau
         self.target_policy_noise, self.target_noise_clip = target_policy_noise, target_noise_clip
         self.goal_mix, self.max_steps, self.n_step = tuple(goal_mix), max_steps, n_step
+        self.smoothing = (target_policy_noise, target_noise_clip)  # TD3's target smoothing (sigma, clip)
         self.q_init = -1.0 / (1.0 - gamma)  # pessimistic initialisation (Appendix C.1)
-        self.critic, self.critic_target, self.actor = td3_networks(
-            obs_dim, obs_dim, action_dim, 1, hidden_dim, feature_dim, learning_rate, actor_arch, critic_arch, optimizer)
+        self.critic, self.critic_target, self.actor = td3_networks(  # Q(s, a; g): one output, conditioned on g
+            obs_dim=obs_dim, cond_dim=obs_dim, action_dim=action_dim, out_dim=1, hidden_dim=hidden_dim,
+            feature_dim=feature_dim, learning_rate=learning_rate, actor_arch=actor_arch, critic_arch=critic_arch,
+            optimizer=optimizer)
 
     def optimizers(self) -> list[torch.optim.Optimizer]:
         """The actor's and the critic's optimisers."""
@@ -103,19 +108,24 @@ class GoalReacher(nn.Module):
         return summed.squeeze(-1) + boot * next_q
 
     def train_step(self, batch: TransitionBatch, update_actor: bool = True) -> dict[str, torch.Tensor]:
-        """One critic step, then (``update_actor``: TD3's delayed step) one actor step and the target update;
-        returns the losses (as detached scalar tensors)."""
+        """One TD3 step (SB3's ``TD3.train`` order): the critic, then, with ``update_actor`` (TD3's delayed
+        step), the actor and the targets; returns the losses as detached scalar tensors."""
         obs = batch.observations
         goals = self.sample_goals(batch)
+        # Critic: both twins regress on the (n-step) target of reward -1 per step until the goal
         target = self.td_target(batch, goals)
         q = self.q_values(self.critic, obs, goals, batch.actions)
         critic_loss = F.mse_loss(q, target.expand_as(q), reduction="none").mean(1).sum()
+        optimize(critic_loss, self.critic.optimizer)
         logs = {"goal_q_loss": critic_loss.detach(), "goal_q": q.detach().mean()}
-        actor = td3_update(self.critic, self.critic_target, critic_loss, self.actor, torch.cat([obs, goals], -1),
-                           lambda actions: self.q_values(self.critic, obs, goals, actions), self.target_policy_noise,
-                           self.target_noise_clip, self.tau, update_actor)
-        if actor is not None:
-            logs["goal_actor_loss"] = actor[0]
+        if update_actor:
+            # Actor: ascend the lower twin's Q at the smoothed action, then the critic's target follows (Polyak)
+            _, q_pi = policy_q(self.actor, self.critic, torch.cat([obs, goals], -1),
+                               lambda actions: self.q_values(self.critic, obs, goals, actions), self.smoothing)
+            actor_loss = -q_pi.min(0).values.mean()
+            optimize(actor_loss, self.actor.optimizer)
+            soft_update(self.critic, self.critic_target, self.tau)
+            logs["goal_actor_loss"] = actor_loss.detach()
         return logs
 
     def steps_from_q(self, q: torch.Tensor) -> torch.Tensor:

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import inspect
 import warnings
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import torch
 from stable_baselines3.common.type_aliases import Schedule
-from torch import nn
 
 from sb3_sc.common.networks import optimizer_factory, split_net_arch
 from sb3_sc.common.policies import ConditionedPolicy
@@ -18,8 +17,9 @@ from sb3_sc.features.encoders import GraphEncoder, LaplacianEncoder, MinpathEnco
 from sb3_sc.goal.reacher import GoalReacher
 from sb3_sc.sctd3.usfa import USFA
 
-FEATURE_LEARNERS: dict[str, type[nn.Module]] = {"minpath": MinpathEncoder, "graph": GraphEncoder,
-                                                "temporal": TemporalEncoder, "laplacian": LaplacianEncoder}
+Encoder = MinpathEncoder | TemporalEncoder | LaplacianEncoder
+FEATURE_LEARNERS: dict[str, type[Encoder]] = {"minpath": MinpathEncoder, "graph": GraphEncoder,
+                                              "temporal": TemporalEncoder, "laplacian": LaplacianEncoder}
 FEATURES = tuple(FEATURE_LEARNERS)
 GOAL_FEATURES = ("minpath", "graph")  # the feature learners fed by a goal reacher
 CLUSTERINGS = ("kmeans", "kcenters", None)
@@ -44,7 +44,8 @@ def split_policy_kwargs(owner: str, policy_kwargs: dict[str, Any] | None,
 
     :raises ValueError: a key that is not the policy's (an algorithm option), naming where it goes
     """
-    architecture, moved = {}, {}
+    architecture: dict[str, Any] = {}
+    moved: dict[str, Any] = {}
     for key, value in (policy_kwargs or {}).items():
         if key in MOVED_POLICY_KWARGS:
             if warn:
@@ -85,6 +86,7 @@ class SCTD3Policy(ConditionedPolicy):
     """
 
     encoder: MinpathEncoder | TemporalEncoder | LaplacianEncoder
+    usfa_class: ClassVar[type[USFA]] = USFA  # a study may train its actor otherwise
 
     def __init__(
         self,
@@ -157,7 +159,7 @@ class SCTD3Policy(ConditionedPolicy):
             self.clusterer = OnlineKMeans(self.n_clusters, self.latent_dim, **self.clustering_kwargs)
         elif self.clustering_name == "kcenters":
             self.clusterer = KCenters(self.n_clusters, self.latent_dim)
-        self.usfa = USFA(self.obs_dim, self.task_dim, act_dim, self.hidden_dim, self.feature_dim,
+        self.usfa = self.usfa_class(self.obs_dim, self.task_dim, act_dim, self.hidden_dim, self.feature_dim,
                          clustered=self.clusterer is not None, gamma=self.gamma, learning_rate=lr,
                          actor_arch=pi_arch, critic_arch=qf_arch, optimizer=make_optimizer, **self.usfa_kwargs)
         self.actor, self.critic, self.critic_target = self.usfa.actor, self.usfa.critic, self.usfa.critic_target

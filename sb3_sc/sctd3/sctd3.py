@@ -232,8 +232,8 @@ class SCTD3(TaskConditionedTD3):
             return
         with_goal_reacher = saved.pop("with_goal_reacher", None)
         trained_reacher = self.feature_learner in GOAL_FEATURES or bool(with_goal_reacher)
-        relevant = {"kmeans": ("kmeans_alpha", "kmeans_reseed_after"),
-                    "kcenters": ("kcenters_interval", "kcenters_points")}.get(self.clustering, ())
+        relevant: tuple[str, ...] = {"kmeans": ("kmeans_alpha", "kmeans_reseed_after"),
+                                     "kcenters": ("kcenters_interval", "kcenters_points")}.get(str(self.clustering), ())
         saved = {name: value for name, value in saved.items() if isinstance(SC_CHANGES[name], Removed)
                  or name in relevant or (name in SAVED_GOAL_OPTIONS and trained_reacher)}
         saved["experimental"] = saved.get("experimental") or {}

@@ -10,9 +10,11 @@ from torch import nn
 from sb3_sc.common.networks import (
     OptimizerFactory,
     adam,
+    optimize,
+    policy_q,
     smoothed_action,
+    soft_update,
     td3_networks,
-    td3_update,
 )
 from sb3_sc.common.sampler import TransitionBatch
 
@@ -30,21 +32,21 @@ class USFA(nn.Module):
     :param actor_arch: hidden widths of the actor's head (None: one layer of ``hidden_dim``)
     :param critic_arch: hidden widths of the psi heads (None: one layer of ``hidden_dim``)
     :param optimizer: makes each network's optimiser from (parameters, learning rate)
-    :param bc_alpha: TD3+BC's alpha for the actor (Fujimoto & Gu, 2021; see
-        :func:`~sb3_sc.common.networks.actor_step`), None: plain TD3 as the paper
     """
 
     def __init__(self, obs_dim: int, task_dim: int, action_dim: int, hidden_dim: int = 256, feature_dim: int = 128,
                  clustered: bool = True, gamma: float = 0.99, learning_rate: float = 1e-4, tau: float = 0.01,
                  target_policy_noise: float = 0.2, target_noise_clip: float = 0.3,
                  actor_arch: Sequence[int] | None = None, critic_arch: Sequence[int] | None = None,
-                 optimizer: OptimizerFactory = adam, bc_alpha: float | None = None) -> None:
+                 optimizer: OptimizerFactory = adam) -> None:
         super().__init__()
-        self.obs_dim, self.clustered, self.gamma, self.tau, self.bc_alpha = obs_dim, clustered, gamma, tau, bc_alpha
+        self.obs_dim, self.clustered, self.gamma, self.tau = obs_dim, clustered, gamma, tau
         self.target_policy_noise, self.target_noise_clip = target_policy_noise, target_noise_clip
-        self.critic, self.critic_target, self.actor = td3_networks(
-            obs_dim, task_dim, action_dim, task_dim, hidden_dim, feature_dim, learning_rate, actor_arch, critic_arch,
-            optimizer)
+        self.smoothing = (target_policy_noise, target_noise_clip)  # TD3's target smoothing (sigma, clip)
+        self.critic, self.critic_target, self.actor = td3_networks(  # psi(s, a; w): d outputs, conditioned on w
+            obs_dim=obs_dim, cond_dim=task_dim, action_dim=action_dim, out_dim=task_dim, hidden_dim=hidden_dim,
+            feature_dim=feature_dim, learning_rate=learning_rate, actor_arch=actor_arch, critic_arch=critic_arch,
+            optimizer=optimizer)
 
     def optimizers(self) -> list[torch.optim.Optimizer]:
         """The actor's and the psi heads' optimisers."""
@@ -79,18 +81,27 @@ class USFA(nn.Module):
 
     def train_step(self, batch: TransitionBatch, tasks: torch.Tensor, next_features: torch.Tensor,
                    update_actor: bool = True) -> dict[str, torch.Tensor]:
-        """One TD3 update (:func:`~sb3_sc.common.networks.td3_update`): psi fitted to :meth:`td_target` by
-        the squared error summed over twins (mean over samples and features), then, with ``update_actor``,
-        the actor step on the lower twin's Q and the target update; returns detached scalar losses."""
-        target = self.td_target(batch, tasks, next_features)
+        """One TD3 step (SB3's ``TD3.train`` order): psi, then, with ``update_actor`` (TD3's delayed step), the
+        actor and the targets; returns the losses as detached scalar tensors.
+
+        :param tasks: (B, d) training tasks w
+        :param next_features: (B, d) phi(s'), the reward features of the next states
+        """
         sw = torch.cat([batch.observations, tasks], -1)
+        # psi: both twins regress on Eq. (7)'s target (squared error summed over twins, mean over samples and d)
+        target = self.td_target(batch, tasks, next_features)
         psi_loss = (self.successor(sw, batch.actions) - target).pow(2).mean((1, 2)).sum()
+        optimize(psi_loss, self.critic.optimizer)
         logs = {"psi_loss": psi_loss.detach()}
-        actor = td3_update(self.critic, self.critic_target, psi_loss, self.actor, sw,
-                           lambda actions: self.q_values(sw, actions), self.target_policy_noise,
-                           self.target_noise_clip, self.tau, update_actor,
-                           bc=None if self.bc_alpha is None else (self.bc_alpha, batch.actions))
-        if actor is not None:
-            logs["actor_loss"], q = actor
-            logs["q"] = q.mean()
+        if update_actor:
+            # Actor: ascend Q = psi . w of the lower twin at the smoothed action; then the targets follow (Polyak)
+            mu, q = policy_q(self.actor, self.critic, sw, lambda actions: self.q_values(sw, actions), self.smoothing)
+            actor_loss = self.actor_loss(q.min(0).values, mu, batch)
+            optimize(actor_loss, self.actor.optimizer)
+            soft_update(self.critic, self.critic_target, self.tau)
+            logs.update(actor_loss=actor_loss.detach(), q=q.detach().mean())
         return logs
+
+    def actor_loss(self, q: torch.Tensor, actions: torch.Tensor, batch: TransitionBatch) -> torch.Tensor:
+        """TD3's actor loss -mean Q(s, pi(s; w); w) of the lower twin ``q`` (B,); ``actions`` are pi(s; w)."""
+        return -q.mean()
