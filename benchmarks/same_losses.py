@@ -3,7 +3,8 @@ tree (the commit before a change), compared loss by loss.
 
 The agents (tiny networks, seed 0) learn offline from one small maze dataset, collected once and read
 from disk by both trees: SCTD3 (minpath + K-Means; minpath + K-Centers with 3-step goal targets;
-Laplacian), GoalTD3, FBTD3, and SB3's own TD3 on ``to_replay_buffer(rewards=...)`` (the oracle). Every
+Laplacian; the graph and temporal latents), GoalTD3, FBTD3, and SB3's own TD3 on
+``to_replay_buffer(rewards=...)`` (the oracle). Every
 loss the agent logs is kept at every step; the check passes when all are bit-identical. Each run is a
 fresh process (one torch thread), importing ``sb3_sc`` from the reference path or from this tree.
 
@@ -39,6 +40,10 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
                                               "kcenters_interval": 100, "kcenters_points": 500}),
     "sctd3_laplacian": ("SCTD3", {**{k: v for k, v in SC_TINY.items() if k != "goal_mix"},
                                   "features": "laplacian"}),
+    "sctd3_graph": ("SCTD3", {**SC_TINY, "features": "graph", "policy_kwargs": {**TINY, "graph_kwargs": {
+        "n_cells": 20, "graph_start": 50, "rebuild_every": 200, "max_transitions": 2_000}}}),
+    "sctd3_temporal": ("SCTD3", {**{k: v for k, v in SC_TINY.items() if k != "goal_mix"}, "features": "temporal",
+                                 "policy_kwargs": {**TINY, "temporal_kwargs": {"tau": 0.05}}}),
     "goaltd3": ("GoalTD3", {"policy_kwargs": {"hidden_dim": 32, "feature_dim": 16}, **OLD_DEFAULTS, **OLD_GOAL_MIX}),
     "fbtd3": ("FBTD3", {"z_dim": 8, "policy_kwargs": {"hidden_dim": 32, "feature_dim": 16,
                                                       "backward_hidden_dim": 32}, **OLD_DEFAULTS}),

@@ -9,10 +9,10 @@ from scipy.stats import spearmanr
 
 from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
 from sb3_sc.common.buffers import OfflineReplayBuffer
+from sb3_sc.common.cells import latent_cells
 from sb3_sc.common.sampler import TransitionSampler
-from sb3_sc.features import GraphEncoder, MinpathEncoder, TemporalEncoder
+from sb3_sc.features import FeatureContext, GraphEncoder, MinpathEncoder, TemporalEncoder
 from sb3_sc.planning import TransitionGraph
-from sb3_sc.planning.cells import latent_cells
 
 SPACING = 0.05  # one step between neighbouring corridor points
 TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
@@ -79,9 +79,7 @@ def along_corridor(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 def train(encoder, reacher, sampler, steps: int = 800) -> None:
     torch.manual_seed(0)
     for _ in range(steps):
-        if isinstance(encoder, GraphEncoder) and encoder.rebuild_due():
-            encoder.rebuild(sampler, reacher)
-        encoder.train_step(sampler.sample(64), reacher)
+        encoder.train_step(sampler.sample(64), FeatureContext(reacher, sampler))  # a graph rebuilds when due
 
 
 def check_knows_the_wall(encoder) -> None:
@@ -152,7 +150,7 @@ def test_expectile_regression_on_a_chain_converges_to_the_step_count():
         sampler = chain_sampler(n)
         encoder = TemporalEncoder(n, 8, 32, 1e-3, gamma=0.9, expectile=expectile, tau=0.05)
         for _ in range(700):
-            logs = encoder.train_step(sampler.sample(128))
+            logs = encoder.train_step(sampler.sample(128), FeatureContext())
         assert set(logs) == {"latent_loss", "temporal_distance"}
         steps = encoder.steps(states.repeat_interleave(n, 0), states.repeat(n, 1)).reshape(n, n).numpy()
         errors[expectile] = np.abs(steps - true_steps).max()

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
+from sb3_sc.common.cells import nearest
 from sb3_sc.planning import TransitionGraph, default_mode, value_iteration
-from sb3_sc.planning.cells import nearest
 from sb3_sc.zero_shot import evaluate_zero_shot
 
 MAZE = "SC/point_mass_maze-v0"

@@ -38,7 +38,7 @@ from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.sampler import TransitionSampler
 from sb3_sc.experiments.scores import stratified_bootstrap
-from sb3_sc.features.encoders import LaplacianEncoder
+from sb3_sc.features import FeatureContext, LaplacianEncoder
 from sc_envs import point_mass_maze, pointmaze
 from sc_envs.geometry import GridGraph, MazeGeometry
 from sc_envs.tolerance import tolerance
@@ -296,7 +296,7 @@ def train_laplacian(dataset: OfflineDataset, dim: int, steps: int, batch_size: i
     encoder = LaplacianEncoder(dataset.observation_rows.shape[-1], dim, hidden_dim)
     sampler = TransitionSampler(dataset.to_replay_buffer(), seed=seed)
     for _ in range(steps):
-        encoder.train_step(sampler.sample(batch_size))
+        encoder.train_step(sampler.sample(batch_size), FeatureContext())
     return encoder.eval()
 
 

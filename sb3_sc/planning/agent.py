@@ -28,12 +28,12 @@ import numpy as np
 import torch
 
 import sc_envs
+from sb3_sc.common.cells import latent_cells, nearest, timed_graph
 from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.common.graph import Routes, TransitionGraph
 from sb3_sc.common.io import atomic_path
 from sb3_sc.common.tasks import normalize_task
-from sb3_sc.planning.cells import latent_cells, nearest, timed_graph
 from sb3_sc.planning.cluster_mdp import ClusterPlan, value_iteration
-from sb3_sc.planning.graph import Routes, TransitionGraph
 
 MODES = ("plan", "switch", "sc")
 _ARRAYS = "graph.npz"

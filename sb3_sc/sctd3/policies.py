@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
 import warnings
 from typing import Any, ClassVar
 
@@ -12,30 +11,16 @@ from stable_baselines3.common.type_aliases import Schedule
 
 from sb3_sc.common.networks import optimizer_factory, split_net_arch
 from sb3_sc.common.policies import ConditionedPolicy
+from sb3_sc.features.base import FeatureLearner, feature_learner, feature_options
 from sb3_sc.features.clustering import Clustering, KCenters, OnlineKMeans
-from sb3_sc.features.encoders import GraphEncoder, LaplacianEncoder, MinpathEncoder, TemporalEncoder
 from sb3_sc.goal.reacher import GoalReacher
 from sb3_sc.sctd3.usfa import USFA
 
-Encoder = MinpathEncoder | TemporalEncoder | LaplacianEncoder
-FEATURE_LEARNERS: dict[str, type[Encoder]] = {"minpath": MinpathEncoder, "graph": GraphEncoder,
-                                              "temporal": TemporalEncoder, "laplacian": LaplacianEncoder}
-FEATURES = tuple(FEATURE_LEARNERS)
-GOAL_FEATURES = ("minpath", "graph")  # the feature learners fed by a goal reacher
 CLUSTERINGS = ("kmeans", "kcenters", None)
-ENCODER_SIZES = ("obs_dim", "latent_dim", "hidden_dim", "learning_rate")  # what the policy gives every encoder
 ARCHITECTURE = ("hidden_dim", "feature_dim", "encoder_hidden_dim", "feature_lr_coef", "net_arch", "optimizer_class",
                 "optimizer_kwargs")
 """The ``policy_kwargs`` a user sets: the networks' sizes and optimisers."""
 MOVED_POLICY_KWARGS = {"graph_kwargs": "graph", "temporal_kwargs": "temporal"}  # now features_kwargs
-
-
-def feature_options(features: str) -> dict[str, Any]:
-    """The ``features_kwargs`` keys of a feature learner and their defaults (its encoder's own arguments;
-    ``gamma`` None: the model's)."""
-    params = inspect.signature(FEATURE_LEARNERS[features].__init__).parameters
-    options = {name: p.default for name, p in params.items() if name not in ("self", *ENCODER_SIZES)}
-    return {**options, "gamma": None} if "gamma" in options else options
 
 
 def split_policy_kwargs(owner: str, policy_kwargs: dict[str, Any] | None,
@@ -77,7 +62,7 @@ class SCTD3Policy(ConditionedPolicy):
     :param optimizer_class: SB3's, for every network (default Adam, fused)
     :param optimizer_kwargs: SB3's, passed to every optimiser
     :param obs_dim: dimension of s (set by SCTD3, as the options below)
-    :param features: the feature learner's name (:data:`FEATURE_LEARNERS`)
+    :param features: the feature learner's name (:data:`~sb3_sc.features.FEATURE_LEARNERS`)
     :param clustering: ``"kmeans"``, ``"kcenters"`` or None (SF: the latent itself is the reward feature)
     :param goal_reacher_kwargs: GoalReacher arguments; None: no goal reacher
     :param features_kwargs: the feature learner's own arguments
@@ -85,7 +70,7 @@ class SCTD3Policy(ConditionedPolicy):
     :param usfa_kwargs: USFA arguments (tau, target_policy_noise, target_noise_clip)
     """
 
-    encoder: MinpathEncoder | TemporalEncoder | LaplacianEncoder
+    encoder: FeatureLearner
     usfa_class: ClassVar[type[USFA]] = USFA  # a study may train its actor otherwise
 
     def __init__(
@@ -113,11 +98,10 @@ class SCTD3Policy(ConditionedPolicy):
     ) -> None:
         super().__init__(observation_space, action_space, optimizer_class=optimizer_class,
                          optimizer_kwargs=optimizer_kwargs, squash_output=True)
-        if features not in FEATURES:
-            raise ValueError(f"Unknown features {features!r}: expected one of {FEATURES}")
+        learner = feature_learner(features)
         if clustering not in CLUSTERINGS:
             raise ValueError(f"Unknown clustering {clustering!r}: expected one of {CLUSTERINGS}")
-        if goal_reacher_kwargs is None and features in GOAL_FEATURES:
+        if goal_reacher_kwargs is None and learner.needs_goal_reacher:
             raise ValueError(f"features={features!r} learns its latent from a goal reacher: goal_reacher_kwargs "
                              "must be given")
         self.obs_dim, self.features_name, self.clustering_name = obs_dim, features, clustering
@@ -150,10 +134,8 @@ class SCTD3Policy(ConditionedPolicy):
         options = {k: v for k, v in self.features_kwargs.items() if not (k == "gamma" and v is None)}
         if "gamma" in feature_options(self.features_name):
             options.setdefault("gamma", self.gamma)
-        self.encoder = FEATURE_LEARNERS[self.features_name](self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
-                                                            lr * self.feature_lr_coef, **options)
-        trained = [p for group in self.encoder.optimizer.param_groups for p in group["params"]]
-        self.encoder.optimizer = make_optimizer(trained, lr * self.feature_lr_coef)  # SB3's optimizer_class
+        self.encoder = feature_learner(self.features_name)(self.obs_dim, self.latent_dim, self.encoder_hidden_dim,
+                                                           lr * self.feature_lr_coef, make_optimizer, **options)
         self.clusterer: Clustering | None = None
         if self.clustering_name == "kmeans":
             self.clusterer = OnlineKMeans(self.n_clusters, self.latent_dim, **self.clustering_kwargs)

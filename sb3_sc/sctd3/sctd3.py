@@ -16,11 +16,11 @@ from sb3_sc.common.networks import ConditionedCritic
 from sb3_sc.common.options import Change, Moved, Removed, check_keys, upgrade
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.common.tasks import cluster_mean_task, normalize_task, sample_tasks
+from sb3_sc.features.base import FeatureContext, feature_learner, feature_options
 from sb3_sc.features.clustering import KCenters, OnlineKMeans
-from sb3_sc.features.encoders import GraphEncoder, TemporalEncoder
 from sb3_sc.goal.reacher import check_goal_mix, default_goal_mix
 from sb3_sc.sctd3.explain import Explanation, explain
-from sb3_sc.sctd3.policies import FEATURES, GOAL_FEATURES, SCTD3Policy, feature_options, split_policy_kwargs
+from sb3_sc.sctd3.policies import SCTD3Policy, split_policy_kwargs
 
 GOAL_REACHER_OPTIONS: dict[str, Any] = {"gamma": None, "goal_mix": None, "n_step": 1}
 """``goal_reacher_kwargs`` keys and defaults (``gamma`` None: the model's; ``goal_mix`` None:
@@ -131,9 +131,8 @@ class SCTD3(TaskConditionedTD3):
         parts = self.check_sc_options(n_clusters, latent_dim, features, clustering, batch_size, mix_ratio,
                                       goal_reacher_kwargs, features_kwargs, clustering_kwargs, policy_kwargs,
                                       deprecated)
-        if _init_setup_model and features in ("graph", "temporal") and dataset is None:
-            raise ValueError(f"features={features!r} learns offline: its {'graph' if features == 'graph' else 'goals'} "
-                             "come from a dataset (pass dataset=)")
+        if _init_setup_model and feature_learner(features).needs_dataset and dataset is None:
+            raise ValueError(f"features={features!r} learns offline: it draws from a dataset (pass dataset=)")
         super().__init__(policy, env, dataset=dataset, learning_rate=learning_rate, batch_size=batch_size, tau=tau,
                          gamma=gamma, target_policy_noise=target_policy_noise, target_noise_clip=target_noise_clip,
                          precision=precision, online_kwargs=online_kwargs, policy_kwargs=parts["policy_kwargs"],
@@ -168,15 +167,14 @@ class SCTD3(TaskConditionedTD3):
             goal_reacher_kwargs = goal_reacher_kwargs if goal_reacher_kwargs is not None else {}
         own = {name: deprecated.pop(name) for name in list(deprecated) if name in SC_CHANGES}
         idle = [name for name in own if name in SAVED_GOAL_OPTIONS]
-        if idle and features not in GOAL_FEATURES and goal_reacher_kwargs is None:
+        learner = feature_learner(features)  # raises for an unknown name
+        if idle and not learner.needs_goal_reacher and goal_reacher_kwargs is None:
             raise ValueError(f"{owner}: {idle[0]} does nothing under features={features!r}, which trains no goal "
                              "reacher (pass goal_reacher_kwargs to train one for the planning agent)")
         policy_kwargs, moved = split_policy_kwargs(owner, policy_kwargs)
         parts = upgrade(owner, own, SC_CHANGES, {"goal_reacher_kwargs": goal_reacher_kwargs,
                                                   "features_kwargs": {**moved, **(features_kwargs or {})},
                                                   "clustering_kwargs": clustering_kwargs})
-        if features not in FEATURES:
-            raise ValueError(f"Unknown features {features!r}: expected one of {FEATURES}")
         if clustering not in CLUSTERING_OPTIONS:
             raise ValueError(f"Unknown clustering {clustering!r}: expected one of {tuple(CLUSTERING_OPTIONS)}")
         for name, value in (("n_clusters", n_clusters), ("latent_dim", latent_dim)):
@@ -231,7 +229,7 @@ class SCTD3(TaskConditionedTD3):
         if not saved:
             return
         with_goal_reacher = saved.pop("with_goal_reacher", None)
-        trained_reacher = self.feature_learner in GOAL_FEATURES or bool(with_goal_reacher)
+        trained_reacher = feature_learner(self.feature_learner).needs_goal_reacher or bool(with_goal_reacher)
         relevant: tuple[str, ...] = {"kmeans": ("kmeans_alpha", "kmeans_reseed_after"),
                                      "kcenters": ("kcenters_interval", "kcenters_points")}.get(str(self.clustering), ())
         saved = {name: value for name, value in saved.items() if isinstance(SC_CHANGES[name], Removed)
@@ -291,7 +289,7 @@ class SCTD3(TaskConditionedTD3):
     def _trains_goal_reacher(self) -> bool:
         """Whether the model trains a goal reacher: always for the feature learners fed by one, else when
         ``goal_reacher_kwargs`` asks for one."""
-        return self.feature_learner in GOAL_FEATURES or self.goal_reacher_kwargs is not None
+        return feature_learner(self.feature_learner).needs_goal_reacher or self.goal_reacher_kwargs is not None
 
     def _n_step(self) -> int:
         goal = self._goal_reacher_options()
@@ -319,11 +317,8 @@ class SCTD3(TaskConditionedTD3):
         logs: dict[str, torch.Tensor] = {}
         if train_goal and policy.goal_reacher is not None:  # line 4
             logs.update(policy.goal_reacher.train_step(batch, self._actor_due()))
-        if train_encoder:  # line 5: Eq. (9) or the Laplacian loss
-            if isinstance(policy.encoder, GraphEncoder) and policy.encoder.rebuild_due():
-                assert self.sampler is not None and policy.goal_reacher is not None  # offline: see __init__
-                policy.encoder.rebuild(self.sampler, policy.goal_reacher)
-            logs.update(policy.encoder.train_step(batch, policy.goal_reacher))
+        if train_encoder:  # line 5: Eq. (9), or the chosen feature learner's loss
+            logs.update(policy.encoder.train_step(batch, FeatureContext(policy.goal_reacher, self.sampler)))
         if train_clusters or (policy.clusterer is not None and not bool(policy.clusterer.fitted)):  # line 6
             self._update_clusters(batch)
         if train_usfa:  # line 7
@@ -417,10 +412,11 @@ class SCTD3(TaskConditionedTD3):
             self._states(observations))).cpu().numpy()
 
     def distance(self, observations: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        """Minimal-path distance estimate in steps: Eq. (5) from the goal reacher (``features="minpath"`` or
-        ``"graph"``), or the temporal latent's distance read as steps (``features="temporal"``)."""
-        if isinstance(self.policy.encoder, TemporalEncoder):
-            return self.policy.encoder.steps(self._states(observations), self._states(goals)).cpu().numpy()
+        """Minimal-path distance estimate in steps: the latent's own where it measures steps
+        (``features="temporal"``), else Eq. (5) from the goal reacher."""
+        if self.policy.encoder.measures_steps:
+            with torch.no_grad():
+                return self.policy.encoder.steps(self._states(observations), self._states(goals)).cpu().numpy()
         if self.policy.goal_reacher is None:
             raise ValueError("distance() needs a goal reacher (features='minpath' or 'graph') or "
                              "features='temporal'")
