@@ -27,7 +27,7 @@ from typing import Any
 import sc_envs
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.experiments import make_jobs, run_zero_shot
-from sb3_sc.experiments.zero_shot import git_revision, resolve_env, result_path
+from sb3_sc.experiments.grid import git_revision, resolve_env, result_path
 from sb3_sc.zoo import load_preset
 
 ROOT = Path(__file__).resolve().parents[1]

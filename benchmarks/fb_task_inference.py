@@ -31,10 +31,11 @@ import numpy as np
 import torch
 
 import sc_envs
+from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.experiments.zero_shot import git_revision, make_jobs, prepare_datasets
+from sb3_sc.evaluation import evaluate_zero_shot
+from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
 from sb3_sc.fb import FBTD3
-from sb3_sc.zero_shot import evaluate_zero_shot, reward_samples
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 N_SAMPLES = 10_000  # the grid's reward samples per task

@@ -52,12 +52,12 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from sb3_sc import FBTD3, SCTD3, HierarchicalSC, experiment
+from sb3_sc import FBTD3, SCTD3, HierarchicalSC, pipeline
 from sb3_sc.common.io import atomic_path, write_json, write_text
+from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.experiments.algorithms import ALGORITHMS, fit_oracle, oracle_model
-from sb3_sc.experiments.zero_shot import dataset_folder, dataset_spec, git_revision
+from sb3_sc.experiments.grid import dataset_folder, dataset_spec, git_revision
 from sb3_sc.features.clustering import OnlineKMeans
-from sb3_sc.zero_shot import evaluate_zero_shot
 from sb3_sc.zoo import RUN_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -250,7 +250,7 @@ def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Pa
     out = results / f"{run_name(name, seed)}.json"
     record = json.loads(out.read_text()) if out.exists() else None
     spec = dataset_spec(curve.env_id, PRESET, {})
-    data = experiment.dataset_for(curve.env_id, {"dataset": spec}, dataset_folder(data_root, curve.env_id, spec),
+    data = pipeline.dataset_for(curve.env_id, {"dataset": spec}, dataset_folder(data_root, curve.env_id, spec),
                                   spec["seed"])
     digest = data.digest()
     if record is not None and record["dataset"]["digest"] != digest:

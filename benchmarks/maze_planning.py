@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from sb3_sc import SCTD3, HierarchicalSC
-from sb3_sc.zero_shot import evaluate_zero_shot, rollout
+from sb3_sc.evaluation import evaluate_zero_shot, rollout
 from sc_envs import point_mass_maze
 
 ENV = "SC/point_mass_maze-v0"

@@ -25,7 +25,7 @@ from maze_planning import ENV
 
 from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.zero_shot import rollout
+from sb3_sc.evaluation import rollout
 from sc_envs import point_mass_maze
 
 RESULTS = Path(__file__).resolve().parents[1] / "results" / "maze_rewards"

@@ -35,8 +35,8 @@ import numpy as np
 
 import sc_envs
 from sb3_sc import SCTD3, OfflineDataset, ZeroShotWrapper
+from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.zero_shot import reward_samples
 
 ENV_ID = "SC/point_mass_maze-v0"
 COSINES = (0.9, 0.99)
@@ -48,7 +48,7 @@ def load_model(model_path: Path, dataset_path: Path, train_steps: int | None, se
     """The model at ``model_path`` with its dataset, trained there (cpu preset) first if it is missing."""
     if model_path.exists():
         return SCTD3.load(model_path, dataset=OfflineDataset.load(dataset_path))
-    from sb3_sc.experiment import dataset_for, train
+    from sb3_sc.pipeline import dataset_for, train
     from sb3_sc.zoo import load_preset
 
     data = dataset_for(ENV_ID, load_preset(ENV_ID, "cpu"), dataset_path, seed)

@@ -30,11 +30,11 @@ from typing import Any
 import numpy as np
 
 import sc_envs
+from sb3_sc.common.datasets import reward_sample_indices
 from sb3_sc.common.io import write_json, write_text
+from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
 from sb3_sc.experiments.reward_mse import assign, kmeans
-from sb3_sc.experiments.zero_shot import git_revision, make_jobs, prepare_datasets
 from sb3_sc.sctd3 import SCTD3
-from sb3_sc.zero_shot import reward_sample_indices
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 ALGOS = ("sc", "sc-lap", "sf-minpath", "sf-lap")

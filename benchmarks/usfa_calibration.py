@@ -33,9 +33,9 @@ import numpy as np
 
 import sc_envs
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.experiments.zero_shot import git_revision, make_jobs, prepare_datasets
+from sb3_sc.evaluation import evaluate_zero_shot
+from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
 from sb3_sc.sctd3 import SCTD3
-from sb3_sc.zero_shot import evaluate_zero_shot
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 ALGOS = ("sc", "sf-lap")

@@ -35,9 +35,9 @@ from maze_planning import (
 )
 
 import sc_envs
-from sb3_sc import SCTD3, GoalTD3, HierarchicalSC, experiment
+from sb3_sc import SCTD3, GoalTD3, HierarchicalSC, pipeline
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.zero_shot import evaluate_zero_shot
+from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.zoo import goal_td3_kwargs, load_preset, parse_hyperparams, with_overrides
 from sc_envs import point_mass_maze
 
@@ -189,15 +189,15 @@ def main() -> None:
             if made_with != settings:
                 raise SystemExit(f"{seed_file}: made with {made_with}, not {settings}; use another --runs folder")
             if "planning" not in rows[seed]:  # results from before the planning agent: add its rows
-                data = experiment.dataset_for(ENV, preset, Path("data") / f"maze_cpu_seed{seed}", seed)
+                data = pipeline.dataset_for(ENV, preset, Path("data") / f"maze_cpu_seed{seed}", seed)
                 rows[seed]["planning"] = planning_rows(SCTD3.load(sc_path, dataset=data), args.episodes, seed)
                 write_json(seed_file, rows[seed])
             continue
-        data = experiment.dataset_for(ENV, preset, Path("data") / f"maze_cpu_seed{seed}", seed)
+        data = pipeline.dataset_for(ENV, preset, Path("data") / f"maze_cpu_seed{seed}", seed)
         if args.reuse and sc_path.exists():
             sc = SCTD3.load(sc_path, dataset=data)
         else:
-            sc = experiment.train(ENV, data, sc_path.parent, steps=steps, seed=seed, **overrides)
+            sc = pipeline.train(ENV, data, sc_path.parent, steps=steps, seed=seed, **overrides)
         sc_results = evaluate_zero_shot(sc, ENV, GOALS + REACH, n_episodes=args.episodes, seed=seed,
                                         keep_observations=True)
         diagnostics = goal_diagnostics(sc, sc_results, data.observations[::10])

@@ -12,7 +12,7 @@ import pytest
 
 from sb3_sc import SCTD3, OfflineDataset
 from sb3_sc.cli import build_parser, main
-from sb3_sc.common.usage import UsageError, _trained_on
+from sb3_sc.cli.usage import UsageError, _trained_on
 
 MAZE = "SC/point_mass_maze-v0"
 

@@ -26,7 +26,7 @@ from sb3_sc.experiments import (
     train_oracle,
 )
 from sb3_sc.experiments.algorithms import ALGORITHMS, Algorithm, UniformRandomAgent, sctd3_config
-from sb3_sc.experiments.report import build_report
+from sb3_sc.experiments.grid_report import build_report
 from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.zoo import RUN_KEYS, parse_hyperparams
 
@@ -95,7 +95,7 @@ def test_report_keeps_every_finished_seed():
 
 
 def test_report_numbers_have_no_negative_zero():
-    from sb3_sc.experiments.report import _fmt
+    from sb3_sc.experiments.grid_report import _fmt
     assert _fmt({"value": -0.001, "low": -0.004, "high": 0.3}, 100, 0) == "0 [0, 30]"
     assert _fmt({"value": -0.2, "low": -0.3, "high": 0.0}, 1, 1) == "-0.2 [-0.3, 0.0]"
 

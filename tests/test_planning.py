@@ -6,8 +6,8 @@ import pytest
 
 from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
 from sb3_sc.common.cells import nearest
+from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.planning import TransitionGraph, default_mode, value_iteration
-from sb3_sc.zero_shot import evaluate_zero_shot
 
 MAZE = "SC/point_mass_maze-v0"
 TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}

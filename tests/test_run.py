@@ -8,7 +8,7 @@ from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_sc import SCTD3, ClusterRewardWrapper, GoalTD3, OfflineDataset, TaskConditionedObservation
-from sb3_sc.zero_shot import ZeroShotEvalCallback, evaluate_zero_shot, infer_from_dataset
+from sb3_sc.evaluation import ZeroShotEvalCallback, evaluate_zero_shot, infer_from_dataset
 
 TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
 MAZE = "SC/point_mass_maze-v0"

@@ -21,16 +21,16 @@ from PIL import Image  # noqa: E402  (matplotlib's dependency)
 
 import sc_envs  # noqa: E402
 from sb3_sc import SCTD3, HierarchicalSC  # noqa: E402
+from sb3_sc.common.datasets import reward_samples  # noqa: E402
 from sb3_sc.viz.clusters import plot_cluster_partition  # noqa: E402
 from sb3_sc.viz.control import discounted_visits, plot_occupancy_matching, plot_route_control  # noqa: E402
 from sb3_sc.viz.figures import DPI, PANEL_INCHES  # noqa: E402
 from sb3_sc.viz.latents import plot_latent_embeddings  # noqa: E402
 from sb3_sc.viz.occupancy import plot_occupancy, plot_reward_approximation  # noqa: E402
+from sb3_sc.viz.overview import write_report  # noqa: E402
 from sb3_sc.viz.plane import Plane  # noqa: E402
-from sb3_sc.viz.report import write_report  # noqa: E402
 from sb3_sc.viz.values import plot_value_map  # noqa: E402
 from sb3_sc.viz.waypoints import plot_planner  # noqa: E402
-from sb3_sc.zero_shot import reward_samples  # noqa: E402
 
 MAZE = "SC/point_mass_maze-v0"
 TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}

@@ -13,7 +13,7 @@ import torch
 import yaml
 
 import sc_envs
-from sb3_sc import FBTD3, SCTD3, GoalTD3, OfflineDataset, experiment
+from sb3_sc import FBTD3, SCTD3, GoalTD3, OfflineDataset, pipeline
 from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.zoo import RUN_KEYS, goal_td3_kwargs, load_preset, parse_hyperparams, preset_file, presets, with_overrides
 
@@ -229,7 +229,7 @@ def test_rl_zoo_train_then_enjoy_zero_shot(tmp_path):
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # as the zoo's subprocess (OMP_NUM_THREADS=1): float sums depend on the thread count
     try:
-        direct = experiment.train(MAZE, data, tmp_path / "direct", steps=20, seed=0, n_clusters=8, latent_dim=8,
+        direct = pipeline.train(MAZE, data, tmp_path / "direct", steps=20, seed=0, n_clusters=8, latent_dim=8,
                                   batch_size=32, policy_kwargs=TINY_NETS)
     finally:
         torch.set_num_threads(threads)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -11,8 +11,23 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
-if TYPE_CHECKING:
-    from sb3_sc.common.datasets import OfflineDataset
+
+class TransitionRows(Protocol):
+    """What the buffer reads of a dataset (:class:`~sb3_sc.common.datasets.OfflineDataset` has it): the ExORL
+    rows, the row of each transition's s', and where each episode starts and how long it is."""
+
+    @property
+    def observation_rows(self) -> np.ndarray: ...
+    @property
+    def action_rows(self) -> np.ndarray: ...
+    @property
+    def discount_rows(self) -> np.ndarray: ...
+    @property
+    def next_rows(self) -> np.ndarray: ...
+    @property
+    def episode_starts(self) -> np.ndarray: ...
+    @property
+    def episode_lengths(self) -> np.ndarray: ...
 
 
 class OfflineReplayBuffer(ReplayBuffer):
@@ -45,7 +60,7 @@ class OfflineReplayBuffer(ReplayBuffer):
 
     def __init__(
         self,
-        dataset: OfflineDataset,
+        dataset: TransitionRows,
         observation_space: gym.spaces.Box | None = None,
         action_space: gym.spaces.Box | None = None,
         rewards: np.ndarray | None = None,

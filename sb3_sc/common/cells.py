@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from sb3_sc.common.graph import TransitionGraph
+from sb3_sc.common.transition_graph import TransitionGraph
 
 StepCount = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """(sources (n, obs_dim), goals (n, obs_dim)) -> (n,) one-way steps from each source to its goal."""

@@ -27,10 +27,10 @@ from stable_baselines3.common.utils import update_learning_rate
 from sb3_sc.common.buffers import OfflineReplayBuffer
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.networks import ConditionedActor
+from sb3_sc.common.observations import dict_observation
 from sb3_sc.common.options import Change, Deprecated, Moved, check_keys, upgrade
 from sb3_sc.common.policies import ConditionedPolicy
 from sb3_sc.common.sampler import TransitionBatch, TransitionSampler
-from sb3_sc.common.wrappers import dict_observation
 
 SelfConditionedTD3 = TypeVar("SelfConditionedTD3", bound="ConditionedTD3")
 
@@ -179,6 +179,11 @@ class ConditionedTD3(TD3):
     @property
     def obs_dim(self) -> int:
         return int(np.prod(self.observation_space.shape))
+
+    @property
+    def condition_dim(self) -> int:
+        """The dimension of the vector appended to the observation: the task's d, or the goal's obs_dim."""
+        return self._condition_dim()
 
     def _check_dataset(self) -> None:
         data = self.dataset
@@ -464,7 +469,7 @@ class TaskConditionedTD3(ConditionedTD3):
     def predict(self, observation: np.ndarray | dict, state: Any = None, episode_start: Any = None,
                 deterministic: bool = False, task: np.ndarray | None = None) -> tuple[np.ndarray, Any]:
         """Action of pi(s; w) for ``task`` (or the task of :meth:`set_task`); ``observation`` may
-        already end in w (as :class:`~sb3_sc.common.wrappers.TaskConditionedObservation` gives it)."""
+        already end in w (as :class:`~sb3_sc.wrappers.TaskConditionedObservation` gives it)."""
         cond = task if task is not None else self._task
         return super().predict(self._conditioned(cast(np.ndarray, observation), cond), state, episode_start,
                                deterministic)

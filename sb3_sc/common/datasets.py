@@ -563,11 +563,21 @@ def _make_policy(policy: str | Policy | CollectionPolicy, env: gym.Env, n_steps:
         return _RandomPolicy(act_dim, np.random.default_rng(seed))
     if policy == "ou":
         return _OUPolicy(act_dim, np.random.default_rng(seed))
-    if policy == "rnd":
-        from sb3_sc.exploration import RNDExplorer
+    if policy in COLLECTORS:
+        return COLLECTORS[policy](env, n_steps, seed)
+    raise ValueError(f"Unknown collection policy {policy!r}: expected 'random', 'ou', "
+                     f"{''.join(repr(name) + ', ' for name in COLLECTORS)}or a callable")
 
-        return RNDExplorer(env, buffer_size=min(n_steps, 1_000_000), seed=seed)
-    raise ValueError(f"Unknown collection policy {policy!r}: expected 'random', 'ou', 'rnd' or a callable")
+
+Collector = Callable[[gym.Env, int, int], CollectionPolicy]
+COLLECTORS: dict[str, Collector] = {}
+"""Learning collection policies by name, (env, n_steps, seed) -> the policy: ``"rnd"``, registered by
+:mod:`sb3_sc.exploration` (above this layer)."""
+
+
+def register_collector(name: str, collector: Collector) -> None:
+    """Make ``OfflineDataset.collect(..., policy=name)`` collect with ``collector(env, n_steps, seed)``."""
+    COLLECTORS[name] = collector
 
 
 def _read_episode(f: _EpisodeFile, spec: sc_envs.DomainSpec | None, dims: dict[str, int] | None) -> dict:
@@ -603,3 +613,19 @@ def _read_episode(f: _EpisodeFile, spec: sc_envs.DomainSpec | None, dims: dict[s
         if not np.all(np.isfinite(v)):
             raise DatasetError(f"{f.path}: key {k!r} holds NaN or inf")
     return arrays
+
+
+def reward_samples(dataset: Any, task: str | RewardFn, n_reward_samples: int = 10_000,
+                   seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``n_reward_samples`` random transitions of ``dataset``: their next observations and ``task``'s
+    relabelled rewards (the reward samples of Eq. 10; ``task`` may be a reward function of next
+    observations, see :meth:`~sb3_sc.common.datasets.OfflineDataset.relabel`)."""
+    if dataset is None:
+        raise ValueError("zero-shot inference needs the model's dataset (pass dataset= to the model or to load)")
+    idx = reward_sample_indices(len(dataset), n_reward_samples, seed)
+    return dataset.next_observations[idx], dataset.relabel(task)[idx]
+
+
+def reward_sample_indices(n_transitions: int, n_reward_samples: int = 10_000, seed: int = 0) -> np.ndarray:
+    """The transitions that :func:`reward_samples` draws (without replacement), for callers that relabel once."""
+    return np.random.default_rng(seed).choice(n_transitions, size=min(n_reward_samples, n_transitions), replace=False)

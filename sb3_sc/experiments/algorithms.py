@@ -12,7 +12,7 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -21,8 +21,9 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.td3.policies import TD3Policy
 
 import sc_envs
-from sb3_sc import experiment
+from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.experiments.job import Job
 from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3
@@ -30,11 +31,8 @@ from sb3_sc.sctd3 import SCTD3
 from sb3_sc.zoo import ORACLE_KEYS, RUN_KEYS, goal_td3_kwargs, load_preset, with_overrides
 from sc_envs import point_mass_maze, pointmaze
 
-if TYPE_CHECKING:
-    from sb3_sc.experiments.jobs import Job
-
 Configure = Callable[[str, str, dict[str, Any]], dict[str, Any]]
-Train = Callable[["Job", OfflineDataset, Path, str], Any]
+Train = Callable[[Job, OfflineDataset, Path, str], Any]
 Conditions = Callable[[str, Sequence[str]], dict[str, np.ndarray]]
 
 ORACLE_LOG_INTERVAL = 1_000  # gradient steps between the oracle's progress.csv rows
@@ -146,7 +144,7 @@ def sctd3_variant(**variant: Any) -> Algorithm:
 
 def _train_sctd3(job: Job, data: OfflineDataset, out: Path, device: str) -> Any:
     steps, kwargs = _without_steps(job.config)
-    return experiment.train(job.env_id, data, out, preset=job.preset, steps=steps, seed=job.seed, device=device,
+    return pipeline.train(job.env_id, data, out, preset=job.preset, steps=steps, seed=job.seed, device=device,
                             **kwargs)
 
 

@@ -1,6 +1,6 @@
 """Where the grid's jobs run: worker processes on this machine, or a Ray cluster.
 
-Both call :func:`~sb3_sc.experiments.jobs.execute` and hand each :class:`JobOutput` to ``on_done``
+Both call :func:`~sb3_sc.experiments.worker.execute` and hand each :class:`JobOutput` to ``on_done``
 as soon as it finishes (in this process, which stores it).
 """
 
@@ -17,7 +17,8 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.experiments.jobs import Job, JobOutput, execute
+from sb3_sc.experiments.job import Job
+from sb3_sc.experiments.worker import JobOutput, execute
 
 OnDone = Callable[[JobOutput], None]
 BACKENDS = ("local", "ray")

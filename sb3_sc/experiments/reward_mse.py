@@ -558,7 +558,7 @@ def study_model(env_id: str, model: str | os.PathLike | None = None, dataset: st
     :param dataset: the dataset to use (default: the model's own; when training, collected into ``data``)
     :raises ValueError: when the dataset is not ``env_id``'s
     """
-    from sb3_sc import experiment
+    from sb3_sc import pipeline
     from sb3_sc.sctd3 import SCTD3
     from sb3_sc.zoo import load_preset
 
@@ -572,8 +572,8 @@ def study_model(env_id: str, model: str | os.PathLike | None = None, dataset: st
         path = Path(runs) / tag / "model.zip"
         if not path.exists():
             if data_set is None:
-                data_set = experiment.dataset_for(env_id, load_preset(env_id, preset), Path(data) / tag, seed)
-            experiment.train(env_id, data_set, path.parent, preset=preset, steps=steps, seed=seed, device=device,
+                data_set = pipeline.dataset_for(env_id, load_preset(env_id, preset), Path(data) / tag, seed)
+            pipeline.train(env_id, data_set, path.parent, preset=preset, steps=steps, seed=seed, device=device,
                              **(overrides or {}))
     loaded = SCTD3.load(path, dataset=data_set, device=device)
     study_data = loaded.dataset

@@ -1,6 +1,6 @@
 """Planning over what a trained SC model learned: the data's transition graphs, the cluster MDP, HierarchicalSC."""
 
-from sb3_sc.common.graph import Routes, TransitionGraph
+from sb3_sc.common.transition_graph import Routes, TransitionGraph
 from sb3_sc.planning.agent import AgentState, HierarchicalSC, Plan, default_mode
 from sb3_sc.planning.cluster_mdp import ClusterPlan, value_iteration
 

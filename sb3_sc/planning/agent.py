@@ -30,9 +30,9 @@ import torch
 import sc_envs
 from sb3_sc.common.cells import latent_cells, nearest, timed_graph
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.common.graph import Routes, TransitionGraph
 from sb3_sc.common.io import atomic_path
 from sb3_sc.common.tasks import normalize_task
+from sb3_sc.common.transition_graph import Routes, TransitionGraph
 from sb3_sc.planning.cluster_mdp import ClusterPlan, value_iteration
 
 MODES = ("plan", "switch", "sc")
@@ -161,7 +161,7 @@ class HierarchicalSC:
     def _one_way_steps(self, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """The goal reacher's one-way step counts between states: the duration of a graph edge."""
         reacher = self.model.policy.goal_reacher
-        return reacher.one_way_steps(self.model._states(states), self.model._states(goals)).cpu().numpy()
+        return reacher.one_way_steps(self._tensor(states), self._tensor(goals)).cpu().numpy()
 
     def _medoids(self, states: np.ndarray, latent: torch.Tensor, cluster: np.ndarray, d: int) -> np.ndarray:
         """(d, obs_dim) for each cluster, its state nearest to the cluster's centre (zeros if it holds none)."""
@@ -356,7 +356,7 @@ class HierarchicalSC:
         driven = np.array([g is not None for g in goals])
         if driven.any():
             goal = np.stack([g for g in goals if g is not None]).astype(np.float32)
-            sg = model._to_tensor(np.concatenate([obs[driven], goal], -1))
+            sg = self._tensor(np.concatenate([obs[driven], goal], -1))
             raw = model.policy.goal_reacher.actor(sg).cpu().numpy()
             actions[driven] = np.clip(model.policy.unscale_action(raw), model.action_space.low,
                                       model.action_space.high)
@@ -366,10 +366,14 @@ class HierarchicalSC:
 
     # --- helpers -----------------------------------------------------------------------------
 
+    def _tensor(self, x: np.ndarray) -> torch.Tensor:
+        """``x`` as float32 on the model's device."""
+        return torch.as_tensor(x, dtype=torch.float32, device=self.model.device)
+
     def _latent(self, states: np.ndarray, chunk: int = 65_536) -> torch.Tensor:
         """varphi of ``states`` (N, latent_dim), in chunks."""
         encoder = self.model.policy.encoder
-        return torch.cat([encoder(self.model._states(states[i:i + chunk])).float()
+        return torch.cat([encoder(self._tensor(states[i:i + chunk])).float()
                           for i in range(0, len(states), chunk)])
 
     # --- persistence -------------------------------------------------------------------------
@@ -416,7 +420,7 @@ class HierarchicalSC:
         agent.patience = _positive("patience", settings["patience"])
         agent.n_cells, agent.min_count = settings["n_cells"], settings["min_count"]
         agent.cell_states, agent.cluster_states = arrays["cell_states"], arrays["cluster_states"]
-        agent._cell_latent = model._to_tensor(arrays["cell_latent"])
+        agent._cell_latent = agent._tensor(arrays["cell_latent"])
         agent.cell_graph, agent.cluster_graph = (
             TransitionGraph(int(arrays[f"{name}_nodes"]), arrays[f"{name}_sources"], arrays[f"{name}_targets"],
                             arrays[f"{name}_steps"]) for name in ("cell", "cluster"))

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sb3_sc.common.graph import TransitionGraph
+from sb3_sc.common.transition_graph import TransitionGraph
 
 
 @dataclass(frozen=True)

@@ -9,10 +9,10 @@ from sb3_sc.viz.control import plot_occupancy_matching, plot_route_control
 from sb3_sc.viz.coverage import plot_coverage
 from sb3_sc.viz.latents import plot_latent_embeddings
 from sb3_sc.viz.occupancy import plot_occupancy, plot_reward_approximation
+from sb3_sc.viz.overview import write_report
 from sb3_sc.viz.page import Explorer, write_page
 from sb3_sc.viz.plane import Plane
 from sb3_sc.viz.planning import plot_plan_modes, plot_plans
-from sb3_sc.viz.report import write_report
 from sb3_sc.viz.training import plot_training_curves
 from sb3_sc.viz.values import plot_value_map
 from sb3_sc.viz.waypoints import plot_planner

@@ -11,11 +11,10 @@ from typing import Any
 import numpy as np
 
 import sc_envs
-from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.common.datasets import OfflineDataset, reward_samples
 from sb3_sc.common.io import atomic_path
 from sb3_sc.viz.figures import DPI, Figure, panels, pixel_size, pyplot, save_png
 from sb3_sc.viz.plane import Plane, dataset_of, zero_shot_episode
-from sb3_sc.zero_shot import reward_samples
 
 
 @dataclass(kw_only=True)

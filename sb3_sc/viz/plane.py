@@ -186,12 +186,12 @@ Act = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 def episode(domain: str, act: Act, seed: int = 0, steps: int | None = None) -> np.ndarray:
     """One episode of ``domain``'s reward-free env from its standard reset (the maze: the URLB start),
-    acting by ``act(observations, episode_start)`` (:func:`sb3_sc.zero_shot.rollout`).
+    acting by ``act(observations, episode_start)`` (:func:`sb3_sc.evaluation.rollout`).
 
     :param steps: cut the episode after this many steps (None: the domain's episode length)
     :return: (T + 1, obs_dim) the observations, from the reset one on
     """
-    from sb3_sc.zero_shot import rollout
+    from sb3_sc.evaluation import rollout
 
     limit: dict[str, Any] = {} if steps is None else {"max_episode_steps": steps}
     return rollout([gym.make(sc_envs.env_id(domain), **limit)], act, seed, keep_observations=True).observations[0]

@@ -10,9 +10,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sb3_sc.common.datasets import reward_samples
+from sb3_sc.evaluation import rollout
 from sb3_sc.viz.figures import pyplot, save_png
 from sb3_sc.viz.plane import Plane
-from sb3_sc.zero_shot import reward_samples, rollout
 
 
 def plot_plan_modes(agent: Any, env_id: str, task: str, path: str | os.PathLike,

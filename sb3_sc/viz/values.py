@@ -39,8 +39,9 @@ def goal_values(model: Any, states: np.ndarray, goal: np.ndarray) -> np.ndarray:
     reacher = model.policy.goal_reacher
     if reacher is None:
         raise ValueError("goal values need features='minpath' (a goal reacher)")
-    obs = model._states(states)
-    goals = model._states(goal).expand_as(obs)
+    as_states = lambda x: torch.as_tensor(x, dtype=torch.float32, device=model.device).reshape(-1, model.obs_dim)  # noqa: E731
+    obs = as_states(states)
+    goals = as_states(goal).expand_as(obs)
     actions = reacher.actor(torch.cat([obs, goals], -1))
     return reacher.q_values(reacher.critic, obs, goals, actions).min(0).values.cpu().numpy()
 

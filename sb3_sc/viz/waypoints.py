@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from sb3_sc.common.datasets import reward_samples
 from sb3_sc.viz.figures import Figure
 from sb3_sc.viz.plane import dataset_of, episode
 from sb3_sc.viz.planning import plot_plans
-from sb3_sc.zero_shot import reward_samples
 
 MODES = {"SC policy": "sc", "planning agent": "plan"}
 

@@ -37,14 +37,14 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
 import sc_envs
-from sb3_sc import experiment
+from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import atomic_path
-from sb3_sc.experiments.zero_shot import DATASET_SEED, dataset_folder
+from sb3_sc.evaluation import evaluate_zero_shot, infer_from_dataset
+from sb3_sc.experiments.grid import DATASET_SEED, dataset_folder
 from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3
 from sb3_sc.sctd3 import SCTD3
-from sb3_sc.zero_shot import evaluate_zero_shot, infer_from_dataset
 from sb3_sc.zoo import ORACLE_KEYS, hyperparams_opt, preset_file
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {"sctd3": SCTD3, "fbtd3": FBTD3, "goaltd3": GoalTD3}
@@ -58,7 +58,7 @@ USAGE = ("usage: python -m sb3_sc.zoo {train,enjoy} [rl_zoo3 arguments], e.g.\n"
 
 class MeanZeroShotEvalCallback(BaseCallback):
     """Every ``eval_freq`` gradient steps, the mean zero-shot return over ``tasks``
-    (:func:`~sb3_sc.zero_shot.evaluate_zero_shot`, each task inferred from the model's dataset).
+    (:func:`~sb3_sc.evaluation.evaluate_zero_shot`, each task inferred from the model's dataset).
 
     Logged as ``eval/zero_shot_return``; the best model saved as ``<best_model_save_path>/best_model.zip``
     (rl_zoo3's ``--load-best``); every evaluation written to ``<log_path>/evaluations.npz`` (``timesteps``,
@@ -139,7 +139,7 @@ class OfflineExperimentManager(ExperimentManager):
             return OfflineDataset.load(Path(spec).resolve())
         if isinstance(spec, dict) and {"steps", "policy"} <= spec.keys():
             spec = {**spec, "seed": spec.get("seed", DATASET_SEED)}
-            return experiment.dataset_for(env_id, {"dataset": spec}, dataset_folder(DATA_ROOT, env_id, spec).resolve(),
+            return pipeline.dataset_for(env_id, {"dataset": spec}, dataset_folder(DATA_ROOT, env_id, spec).resolve(),
                                           spec["seed"])
         raise ValueError(f"dataset hyperparameter {spec!r}: expected a dataset folder, {{steps: N, policy: "
                          "random|ou|rnd}} or null (online)")

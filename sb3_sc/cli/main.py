@@ -12,12 +12,12 @@ from typing import Any
 import gymnasium as gym
 
 import sc_envs
-from sb3_sc.common import usage
+from sb3_sc.cli import experiment as experiments_cli
+from sb3_sc.cli import usage
+from sb3_sc.cli.usage import UsageError, add_command
 from sb3_sc.common.datasets import DatasetError, OfflineDataset
-from sb3_sc.common.usage import UsageError, add_command
-from sb3_sc.experiments import cli as experiments_cli
+from sb3_sc.viz.overview import FIGURES, write_report
 from sb3_sc.viz.plane import EMBEDDINGS
-from sb3_sc.viz.report import FIGURES, write_report
 
 DESCRIPTION = ("Successor Clusters for zero-shot RL: collect a reward-free dataset, train on it,\n"
                "evaluate zero-shot on any task, look inside the model. Also python -m sb3_sc.")
@@ -52,7 +52,7 @@ def _info(data: OfflineDataset, heatmap: Path | None) -> None:
 
 
 def _train(args: argparse.Namespace) -> Any:
-    from sb3_sc import experiment
+    from sb3_sc import pipeline
     from sb3_sc.sctd3 import SCTD3
     from sb3_sc.zoo import RUN_KEYS, load_preset, parse_hyperparams, with_overrides
 
@@ -61,31 +61,31 @@ def _train(args: argparse.Namespace) -> Any:
         preset = with_overrides(load_preset(args.env, args.preset), parse_hyperparams(args.hyperparams))
         overrides = parse_hyperparams(args.hyperparams)
         SCTD3.check_options(**{key: value for key, value in preset.items() if key not in RUN_KEYS})  # before any work
-    data = experiment.dataset_for(args.env, preset, args.dataset, args.seed)
+    data = pipeline.dataset_for(args.env, preset, args.dataset, args.seed)
     usage.dataset_matches(data, args.env)
-    model = experiment.train(args.env, data, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
+    model = pipeline.train(args.env, data, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
                              device=args.device, **overrides)
     print(f"wrote {args.out / 'model.zip'}")
     if args.evaluate:
-        experiment.evaluate(model, args.env, args.out, n_episodes=args.episodes, seed=args.seed)
+        pipeline.evaluate(model, args.env, args.out, n_episodes=args.episodes, seed=args.seed)
         print((args.out / "report.md").read_text())
     return model
 
 
 def _evaluate(args: argparse.Namespace) -> None:
-    from sb3_sc import experiment
+    from sb3_sc import pipeline
 
     usage.tasks([usage.env_id(args.env)], args.tasks)
     data = OfflineDataset.load(args.dataset) if args.dataset else None
     model = usage.load_model(args.model, args.env, dataset=data, device=args.device)
-    experiment.evaluate(model, args.env, args.out, tasks=args.tasks, n_episodes=args.episodes, seed=args.seed)
+    pipeline.evaluate(model, args.env, args.out, tasks=args.tasks, n_episodes=args.episodes, seed=args.seed)
     print((args.out / "report.md").read_text())
 
 
 def _demo(args: argparse.Namespace) -> None:
     """Collect the maze dataset, train SCTD3 (cpu preset), evaluate zero-shot on all 24 maze tasks: the
     plain SC policy beside the planning agent (HierarchicalSC, plan mode)."""
-    from sb3_sc import experiment
+    from sb3_sc import pipeline
     from sb3_sc.planning import HierarchicalSC
     from sb3_sc.viz import plot_maze_model, plot_plan_modes
 
@@ -98,7 +98,7 @@ def _demo(args: argparse.Namespace) -> None:
     model = _train(train)
     agent = HierarchicalSC(model, seed=args.seed)
     print(f"planning agent: {agent.save(out / 'planner.zip')} ({agent.cell_graph}, {agent.cluster_graph})")
-    experiment.evaluate(model, env, out, tasks=args.tasks, n_episodes=args.episodes, seed=args.seed,
+    pipeline.evaluate(model, env, out, tasks=args.tasks, n_episodes=args.episodes, seed=args.seed,
                         agents={"planning agent": agent})
     print((out / "report.md").read_text())
     _info(OfflineDataset.load(out / "dataset"), out / "coverage.png")

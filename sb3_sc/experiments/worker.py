@@ -1,66 +1,28 @@
-"""One run of the grid: a job, its key, and its execution in a worker (any process or machine).
+"""A job's execution in a worker (any process or machine): train, evaluate, hand back the files.
 
-A job trains one algorithm on one env and seed (the oracle: also one task) and evaluates it. It
-runs in a temporary folder and hands back its files as bytes, so that the process that launched
-it (the only writer) stores them: workers need no shared file system.
+A job (:class:`~sb3_sc.experiments.job.Job`) runs in a temporary folder and hands back its files as bytes, so
+that the process that launched it (the only writer) stores them: workers need no shared file system.
 """
 
 from __future__ import annotations
 
 import contextlib
 import functools
-import hashlib
-import json
 import tempfile
 import time
 import traceback
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import sc_envs
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.threads import torch_threads
+from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.experiments.algorithms import ALGORITHMS
-from sb3_sc.zero_shot import evaluate_zero_shot
+from sb3_sc.experiments.job import Job
 
 LOG_FILE = "log.txt"  # the job's captured stdout and stderr
 ERROR_FILE = "error.txt"  # the traceback of a failed job
-
-
-@dataclass(frozen=True)
-class Job:
-    """One (algorithm, env, seed) run, or (oracle, env, task, seed); its fields are its whole configuration.
-
-    :param algo: a name in :data:`~sb3_sc.experiments.algorithms.ALGORITHMS`
-    :param preset: name of the preset its ``config`` was resolved from
-    :param config: the resolved arguments (``n_timesteps`` = gradient steps included)
-    :param dataset: how its (shared) dataset was collected: ``steps``, ``policy``, ``seed``
-    :param tasks: the tasks it is evaluated on
-    :param episodes: evaluation episodes per task
-    :param task: the oracle's task (its training reward); None for the others
-    """
-
-    algo: str
-    env_id: str
-    seed: int
-    preset: str
-    config: dict[str, Any] = field(hash=False)
-    dataset: dict[str, Any] = field(hash=False)
-    tasks: tuple[str, ...]
-    episodes: int
-    task: str | None = None
-
-    @property
-    def key(self) -> str:
-        """Hash of every field: a job with any other setting (a changed preset value too) is another job."""
-        return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:12]
-
-    @property
-    def name(self) -> str:
-        """``<domain>/<algo>/seed<seed>[-<task>]-<key>``: its place under the results and runs folders."""
-        task = f"-{self.task}" if self.task else ""
-        return f"{sc_envs.domain_of(self.env_id)}/{self.algo}/seed{self.seed}{task}-{self.key}"
 
 
 @dataclass

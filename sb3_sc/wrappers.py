@@ -9,6 +9,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from sb3_sc.common.datasets import reward_samples
+from sb3_sc.common.observations import GOAL_KEYS, TASK_KEY, dict_observation
 from sb3_sc.common.tasks import cluster_mean_task, normalize_task
 
 
@@ -82,27 +84,6 @@ class ClusterRewardWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return obs, reward, terminated, truncated, info
 
 
-GOAL_KEYS = ("achieved_goal", "desired_goal")
-TASK_KEY = "task"
-
-
-def dict_observation(observation: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray | None]:
-    """A Dict observation (of 1-D Boxes, batched or not) as a conditioned model reads it.
-
-    The model sees the keys other than the goal keys (:data:`GOAL_KEYS`: the reward, not the
-    observation, carries the task) and ``"task"``, joined in key order, as gymnasium's
-    ``FlattenObservation(FilterObservation(env, keys))`` gives them (its Dict spaces sort their keys).
-
-    :return: the model's observation (..., obs_dim) float32 and the ``"task"`` entry (None without one)
-    """
-    keys = sorted(k for k in observation if k not in (*GOAL_KEYS, TASK_KEY))
-    if not keys:
-        raise ValueError(f"Dict observation has no key besides {(*GOAL_KEYS, TASK_KEY)}: nothing for the model to see")
-    flat = np.concatenate([np.asarray(observation[k], np.float32) for k in keys], -1)
-    task = observation.get(TASK_KEY)
-    return flat, None if task is None else np.asarray(task, np.float32)
-
-
 class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Makes a pre-trained zero-shot model act on *the env's own reward*: observations carry its task w,
     so ``model.predict(obs)`` and SB3's ``evaluate_policy(model, wrapped)`` act zero-shot.
@@ -139,7 +120,7 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if samples is not None and reward_of is not None:
             raise ValueError("pass samples=(next_observations, rewards) or reward_of=, not both")
         self.model = model
-        self.task_dim = model._condition_dim()
+        self.task_dim = model.condition_dim
         self.observation_space = self._task_space(env.observation_space, model.obs_dim)
         self.online = samples is None and reward_of is None
         self._counts: np.ndarray | None = None
@@ -152,8 +133,6 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self.reset_task()
         else:
             if reward_of is not None:
-                from sb3_sc.zero_shot import reward_samples  # zero_shot imports this module
-
                 samples = reward_samples(model.dataset, reward_of, n_reward_samples, seed)
             assert samples is not None
             if len(samples) != 2:

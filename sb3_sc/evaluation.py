@@ -15,25 +15,9 @@ from tqdm.auto import tqdm
 
 import sc_envs
 from sb3_sc.common.conditioned import ConditionedTD3
-from sb3_sc.common.datasets import RewardFn
-from sb3_sc.common.wrappers import TaskConditionedObservation
+from sb3_sc.common.datasets import reward_samples
 from sb3_sc.planning import HierarchicalSC
-
-
-def reward_samples(dataset: Any, task: str | RewardFn, n_reward_samples: int = 10_000,
-                   seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """``n_reward_samples`` random transitions of ``dataset``: their next observations and ``task``'s
-    relabelled rewards (the reward samples of Eq. 10; ``task`` may be a reward function of next
-    observations, see :meth:`~sb3_sc.common.datasets.OfflineDataset.relabel`)."""
-    if dataset is None:
-        raise ValueError("zero-shot inference needs the model's dataset (pass dataset= to the model or to load)")
-    idx = reward_sample_indices(len(dataset), n_reward_samples, seed)
-    return dataset.next_observations[idx], dataset.relabel(task)[idx]
-
-
-def reward_sample_indices(n_transitions: int, n_reward_samples: int = 10_000, seed: int = 0) -> np.ndarray:
-    """The transitions that :func:`reward_samples` draws (without replacement), for callers that relabel once."""
-    return np.random.default_rng(seed).choice(n_transitions, size=min(n_reward_samples, n_transitions), replace=False)
+from sb3_sc.wrappers import TaskConditionedObservation
 
 
 def infer_from_dataset(model: Any, task: str, n_reward_samples: int = 10_000, seed: int = 0) -> np.ndarray:
@@ -182,7 +166,7 @@ class ZeroShotEvalCallback(EvalCallback):
 
     def _init_callback(self) -> None:
         make = lambda: Monitor(TaskConditionedObservation(gym.make(self.env_id, task=self.task_name),  # noqa: E731
-                                                          self.model._condition_dim()))
+                                                          self.model.condition_dim))
         self.eval_env.close()  # the plain task env SB3's __init__ needed, replaced by the conditioned one
         self.eval_env = DummyVecEnv([make])
         super()._init_callback()

@@ -13,8 +13,8 @@ from stable_baselines3.common.logger import configure
 import sc_envs
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import write_json, write_text
+from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.sctd3 import SCTD3
-from sb3_sc.zero_shot import evaluate_zero_shot
 from sb3_sc.zoo import RUN_KEYS, load_preset, with_overrides
 
 

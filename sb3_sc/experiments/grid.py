@@ -23,14 +23,15 @@ from typing import Any
 from tqdm.auto import tqdm
 
 import sc_envs
-from sb3_sc import experiment
+from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import atomic_directory, write_json
 from sb3_sc.experiments import backends
 from sb3_sc.experiments.algorithms import ALGORITHMS, DEFAULT_ORACLE_POLICY
-from sb3_sc.experiments.jobs import ERROR_FILE, Job, JobOutput
-from sb3_sc.experiments.report import write_report
+from sb3_sc.experiments.grid_report import write_report
+from sb3_sc.experiments.job import Job
 from sb3_sc.experiments.scores import REPS
+from sb3_sc.experiments.worker import ERROR_FILE, JobOutput
 from sb3_sc.zoo import load_preset, with_overrides
 
 DATASET_SEED = 0  # datasets are seed-independent: every seed of every algorithm trains on the same data
@@ -163,7 +164,7 @@ def prepare_datasets(jobs: Sequence[Job], data: str | os.PathLike) -> dict[str, 
     for job in jobs:
         if job.env_id not in datasets:
             preset = {"dataset": job.dataset}
-            datasets[job.env_id] = experiment.dataset_for(job.env_id, preset, dataset_folder(data, job.env_id,
+            datasets[job.env_id] = pipeline.dataset_for(job.env_id, preset, dataset_folder(data, job.env_id,
                                                                                               job.dataset),
                                                           job.dataset["seed"])
     return datasets

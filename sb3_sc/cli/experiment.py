@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from sb3_sc.common import usage
+from sb3_sc.cli import usage
 from sb3_sc.experiments.algorithms import ALGORITHMS, PAPER_GRID
 from sb3_sc.experiments.backends import BACKENDS
 from sb3_sc.experiments.scores import REPS
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     """Run the ``experiment`` subcommand parsed by :func:`add_parser`; prints the markdown report."""
     if args.experiment == "reward-mse":
         return _run_reward_mse(args)
-    from sb3_sc.experiments.zero_shot import make_jobs, run_zero_shot
+    from sb3_sc.experiments.grid import make_jobs, run_zero_shot
     from sb3_sc.zoo import parse_hyperparams
 
     usage.tasks([usage.env_id(env, domains=True) for env in args.envs], args.tasks)
