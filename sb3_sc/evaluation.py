@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -16,11 +16,12 @@ from tqdm.auto import tqdm
 import sc_envs
 from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.common.datasets import reward_samples
+from sb3_sc.common.protocols import ZeroShotModel
 from sb3_sc.planning import HierarchicalSC
 from sb3_sc.wrappers import TaskConditionedObservation
 
 
-def infer_from_dataset(model: Any, task: str, n_reward_samples: int = 10_000, seed: int = 0) -> np.ndarray:
+def infer_from_dataset(model: ZeroShotModel, task: str, n_reward_samples: int = 10_000, seed: int = 0) -> np.ndarray:
     """The model's task (or goal) for ``task``, from ``n_reward_samples`` relabelled dataset transitions."""
     return model.infer_task(*reward_samples(model.dataset, task, n_reward_samples, seed))
 
@@ -73,7 +74,7 @@ def rollout(envs: list[gym.Env], act: Act, seed: int = 0,
 
 
 def evaluate_zero_shot(
-    model: Any,
+    model: ZeroShotModel | HierarchicalSC,
     env_id: str,
     tasks: list[str] | tuple[str, ...],
     n_episodes: int = 10,
@@ -103,9 +104,12 @@ def evaluate_zero_shot(
     domain = sc_envs.domain_of(env_id)
     success_fns = {task: sc_envs.success_fn(domain, task) for task in tasks}
     owners = np.repeat(np.arange(len(tasks)), n_episodes)
-    run = _run_hierarchical if isinstance(model, HierarchicalSC) else _run_conditioned
-    vectors, episodes = run(model, env_id, list(tasks), success_fns, owners, n_reward_samples, seed, conditions,
-                            keep_observations, progress_bar)
+    args = (env_id, list(tasks), success_fns, owners, n_reward_samples, seed, conditions, keep_observations,
+            progress_bar)
+    if isinstance(model, HierarchicalSC):
+        vectors, episodes = _run_hierarchical(model, *args)
+    else:
+        vectors, episodes = _run_conditioned(model, *args)
     results: dict[str, dict[str, Any]] = {}
     for t, task in enumerate(tasks):
         mine = owners == t
@@ -136,8 +140,8 @@ def _run_hierarchical(agent: HierarchicalSC, env_id: str, tasks: list[str], succ
                              [o for p in parts for o in p.observations])
 
 
-def _run_conditioned(model: Any, env_id: str, tasks: list[str], success_fns: dict[str, Any], owners: np.ndarray,
-                     n_reward_samples: int, seed: int, conditions: dict[str, np.ndarray] | None,
+def _run_conditioned(model: ZeroShotModel, env_id: str, tasks: list[str], success_fns: dict[str, Any],
+                     owners: np.ndarray, n_reward_samples: int, seed: int, conditions: dict[str, np.ndarray] | None,
                      keep_observations: bool, progress_bar: bool) -> tuple[list[np.ndarray], Episodes]:
     """A conditioned model acts on [obs, condition]: every (task, episode) pair in one lockstep batch."""
     given = [(conditions or {}).get(task) for task in tasks]
@@ -173,6 +177,6 @@ class ZeroShotEvalCallback(EvalCallback):
 
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
-            w = infer_from_dataset(self.model, self.task_name, self.n_reward_samples, self.seed)
+            w = infer_from_dataset(cast(ZeroShotModel, self.model), self.task_name, self.n_reward_samples, self.seed)
             self.eval_env.env_method("set_task", w)
         return super()._on_step()

@@ -11,6 +11,7 @@ import torch
 
 from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.observations import GOAL_KEYS, TASK_KEY, dict_observation
+from sb3_sc.common.protocols import ClusteredModel, ZeroShotModel
 from sb3_sc.common.tasks import cluster_mean_task, normalize_task
 
 
@@ -64,17 +65,17 @@ class ClusterRewardWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         without, the env's reward is kept and ``reward_approx`` uses ``model.task`` if set
     """
 
-    def __init__(self, env: gym.Env, model: Any, task: np.ndarray | None = None) -> None:
+    def __init__(self, env: gym.Env, model: ClusteredModel, task: np.ndarray | None = None) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, model=model, task=task, _disable_deepcopy=True)  # no model copy
         gym.Wrapper.__init__(self, env)
         self.model = model
         self.task = None if task is None else np.asarray(task, np.float32)
-        if self.task is not None and self.task.shape != (model.task_dim,):
-            raise ValueError(f"task must have shape ({model.task_dim},), got {self.task.shape}")
+        if self.task is not None and self.task.shape != (model.condition_dim,):
+            raise ValueError(f"task must have shape ({model.condition_dim},), got {self.task.shape}")
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        if self.model.policy.clusterer is not None:
+        if self.model.clustered:
             info["cluster"] = int(self.model.cluster(obs)[0])
         w = self.task if self.task is not None else self.model.task
         if w is not None:
@@ -111,7 +112,7 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     :param seed: seeds the choice of those transitions
     """
 
-    def __init__(self, env: gym.Env, model: Any, samples: tuple[np.ndarray, np.ndarray] | None = None,
+    def __init__(self, env: gym.Env, model: ZeroShotModel, samples: tuple[np.ndarray, np.ndarray] | None = None,
                  reward_of: Callable[[np.ndarray], np.ndarray] | None = None, n_reward_samples: int = 10_000,
                  seed: int = 0) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, model=model, samples=samples, reward_of=reward_of,  # as given
@@ -125,7 +126,7 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.online = samples is None and reward_of is None
         self._counts: np.ndarray | None = None
         if self.online:
-            if not getattr(model.policy, "clustered", False):
+            if not getattr(model, "clustered", False):
                 raise ValueError(f"online task inference needs a clustered SCTD3 (Eq. 10: a per-cluster mean); "
                                  f"{type(model).__name__} infers its task otherwise (SF: least squares, FB: the mean "
                                  "of r B(s'), GoalTD3: the best state): pass samples=(next_observations, rewards) "
@@ -177,7 +178,7 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def _update_task(self, next_obs: np.ndarray, reward: float) -> None:
         """Add r(s') to the statistics of the cluster of s' and recompute w (Eq. 10, normalised)."""
-        in_cluster = self.model.features(next_obs)[0] > 0  # phi(s') is one-hot
+        in_cluster = cast(ClusteredModel, self.model).features(next_obs)[0] > 0  # online: SC, phi(s') one-hot
         self._counts = self.cluster_counts + in_cluster
         self._reward_sums += in_cluster * reward
         w = cluster_mean_task(torch.as_tensor(self.cluster_counts), torch.as_tensor(self._reward_sums))

@@ -225,10 +225,10 @@ class SCTD3(TaskConditionedTD3):
                                options["online_kwargs"])
 
     def _upgrade_saved_options(self) -> None:
+        with_goal_reacher = self.__dict__.pop("with_goal_reacher", None)
         saved = {name: self.__dict__.pop(name) for name in list(self.__dict__) if name in SC_CHANGES}
-        if not saved:
+        if not saved and with_goal_reacher is None:
             return
-        with_goal_reacher = saved.pop("with_goal_reacher", None)
         trained_reacher = feature_learner(self.feature_learner).needs_goal_reacher or bool(with_goal_reacher)
         relevant: tuple[str, ...] = {"kmeans": ("kmeans_alpha", "kmeans_reseed_after"),
                                      "kcenters": ("kcenters_interval", "kcenters_points")}.get(str(self.clustering), ())
@@ -392,6 +392,11 @@ class SCTD3(TaskConditionedTD3):
         obs = self._states(observations)
         sw = torch.cat([obs, self._task_tensor(len(obs), task)], -1)
         return self.policy.successor(sw, self.actor(sw)).mean(0).cpu().numpy()
+
+    @property
+    def clustered(self) -> bool:
+        """Whether the reward features are clusters (SC), not the latent itself (SF)."""
+        return self.clustering is not None
 
     @torch.no_grad()
     def features(self, observations: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ import ast
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import optuna
@@ -40,6 +40,7 @@ import sc_envs
 from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import atomic_path
+from sb3_sc.common.protocols import ZeroShotModel
 from sb3_sc.evaluation import evaluate_zero_shot, infer_from_dataset
 from sb3_sc.experiments.grid import DATASET_SEED, dataset_folder
 from sb3_sc.fb import FBTD3
@@ -83,7 +84,8 @@ class MeanZeroShotEvalCallback(BaseCallback):
     def _on_step(self) -> bool:
         if self.n_calls % self.eval_freq:
             return True
-        results = evaluate_zero_shot(self.model, self.env_id, self.tasks, n_episodes=self.n_episodes, seed=self.seed)
+        results = evaluate_zero_shot(cast(ZeroShotModel, self.model), self.env_id, self.tasks,
+                                     n_episodes=self.n_episodes, seed=self.seed)
         returns = [results[task]["return"] for task in self.tasks]
         self.last_mean_return = float(np.mean(returns))
         self.timesteps.append(self.num_timesteps)
