@@ -20,7 +20,7 @@ $(STAMP): $(BIN)/python setup.cfg pyproject.toml
 install: $(STAMP)
 
 test: $(STAMP) wheel-check
-	$(BIN)/python -m pytest -m "not expensive" -q
+	$(BIN)/python -m pytest -q
 
 # The package alone: build the wheel, install it (no extras) in a clean venv, and from a temporary
 # folder outside the source tree collect a tiny maze dataset and train on it with the cpu preset

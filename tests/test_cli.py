@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import shlex
 import shutil
 import subprocess
 import sys
@@ -188,3 +189,41 @@ def test_every_help_shows_an_example():
         example = parser.format_help().split("example:\n  ")[-1]
         assert example.startswith("sb3-sc "), words
         assert set(words) <= set(example.split()), f"{words}: the example should run that command"
+
+
+def _examples(parser: argparse.ArgumentParser, prefix: tuple[str, ...] = ()) -> dict[tuple[str, ...], str]:
+    """Every (sub)command's ``--help`` example, by its command path."""
+    found = {}
+    if parser.epilog and parser.epilog.startswith("example:"):
+        found[prefix] = parser.epilog.split("example:", 1)[1].strip()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                found.update(_examples(sub, (*prefix, name)))
+    return found
+
+
+def test_every_help_example_parses_and_its_hyperparams_are_options():
+    """What ``--help`` suggests runs: each example parses, and its --hyperparams are options the model takes."""
+    from sb3_sc.zoo import RUN_KEYS, load_preset, parse_hyperparams, with_overrides
+
+    examples = _examples(build_parser())
+    assert len(examples) >= 8, sorted(examples)
+    for command, example in examples.items():
+        words = shlex.split(example)
+        assert words[0] == "sb3-sc" and tuple(words[1:1 + len(command)]) == command, example
+        args = build_parser().parse_args(words[1:])  # argparse exits (status 2) on a bad example
+        if getattr(args, "hyperparams", None):
+            env = getattr(args, "env", None) or "SC/point_mass_maze-v0"
+            preset = with_overrides(load_preset(env, getattr(args, "preset", "cpu")), parse_hyperparams(args.hyperparams))
+            SCTD3.check_options(**{k: v for k, v in preset.items() if k not in RUN_KEYS})
+
+
+def test_the_hyperparams_help_suggests_options_the_model_takes():
+    from sb3_sc.zoo import RUN_KEYS, load_preset, parse_hyperparams, with_overrides
+
+    train = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices["train"]
+    [hyperparams] = [a for a in train._actions if a.dest == "hyperparams"]
+    suggested = shlex.split(hyperparams.help.split("e.g.", 1)[1].rstrip(")"))
+    preset = with_overrides(load_preset("SC/point_mass_maze-v0"), parse_hyperparams(suggested))
+    SCTD3.check_options(**{k: v for k, v in preset.items() if k not in RUN_KEYS})
