@@ -215,7 +215,8 @@ def test_every_help_example_parses_and_its_hyperparams_are_options():
         args = build_parser().parse_args(words[1:])  # argparse exits (status 2) on a bad example
         if getattr(args, "hyperparams", None):
             env = getattr(args, "env", None) or "SC/point_mass_maze-v0"
-            preset = with_overrides(load_preset(env, getattr(args, "preset", "cpu")), parse_hyperparams(args.hyperparams))
+            preset = with_overrides(load_preset(env, getattr(args, "preset", "cpu")),
+                                    parse_hyperparams(args.hyperparams))
             SCTD3.check_options(**{k: v for k, v in preset.items() if k not in RUN_KEYS})
 
 
