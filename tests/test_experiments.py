@@ -1,5 +1,6 @@
 """The zero-shot grid runner: bootstrap intervals against rliable, job keys, resuming, failures, backends."""
 
+import json
 import os
 import time
 from collections import deque
@@ -25,7 +26,9 @@ from sb3_sc.experiments import (
     scores,
     train_oracle,
 )
+from sb3_sc.experiments import grid as grid_module
 from sb3_sc.experiments.algorithms import ALGORITHMS, Algorithm, UniformRandomAgent, sctd3_config
+from sb3_sc.experiments.grid import check_reproduce
 from sb3_sc.experiments.grid_report import build_report
 from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.zoo import RUN_KEYS, parse_hyperparams
@@ -116,7 +119,7 @@ def _grid(tmp_path, **kwargs):
     """A tiny grid: the maze, one task, one episode, a shared dataset folder."""
     return {"envs": [MAZE], "seeds": [0, 1], "overrides": parse_hyperparams(TINY), "tasks": ["reach_top_left"],
             "episodes": 1, "reps": 200, "data": tmp_path / "data", "out": tmp_path / "out", "runs": tmp_path / "runs",
-            **kwargs}
+            "allow_dirty": True, **kwargs}  # the tests run from a developer's tree too
 
 
 def _broken(job, data, out, device):
@@ -360,3 +363,27 @@ def test_one_algorithms_own_dataset_is_refused():
         make_jobs([MAZE], ["sc", "fb"], [0], overrides=parse_hyperparams(["fb.dataset:{steps: 1000, policy: ou}"]))
     jobs = make_jobs([MAZE], ["sc", "fb"], [0], overrides=parse_hyperparams(["dataset:{steps: 1000, policy: ou}"]))
     assert {j.dataset["steps"] for j in jobs} == {1000}
+
+
+def test_provenance_a_dirty_tree_and_mixed_data_are_refused_and_a_rerun_reproduces(tmp_path, monkeypatch):
+    """Every job names a clean commit unless told; a report never mixes datasets of a domain unless told; and
+    --check-reproduce reruns finished jobs to the same returns."""
+    grid = _grid(tmp_path, seeds=[0])
+    monkeypatch.setattr(grid_module, "git_revision", lambda: {"commit": "abc", "dirty": True})
+    with pytest.raises(ValueError, match=r"tree \(abc\) has uncommitted changes: .* or pass --allow-dirty"):
+        run_zero_shot(algos=["sf-lap"], **{**grid, "allow_dirty": False})
+    assert not (tmp_path / "out").exists()  # refused before anything ran
+    run_zero_shot(algos=["sf-lap", "random"], **grid)
+    checked = check_reproduce([MAZE], ["sf-lap"], [0], 1, out=grid["out"], data=grid["data"],
+                              overrides=grid["overrides"], tasks=grid["tasks"], episodes=1)
+    assert checked["max_abs_difference"] == 0.0 and checked["jobs"][0]["dataset_matches"]
+    assert json.loads((tmp_path / "out" / "reproduce.json").read_text())["max_abs_difference"] == 0.0
+    path = next((tmp_path / "out" / "jobs").rglob("seed0-*.json"))
+    record = json.loads(path.read_text())
+    path.write_text(json.dumps({**record, "dataset_digest": "0123456789ab"}))  # as if trained on other data
+    with pytest.raises(ValueError, match=r"jobs of one domain trained on different data .*point_mass_maze: "
+                                         r"0123456789ab \(1 jobs\)"):
+        run_zero_shot(algos=["sf-lap", "random"], report_only=True, **grid)
+    report = run_zero_shot(algos=["sf-lap", "random"], report_only=True, mixed_data=True, **grid)
+    markdown = (tmp_path / "out" / "zero_shot.md").read_text()
+    assert "**Mixed data**" in markdown and "--mixed-data" in markdown and report["settings"]["mixed_data"]

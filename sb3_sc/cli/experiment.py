@@ -44,6 +44,13 @@ def add_parser(sub: Any) -> None:
     z.add_argument("--data", type=Path, default=Path("data/zero_shot"), help="datasets, one per env")
     z.add_argument("--reps", type=int, default=REPS, help="bootstrap replications")
     z.add_argument("--report-only", action="store_true", help="run nothing; report the finished jobs")
+    z.add_argument("--allow-dirty", action="store_true",
+                   help="run jobs from a tree with uncommitted changes (refused otherwise: jobs record their commit)")
+    z.add_argument("--mixed-data", action="store_true",
+                   help="aggregate jobs of one domain trained on different datasets (refused otherwise)")
+    z.add_argument("--check-reproduce", type=int, default=0, metavar="K",
+                   help="rerun the first K finished jobs and report the largest return difference (0 on the same "
+                        "machine, commit and data); runs nothing else")
     _add_reward_mse(esub)
 
 
@@ -82,18 +89,30 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     """Run the ``experiment`` subcommand parsed by :func:`add_parser`; prints the markdown report."""
     if args.experiment == "reward-mse":
         return _run_reward_mse(args)
-    from sb3_sc.experiments.grid import make_jobs, run_zero_shot
+    from sb3_sc.experiments.grid import check_reproduce, make_jobs, run_zero_shot
     from sb3_sc.zoo import parse_hyperparams
 
     usage.tasks([usage.env_id(env, domains=True) for env in args.envs], args.tasks)
     with usage.input_errors():  # presets, overrides and the grid resolve before any job runs
         overrides = parse_hyperparams(args.hyperparams)
         make_jobs(args.envs, args.algos, args.seeds, args.preset, overrides, args.tasks, args.episodes)
-    report = run_zero_shot(args.envs, args.algos, args.seeds, preset=args.preset, out=args.out, runs=args.runs,
-                           data=args.data, overrides=overrides, tasks=args.tasks,
-                           episodes=args.episodes, backend=args.backend, jobs=args.jobs, address=args.address,
-                           cpus_per_job=args.cpus_per_job, gpus_per_job=args.gpus_per_job, device=args.device,
-                           reps=args.reps, report_only=args.report_only)
+    if args.check_reproduce:
+        with usage.input_errors():
+            checked = check_reproduce(args.envs, args.algos, args.seeds, args.check_reproduce, args.preset, args.out,
+                                      args.data, overrides, args.tasks, args.episodes, args.device)
+        for row in checked["jobs"]:
+            data = "" if row["dataset_matches"] else " (its dataset differs from the one it trained on)"
+            print(f"{row['job']}: largest return difference {row['max_abs_difference']:g}{data}")
+        print(f"largest over {len(checked['jobs'])} jobs: {checked['max_abs_difference']:g} "
+              f"(written to {args.out / 'reproduce.json'})")
+        return checked
+    with usage.input_errors():  # a dirty tree or mixed datasets: refused before any job runs
+        report = run_zero_shot(args.envs, args.algos, args.seeds, preset=args.preset, out=args.out, runs=args.runs,
+                               data=args.data, overrides=overrides, tasks=args.tasks,
+                               episodes=args.episodes, backend=args.backend, jobs=args.jobs, address=args.address,
+                               cpus_per_job=args.cpus_per_job, gpus_per_job=args.gpus_per_job, device=args.device,
+                               reps=args.reps, report_only=args.report_only, allow_dirty=args.allow_dirty,
+                               mixed_data=args.mixed_data)
     print((args.out / "zero_shot.md").read_text())
     return report
 

@@ -20,6 +20,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from tqdm.auto import tqdm
 
 import sc_envs
@@ -31,7 +32,7 @@ from sb3_sc.experiments.algorithms import ALGORITHMS, DEFAULT_ORACLE_POLICY
 from sb3_sc.experiments.grid_report import write_report
 from sb3_sc.experiments.job import Job
 from sb3_sc.experiments.scores import REPS
-from sb3_sc.experiments.worker import ERROR_FILE, JobOutput
+from sb3_sc.experiments.worker import ERROR_FILE, JobOutput, execute
 from sb3_sc.zoo import load_preset, with_overrides
 
 DATASET_SEED = 0  # datasets are seed-independent: every seed of every algorithm trains on the same data
@@ -149,6 +150,22 @@ def store(output: JobOutput, out: str | os.PathLike, runs: str | os.PathLike, re
             "finished": datetime.datetime.now().isoformat(timespec="seconds"), "tasks": output.tasks})
 
 
+def mixed_datasets(results: Sequence[dict[str, Any]]) -> dict[str, dict[str, int]]:
+    """Domains whose finished jobs trained on more than one dataset: domain -> digest -> jobs
+    (``unrecorded``: jobs that ran before digests were recorded)."""
+    by_domain: dict[str, dict[str, int]] = {}
+    for r in results:
+        digests = by_domain.setdefault(sc_envs.domain_of(r["job"]["env_id"]), {})
+        digest = r.get("dataset_digest") or "unrecorded"
+        digests[digest] = digests.get(digest, 0) + 1
+    return {domain: digests for domain, digests in by_domain.items() if len(digests) > 1}
+
+
+def mixed_text(mixed: dict[str, dict[str, int]]) -> str:
+    return "; ".join(f"{domain}: " + ", ".join(f"{d} ({n} jobs)" for d, n in sorted(digests.items()))
+                     for domain, digests in mixed.items())
+
+
 def gradient_steps(grid: Sequence[Job]) -> dict[str, dict[str, int]]:
     """``{env id: {algorithm: gradient steps}}`` of the trained algorithms (the random policy trains none)."""
     steps: dict[str, dict[str, int]] = {}
@@ -175,7 +192,8 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
                   data: str | os.PathLike = "data/zero_shot", overrides: dict[str, Any] | None = None,
                   tasks: Sequence[str] | None = None, episodes: int = 10, backend: str = "local", jobs: int = 1,
                   address: str | None = None, cpus_per_job: float = 1, gpus_per_job: float = 0,
-                  device: str = "auto", reps: int = REPS, report_only: bool = False) -> dict[str, Any]:
+                  device: str = "auto", reps: int = REPS, report_only: bool = False, allow_dirty: bool = False,
+                  mixed_data: bool = False) -> dict[str, Any]:
     """Run the grid's unfinished jobs, then write ``<out>/zero_shot.{json,md,png}`` from all of its results.
 
     :param envs: env ids or domain names
@@ -187,16 +205,24 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
     :param backend: ``"local"`` (``jobs`` worker processes) or ``"ray"`` (``address``, resources per job)
     :param reps: bootstrap replications of the report's intervals
     :param report_only: run nothing, report what is finished
+    :param allow_dirty: run jobs from a tree with uncommitted changes (refused otherwise: every job names the
+        commit that ran it)
+    :param mixed_data: aggregate jobs of one domain that trained on different datasets (by digest; refused
+        otherwise), the report's header then says so
     :return: the report (as ``zero_shot.json``)
+    :raises ValueError: a dirty tree or mixed datasets without their flag, before anything is written
     """
     if backend not in backends.BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {backends.BACKENDS}")
     grid = make_jobs(envs, algos, seeds, preset, overrides, tasks, episodes)
     pending = [] if report_only else [job for job in grid if not result_path(out, job).exists()]
     failed: list[dict[str, str]] = []
+    revision = git_revision()
+    if pending and revision["dirty"] and not allow_dirty:
+        raise ValueError(f"the sb3_sc tree ({revision['commit']}) has uncommitted changes: commit them (every job "
+                         "records the commit that ran it) or pass --allow-dirty")
     if pending:
         datasets = prepare_datasets(pending, data)
-        revision = git_revision()
         digests = {env_id: dataset.digest() for env_id, dataset in datasets.items()}
         with tqdm(total=len(pending), desc=f"zero-shot jobs ({len(grid) - len(pending)} done before)",
                   unit="job") as bar:
@@ -214,11 +240,49 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
             else:
                 backends.run_local(pending, datasets, on_done, jobs, device)
     results = [json.loads(p.read_text()) for p in (result_path(out, job) for job in grid) if p.exists()]
+    mixed = mixed_datasets(results)
+    if mixed and not mixed_data:
+        raise ValueError(f"jobs of one domain trained on different data ({mixed_text(mixed)}): rerun them on one "
+                         "dataset, or pass --mixed-data to aggregate them anyway")
     settings = {"envs": [resolve_env(e) for e in envs], "algos": list(algos), "seeds": list(seeds), "preset": preset,
                 "overrides": overrides or {}, "tasks": list(tasks) if tasks else None, "episodes": episodes,
                 "datasets": {job.env_id: job.dataset for job in grid},
                 "gradient_steps": gradient_steps(grid),
                 "oracle_policies": {job.env_id: job.config.get("policy", DEFAULT_ORACLE_POLICY) for job in grid
                                     if job.algo == "oracle"}, "reps": reps,
-                "jobs": {"total": len(grid), "finished": len(results)}}
+                "jobs": {"total": len(grid), "finished": len(results)}, "mixed_data": mixed_text(mixed)}
     return write_report(results, out, settings, failed)
+
+
+def check_reproduce(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], n_jobs: int,
+                    preset: str = "cpu", out: str | os.PathLike = "results/zero_shot",
+                    data: str | os.PathLike = "data/zero_shot", overrides: dict[str, Any] | None = None,
+                    tasks: Sequence[str] | None = None, episodes: int = 10, device: str = "auto") -> dict[str, Any]:
+    """Rerun the first ``n_jobs`` finished jobs of the grid (in grid order) here, one thread each, and compare
+    each episode's return with the stored one; writes ``<out>/reproduce.json``. On the machine that ran them,
+    from the same commit and data, every difference is 0.
+
+    :return: per job its largest absolute return difference, whether its dataset digest matches the stored
+        one, and the largest difference overall
+    :raises ValueError: no finished job to rerun
+    """
+    grid = make_jobs(envs, algos, seeds, preset, overrides, tasks, episodes)
+    finished = [job for job in grid if result_path(out, job).exists()][:n_jobs]
+    if not finished:
+        raise ValueError(f"no finished job under {out} to rerun")
+    datasets = prepare_datasets(finished, data)
+    rows = []
+    for job in tqdm(finished, desc="rerun finished jobs", unit="job"):
+        stored = json.loads(result_path(out, job).read_text())
+        output = execute(job, datasets[job.env_id], device, threads=1)
+        if output.error is not None:
+            raise RuntimeError(f"{job.name} failed on its rerun: {output.error.strip().splitlines()[-1]}")
+        assert output.tasks is not None  # no error: evaluated
+        gaps = [float(np.max(np.abs(np.subtract(output.tasks[t]["returns"], stored["tasks"][t]["returns"]))))
+                for t in job.tasks]
+        rows.append({"job": job.name, "commit": stored.get("commit"), "max_abs_difference": max(gaps),
+                     "dataset_matches": stored.get("dataset_digest") == datasets[job.env_id].digest()})
+    report = {"revision": git_revision(), "jobs": rows,
+              "max_abs_difference": max(r["max_abs_difference"] for r in rows)}
+    write_json(Path(out) / "reproduce.json", report)
+    return report

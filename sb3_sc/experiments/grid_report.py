@@ -200,6 +200,8 @@ def command(settings: dict[str, Any]) -> str:
     if settings["overrides"]:  # values as JSON, which --hyperparams reads back as YAML
         parts += ["--hyperparams", *(shlex.quote(f"{k}:{v if isinstance(v, str) else json.dumps(v)}")
                                      for k, v in settings["overrides"].items())]
+    if settings.get("mixed_data"):
+        parts.append("--mixed-data")
     return " ".join(parts)
 
 
@@ -231,7 +233,10 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
     steps = "; ".join(f"{sc_envs.domain_of(e)}: {_steps_text(by_algo)}"
                       for e, by_algo in settings.get("gradient_steps", {}).items())
     oracles = "; ".join(f"{sc_envs.domain_of(e)}: `{p}`" for e, p in settings.get("oracle_policies", {}).items())
-    lines = ["# Zero-shot returns", "", f"`{command(settings)}`", "",
+    mixed = settings.get("mixed_data")
+    warning = [f"**Mixed data** (aggregated with --mixed-data): jobs of one domain trained on different datasets, "
+               f"so their numbers do not compare as one experiment: {mixed}.", ""] if mixed else []
+    lines = ["# Zero-shot returns", "", *warning, f"`{command(settings)}`", "",
              f"{settings['jobs']['finished']} of {settings['jobs']['total']} jobs finished. "
              f"Episodes per task: {settings['episodes']}, from the standard start. Zero-shot agents infer each task "
              "from 10,000 relabelled transitions of the dataset; `oracle`: SB3 TD3 trained offline on the same data "
