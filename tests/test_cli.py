@@ -150,10 +150,11 @@ def test_debug_keeps_the_traceback(trained):
         main(["--debug", "evaluate", "--model", str(trained / "nope.zip"), "--env", MAZE, "--out", str(trained)])
 
 
-def test_unknown_algorithm_is_argparse_status_2(capsys):
-    with pytest.raises(SystemExit) as exit_:
-        main(["experiment", "zero-shot", "--envs", "walker", "--algos", "bogus"])
-    assert exit_.value.code == 2 and "invalid choice: 'bogus'" in capsys.readouterr().err
+def test_unknown_algorithm_is_one_line_and_status_2(capsys):
+    assert main(["experiment", "zero-shot", "--envs", "walker", "--algos", "bogus"]) == 2
+    assert "unknown algorithm 'bogus'; known: sc, " in capsys.readouterr().err
+    assert main(["experiment", "zero-shot", "--envs", "walker", "--algos", "sc", "--sweep", "latent_dim"]) == 2
+    assert "sweep 'latent_dim': expected key:v1,v2,..." in capsys.readouterr().err
 
 
 def test_the_installed_command_exits_2_without_a_traceback(tmp_path):

@@ -27,7 +27,7 @@ from sb3_sc.experiments import (
     train_oracle,
 )
 from sb3_sc.experiments import grid as grid_module
-from sb3_sc.experiments.algorithms import ALGORITHMS, Algorithm, UniformRandomAgent, sctd3_config
+from sb3_sc.experiments.algorithms import ALGORITHMS, Algorithm, UniformRandomAgent, sctd3_config, sweep
 from sb3_sc.experiments.grid import check_reproduce
 from sb3_sc.experiments.grid_report import build_report
 from sb3_sc.exploration import URLBTD3Policy
@@ -328,8 +328,9 @@ def test_cli_parses_the_grid():
     assert str(args.out) == "results/zero_shot" and args.preset == "cpu" and args.episodes == 10
     default = cli.build_parser().parse_args(["experiment", "zero-shot", "--envs", "walker"])
     assert default.algos == ["sc", "sc-lap", "sf-minpath", "sf-lap", "fb", "goal", "oracle", "random"]
-    with pytest.raises(SystemExit):
-        cli.build_parser().parse_args(["experiment", "zero-shot", "--envs", "walker", "--algos", "nope"])
+    swept = cli.build_parser().parse_args(["experiment", "zero-shot", "--envs", "walker", "--algos", "sc",
+                                           "--sweep", "latent_dim:25,50"])
+    assert swept.sweep == "latent_dim:25,50"  # names are checked with the grid (test_cli: one line, status 2)
 
 
 def _result(algo, seed, returns, task=None):
@@ -387,3 +388,20 @@ def test_provenance_a_dirty_tree_and_mixed_data_are_refused_and_a_rerun_reproduc
     report = run_zero_shot(algos=["sf-lap", "random"], report_only=True, mixed_data=True, **grid)
     markdown = (tmp_path / "out" / "zero_shot.md").read_text()
     assert "**Mixed data**" in markdown and "--mixed-data" in markdown and report["settings"]["mixed_data"]
+
+
+def test_a_sweep_makes_one_variant_per_value_and_the_references_run_once(tmp_path):
+    """Fig. 7's axis: ``--sweep latent_dim:4,6`` gives ``sc@latent_dim=4`` and ``sc@latent_dim=6``, each its own
+    jobs (its value in the config and the key), rebuilt from its name alone; the report has a row for each."""
+    algos = sweep(["sc", "random"], "latent_dim:4,6")
+    assert algos == ["sc@latent_dim=4", "sc@latent_dim=6", "random"]
+    jobs = make_jobs([MAZE], algos, [0], overrides=parse_hyperparams(TINY), tasks=["reach_top_left"], episodes=1)
+    assert [j.config.get("latent_dim") for j in jobs] == [4, 6, None] and len({j.key for j in jobs}) == 3
+    scoped = make_jobs([MAZE], algos[:1], [0], overrides={**parse_hyperparams(TINY), "sc.n_clusters": 5},
+                       tasks=["reach_top_left"], episodes=1)
+    assert scoped[0].config["n_clusters"] == 5  # the algorithm's own overrides reach its variants
+    report = run_zero_shot(algos=algos, **_grid(tmp_path, seeds=[0]))
+    assert set(algos) <= set(report["tasks"]["point_mass_maze"]["reach_top_left"])
+    assert "--algos sc@latent_dim=4 sc@latent_dim=6 random" in (tmp_path / "out" / "zero_shot.md").read_text()
+    with pytest.raises(ValueError, match="expected <algo>@<key>=<value>"):
+        make_jobs([MAZE], ["sc@latent_dim"], [0])

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_sc.cli import usage
-from sb3_sc.experiments.algorithms import ALGORITHMS, PAPER_GRID
+from sb3_sc.experiments.algorithms import ALGORITHMS, PAPER_GRID, sweep
 from sb3_sc.experiments.backends import BACKENDS
 from sb3_sc.experiments.scores import REPS
 
@@ -22,9 +22,12 @@ def add_parser(sub: Any) -> None:
                           "--backend ray --address auto",
                           description="Jobs already finished under --out (same configuration) are skipped.")
     z.add_argument("--envs", nargs="+", required=True, help="env ids or domains, e.g. SC/walker-v0 cheetah")
-    z.add_argument("--algos", nargs="+", default=list(PAPER_GRID), choices=list(ALGORITHMS), metavar="ALGO",
-                   help=f"of {', '.join(ALGORITHMS)} (default: the paper's, {' '.join(PAPER_GRID)}; goal runs on "
-                        "the mazes only)")
+    z.add_argument("--algos", nargs="+", default=list(PAPER_GRID), metavar="ALGO",
+                   help=f"of {', '.join(ALGORITHMS)}, or a swept variant ALGO@KEY=VALUE (default: the paper's, "
+                        f"{' '.join(PAPER_GRID)}; goal runs on the mazes only)")
+    z.add_argument("--sweep", metavar="KEY:V1,V2,...", default=None,
+                   help="one variant of each zero-shot algorithm per value, e.g. latent_dim:25,50,100,200 (named "
+                        "sc@latent_dim=25, ...; the references run once)")
     z.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     z.add_argument("--preset", default="cpu",
                    help="cpu (zoo_configs/<algo>.yml) or paper (zoo_configs/<algo>_paper.yml)")
@@ -95,6 +98,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     usage.tasks([usage.env_id(env, domains=True) for env in args.envs], args.tasks)
     with usage.input_errors():  # presets, overrides and the grid resolve before any job runs
         overrides = parse_hyperparams(args.hyperparams)
+        if args.sweep:
+            args.algos = sweep(args.algos, args.sweep)
         make_jobs(args.envs, args.algos, args.seeds, args.preset, overrides, args.tasks, args.episodes)
     if args.check_reproduce:
         with usage.input_errors():

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
+import yaml
 from stable_baselines3 import TD3
 from stable_baselines3.common.logger import configure
 from stable_baselines3.td3.policies import TD3Policy
@@ -290,3 +291,40 @@ fb: FBTD3 (Touati et al. 2023) from zoo_configs/fbtd3.yml; goal: GoalTD3 handed 
 
 PAPER_GRID = ("sc", "sc-lap", "sf-minpath", "sf-lap", "fb", "goal", "oracle", "random")
 """The paper's comparison (Figures 5-6, Appendix C.3) with its references: the grid's default."""
+
+SWEEP_SEPARATOR = "@"
+
+
+def algorithm(name: str) -> Algorithm:
+    """The algorithm called ``name``: a name of :data:`ALGORITHMS`, or a swept variant ``<algo>@<key>=<value>``
+    (e.g. ``sc@latent_dim=25``: SC with the preset's ``latent_dim`` set to 25; the value read as YAML). A variant is
+    its own algorithm in the grid (its own jobs, keys and report rows), rebuilt from its name in any process.
+
+    :raises ValueError: an unknown algorithm, or a variant name without ``key=value``
+    """
+    base, separator, setting = name.partition(SWEEP_SEPARATOR)
+    if base not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {base!r}; known: {', '.join(ALGORITHMS)}")
+    if not separator:
+        return ALGORITHMS[name]
+    key, equals, text = setting.partition("=")
+    if not equals or not key:
+        raise ValueError(f"swept algorithm {name!r}: expected <algo>{SWEEP_SEPARATOR}<key>=<value>")
+    value = yaml.safe_load(text)
+    parent = ALGORITHMS[base]
+    return replace(parent, configure=lambda env_id, preset, overrides: parent.configure(
+        env_id, preset, with_overrides(overrides, {key: value})))
+
+
+def sweep(algos: Sequence[str], axis: str) -> list[str]:
+    """``algos`` swept along ``axis`` = ``key:v1,v2,...`` (rl-zoo's key:value form): one variant per value and
+    algorithm, ``sc`` -> ``sc@latent_dim=25``, ``sc@latent_dim=50``, ... (references, given the task, stay as they
+    are: their results are the sweep's yardstick).
+
+    :raises ValueError: an axis without ``key:values``
+    """
+    key, colon, values = axis.partition(":")
+    if not colon or not key or not values:
+        raise ValueError(f"sweep {axis!r}: expected key:v1,v2,... e.g. latent_dim:25,50,100,200")
+    return [f"{name}{SWEEP_SEPARATOR}{key}={value.strip()}" if not ALGORITHMS[name].reference else name
+            for name in algos for value in (values.split(",") if not ALGORITHMS[name].reference else [""])]

@@ -28,7 +28,7 @@ from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import atomic_directory, write_json
 from sb3_sc.experiments import backends
-from sb3_sc.experiments.algorithms import ALGORITHMS, DEFAULT_ORACLE_POLICY
+from sb3_sc.experiments.algorithms import ALGORITHMS, DEFAULT_ORACLE_POLICY, SWEEP_SEPARATOR, algorithm
 from sb3_sc.experiments.grid_report import write_report
 from sb3_sc.experiments.job import Job
 from sb3_sc.experiments.scores import REPS
@@ -87,9 +87,8 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
     :param overrides: preset values for all algorithms; ``<algo>.<key>`` for one
     :param tasks: evaluate (and train oracles) on these task names only (default: all of each env)
     """
-    unknown = [a for a in algos if a not in ALGORITHMS]
-    if unknown:
-        raise ValueError(f"unknown algorithms {unknown}; known: {', '.join(ALGORITHMS)}")
+    for name in algos:
+        algorithm(name)  # raises for an unknown name
     general, scoped = split_overrides(overrides, algos)
     jobs = []
     for env in envs:
@@ -97,10 +96,11 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
         spec, chosen = dataset_spec(env_id, preset, general), eval_tasks(env_id, tasks)
         collection = {k: v for k, v in spec.items() if k != "seed"}  # what a preset's `dataset` entry holds
         for name in algos:
-            algo = ALGORITHMS[name]
+            algo = algorithm(name)
             if not algo.applies(env_id):
                 continue
-            config = algo.configure(env_id, preset, {**general, **scoped[name]})
+            base = name.partition(SWEEP_SEPARATOR)[0]  # a swept variant takes its algorithm's scoped overrides
+            config = algo.configure(env_id, preset, {**general, **scoped.get(base, {}), **scoped[name]})
             if algo.check is not None:
                 try:
                     algo.check(config)
@@ -197,7 +197,8 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
     """Run the grid's unfinished jobs, then write ``<out>/zero_shot.{json,md,png}`` from all of its results.
 
     :param envs: env ids or domain names
-    :param algos: names in :data:`~sb3_sc.experiments.algorithms.ALGORITHMS`
+    :param algos: names in :data:`~sb3_sc.experiments.algorithms.ALGORITHMS`, or swept variants of them
+        (:func:`~sb3_sc.experiments.algorithms.algorithm`)
     :param out: results (per-job json and the report: small, meant to be committed)
     :param runs: per-job models and logs
     :param data: dataset folders, one per env and collection spec

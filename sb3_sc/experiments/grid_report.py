@@ -23,7 +23,7 @@ import numpy as np
 
 import sc_envs
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.experiments.algorithms import ALGORITHMS
+from sb3_sc.experiments.algorithms import algorithm
 from sb3_sc.experiments.plots import plot_report
 from sb3_sc.experiments.scores import (
     REPS,
@@ -69,7 +69,7 @@ def normalisers(index: Index) -> dict[Cell, dict[str, float | None]]:
     out = {}
     for cell, by_algo in index.items():
         means = {a: float(np.mean(list(s.values()))) for a, s in by_algo.items()}
-        zero_shot = [m for a, m in means.items() if not ALGORITHMS[a].reference]
+        zero_shot = [m for a, m in means.items() if not algorithm(a).reference]
         out[cell] = {"oracle": means.get("oracle"), "best": max(zero_shot) if zero_shot else None}
     return out
 

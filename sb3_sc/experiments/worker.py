@@ -18,7 +18,7 @@ from typing import Any
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.threads import torch_threads
 from sb3_sc.evaluation import evaluate_zero_shot
-from sb3_sc.experiments.algorithms import ALGORITHMS
+from sb3_sc.experiments.algorithms import algorithm
 from sb3_sc.experiments.job import Job
 
 LOG_FILE = "log.txt"  # the job's captured stdout and stderr
@@ -45,7 +45,7 @@ def _load(path: str) -> OfflineDataset:
 def evaluate_job(job: Job, model: Any) -> dict[str, dict[str, Any]]:
     """``model`` evaluated as the grid evaluates ``job``: its tasks, episodes and seed, handed what its
     algorithm is handed (a task vector, a goal, nothing)."""
-    algo = ALGORITHMS[job.algo]
+    algo = algorithm(job.algo)
     conditions = algo.conditions(job.env_id, job.tasks) if algo.conditions else None
     return evaluate_zero_shot(model, job.env_id, list(job.tasks), n_episodes=job.episodes, seed=job.seed,
                               conditions=conditions)
@@ -58,7 +58,7 @@ def execute(job: Job, data: OfflineDataset | str, device: str = "auto", threads:
     :param threads: torch threads for the job (restored afterwards)
     """
     start = time.perf_counter()
-    algo = ALGORITHMS[job.algo]
+    algo = algorithm(job.algo)
     with tempfile.TemporaryDirectory(prefix="sb3_sc_job_") as tmp:
         out, tasks, error = Path(tmp), None, None
         with open(out / LOG_FILE, "w") as log, contextlib.redirect_stdout(log), contextlib.redirect_stderr(log), \
