@@ -64,6 +64,7 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results" / "learning_curves"
 PRESET = "cpu"
 EPISODES = 10
+STEPS_SHOWN = (10, 20, 30, 50, 100, 150, 200, 300)  # thousands of gradient steps, the table's columns
 MAZE_GOALS = tuple(f"goal_{i:02d}" for i in range(20))
 WALKER_TASKS = ("stand", "walk", "run", "flip")
 
@@ -348,13 +349,13 @@ def report(results: Path) -> None:
              ""]
     oracles = {r["seed"]: {p["step"]: p["agents"]["oracle"] for p in r["points"]}
                for r in runs if r["curve"] == "walker-oracle"}
-    lines += ["| run | agent | " + " | ".join(f"{k}k" for k in (10, 20, 50, 100, 150, 200, 300)) + " | commits | "
-              "machine | dataset |", "|---|---|" + "---:|" * 7 + "---|---|---|"]
+    lines += ["| run | agent | " + " | ".join(f"{k}k" for k in STEPS_SHOWN) + " | commits | "
+              "machine | dataset |", "|---|---|" + "---:|" * len(STEPS_SHOWN) + "---|---|---|"]
     for r in runs:
         for agent in r["points"][0]["agents"] if r["points"] else []:
             by_step = {p["step"]: p["agents"][agent] for p in r["points"] if agent in p["agents"]}
             cells = []
-            for k in (10, 20, 50, 100, 150, 200, 300):
+            for k in STEPS_SHOWN:
                 tasks = by_step.get(1000 * k)
                 if tasks is None:
                     cells.append("")
