@@ -1,4 +1,4 @@
-"""The reward-approximation study (paper Section 5.2, Figure 8) with issue 13's wall-following rewards.
+"""The reward-approximation study (paper Section 5.2, Figure 8) with wall-following rewards.
 
 Reward families of the position (x, y) on a 2-D maze, each drawn at random (seeded):
 
@@ -7,7 +7,7 @@ Reward families of the position (x, y) on a 2-D maze, each drawn at random (seed
 - ``gaussians``: sums of 2-20 Gaussians with random means, widths and weights in [-1, 1];
 - ``smooth``: random combinations of linear, trigonometric and exponential maps of the position;
 - ``wall_gauss`` and ``wall_geodesic``: exp(-(g / 0.12)^2) and -g for the geodesic distance g from a
-  source 0.02-0.06 from a wall (issue 13).
+  source 0.02-0.06 from a wall.
 
 Lengths are in four-room-maze units; on PointMaze one maze cell (1.0) takes the part of a four-room
 room (0.29), so they are multiplied by :func:`length_scale`.
@@ -170,7 +170,7 @@ def wall_sources(maze: Maze, rng: np.random.Generator, n: int) -> np.ndarray:
 
 
 def wall_gauss_rewards(maze: Maze, rng: np.random.Generator, n: int) -> list[Reward]:
-    """exp(-(g / 0.12)^2) for the geodesic distance g from a source near a wall (issue 13)."""
+    """exp(-(g / 0.12)^2) for the geodesic distance g from a source near a wall."""
     width = WALL_WIDTH * maze.scale
 
     def bump(g: Reward) -> Reward:
@@ -180,7 +180,7 @@ def wall_gauss_rewards(maze: Maze, rng: np.random.Generator, n: int) -> list[Rew
 
 
 def wall_geodesic_rewards(maze: Maze, rng: np.random.Generator, n: int) -> list[Reward]:
-    """-g (in four-room units: g / scale) for the geodesic distance g from a source near a wall (issue 13)."""
+    """-g (in four-room units: g / scale) for the geodesic distance g from a source near a wall."""
 
     def negative(g: Reward) -> Reward:
         return lambda xy: -g(xy) / maze.scale
@@ -421,7 +421,7 @@ def assign_sets(centers: np.ndarray, points: dict[str, np.ndarray]) -> dict[str,
 
 def sc_over_xy(rows: list[dict[str, Any]], seed: int = 0) -> list[dict[str, Any]]:
     """Ratio of mean MSEs, SC clusters over x-y cells, per family, d and state set, with a paired interval
-    (issue 13's target: at most 0.8 on PointMaze large for the wall-following families)."""
+    (the target: at most 0.8 on PointMaze large for the wall-following families)."""
     by_key = {(r["family"], r["features"], r["d"], r["states"]): np.asarray(r["mse"]) for r in rows}
     out = []
     for (family, features, d, states), sc in by_key.items():
