@@ -284,8 +284,9 @@ ALGORITHMS: dict[str, Algorithm] = {
                         conditions=_no_condition, reference=True),
 }
 """Name -> algorithm. sc/sc-lap/sf-minpath/sf-lap: SCTD3's 2x2 grid of features x clustering; sc-graph,
-sc-temporal: SC on the latents that know the walls (``features="graph"``, ``"temporal"``; not in the paper's grid), on any env,
-sc-temporal with the horizon measured on the four-room maze (:data:`TEMPORAL_KWARGS`; untested on the DMC domains);
+sc-temporal: SC on the latents that know the walls (``features="graph"``, ``"temporal"``; not in the paper's
+grid), on any env, sc-temporal with the horizon measured on the four-room maze (:data:`TEMPORAL_KWARGS`; untested
+on the DMC domains);
 fb: FBTD3 (Touati et al. 2023) from zoo_configs/fbtd3.yml; goal: GoalTD3 handed the true goal
 (mazes only); oracle: SB3 TD3 given the true reward, one per task; random: uniform actions (the floor)."""
 
