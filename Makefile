@@ -45,7 +45,7 @@ lint: $(STAMP)
 	$(BIN)/mypy sb3_sc envs
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/data_throughput.py --seed $(SEED)
+	$(BIN)/python benchmarks/speed/data_throughput.py --seed $(SEED)
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -1,5 +1,5 @@
 """The learning-curve study resumes exactly: a run stopped at a point and resumed in new objects ends with
-the same weights as one that went on, evaluating in between (benchmarks/learning_curves.py)."""
+the same weights as one that went on, evaluating in between (benchmarks/studies/learning_curves.py)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import gymnasium as gym
 import pytest
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks" / "studies"))
 import learning_curves as lc
 
 from sb3_sc import OfflineDataset

@@ -23,8 +23,8 @@ from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.common.tasks import normalize_task
 from sb3_sc.goal import GoalReacher
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from studies.levers import BehaviourCloningUSFA, LeverSCTD3
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks" / "studies"))
+from levers import BehaviourCloningUSFA, LeverSCTD3
 
 S = 5  # ring states
 GAMMA = 0.8

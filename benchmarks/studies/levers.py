@@ -11,11 +11,11 @@ What each lever was measured to do is in the CHANGELOG (0.2.0, "Removed") and th
   (neutral: None, never).
 - ``phase_steps``: (g, e, c), the sequential schedule: the goal reacher alone for g gradient steps, then the
   encoder for e, the clusters for c, then the USFA (neutral: None, all four at every step);
-  benchmarks/latent_quality.py measures a latent after g + e steps with it.
+  benchmarks/studies/latent_quality.py measures a latent after g + e steps with it.
 
-Use from a study script in ``benchmarks/`` (its folder is on ``sys.path``)::
+Use from a study script beside it in ``benchmarks/studies/`` (its folder is on ``sys.path``)::
 
-    from studies.levers import LeverSCTD3
+    from levers import LeverSCTD3
     model = LeverSCTD3("MlpPolicy", env, dataset=data, phase_steps=(10_000, 2_000, 0))
 """
 

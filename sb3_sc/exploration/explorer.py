@@ -24,7 +24,7 @@ pressed into a corner of the first room after 30k steps (6% of the free area); l
 default) left it: 15% (these networks) and 31% (SB3's ReLU MLPs) of the free area after 30k steps
 on seed 0, 25% and 21% after 50k on seed 1. With the ReLU MLPs the quadruped agent's actions
 saturated at +-1 on every joint and it lay still; URLB's LayerNorm + tanh first layer keeps it
-moving. ``benchmarks/dataset_coverage.py`` measures speed and coverage.
+moving. ``benchmarks/studies/dataset_coverage.py`` measures speed and coverage.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ Reports success on the 20 evaluation goals and on 20 goals drawn uniformly in th
 return on the 4 reach tasks, and the planning agent's acting speed. Writes
 ``results/zero_shot_maze.{json,md}``.
 
-Run: ``python benchmarks/zero_shot_maze.py --seeds 0 1 2`` (about 35 min per seed on 2 cores).
+Run: ``python benchmarks/studies/zero_shot_maze.py --seeds 0 1 2`` (about 35 min per seed on 2 cores).
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.zoo import goal_td3_kwargs, load_preset, parse_hyperparams, with_overrides
 from sc_envs import point_mass_maze
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results"
 N_FREE_GOALS = 20
 
 
@@ -221,7 +221,8 @@ def main() -> None:
     sc_success = np.mean([r["sc"]["goal_success"] for r in rows.values()])
     with_goal = [r for r in rows.values() if r["goal"] is not None]
     goal_success = np.mean([r["goal"]["goal_success"] for r in with_goal]) if with_goal else float("nan")
-    command = f"python benchmarks/zero_shot_maze.py --seeds {' '.join(map(str, args.seeds))} --episodes {args.episodes}"
+    command = (f"python benchmarks/studies/zero_shot_maze.py --seeds {' '.join(map(str, args.seeds))} "
+               f"--episodes {args.episodes}")
     if args.no_goal_td3:
         command += " --no-goal-td3"
     if args.steps:

@@ -4,7 +4,7 @@ For each setting: success over the 20 evaluation goals (and a few goals drawn in
 in ``"plan"`` mode, the task inferred from reward samples. The chosen setting is then measured on
 other seeds and goals by ``zero_shot_maze.py``. Resumable: finished settings are kept in the json.
 
-Run: ``python benchmarks/planner_sweep.py --model runs/zero_shot_maze/sc_seed0/model.zip --seed 0``
+Run: ``python benchmarks/studies/planner_sweep.py --model runs/zero_shot_maze/sc_seed0/model.zip --seed 0``
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from maze_planning import free_goals, named_tasks, success_on_free_goals
 from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 
-RESULTS = Path(__file__).resolve().parents[1] / "results" / "planner_sweep"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "planner_sweep"
 
 
 def main() -> None:
@@ -53,7 +53,8 @@ def main() -> None:
         print(key, done[key], flush=True)
         write_json(json_path, {"model": str(args.model), "seed": args.seed, "episodes": args.episodes, "rows": done})
     lines = ["# Planner settings (plan mode, one model)", "",
-             f"`python benchmarks/planner_sweep.py --model {args.model} --seed {args.seed}`: {args.episodes} episodes "
+             f"`python benchmarks/studies/planner_sweep.py --model {args.model} --seed {args.seed}`: "
+             f"{args.episodes} episodes "
              f"per goal from the URLB start; {args.free_goals} goals drawn in the free space.", "",
              "| cells | lookahead | min count | edges | 20 goals | free-space goals | reach return |",
              "|---:|---:|---:|---:|---:|---:|---:|"]

@@ -24,9 +24,9 @@ differs from the one it started on.
 
 Run (one torch thread per run, two runs use the two cores)::
 
-    OMP_NUM_THREADS=1 python benchmarks/learning_curves.py run maze-sc --seed 0
-    OMP_NUM_THREADS=1 python benchmarks/learning_curves.py run walker-sc --seed 0 --steps 100000
-    python benchmarks/learning_curves.py report      # README.md table + curves.png from every run's json
+    OMP_NUM_THREADS=1 python benchmarks/studies/learning_curves.py run maze-sc --seed 0
+    OMP_NUM_THREADS=1 python benchmarks/studies/learning_curves.py run walker-sc --seed 0 --steps 100000
+    python benchmarks/studies/learning_curves.py report      # README.md table + curves.png from every run's json
 
 ``--steps`` stops a run early (a later call continues it); ``--allow-dirty`` trains from a tree with
 uncommitted changes (refused otherwise: every point names a clean commit).
@@ -60,7 +60,7 @@ from sb3_sc.experiments.grid import dataset_folder, dataset_spec, git_revision
 from sb3_sc.features.clustering import OnlineKMeans
 from sb3_sc.zoo import RUN_KEYS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "learning_curves"
 PRESET = "cpu"
 EPISODES = 10
@@ -341,8 +341,8 @@ def report(results: Path) -> None:
     runs = load_runs(results)
     lines = ["# Learning curves past the cpu budget", "",
              "Zero-shot quality against gradient steps (the cpu preset trains 20-40k). Written by "
-             "`python benchmarks/learning_curves.py report` from the per-run json files beside it; each run is "
-             "trained by `OMP_NUM_THREADS=1 python benchmarks/learning_curves.py run <curve> --seed <k>` "
+             "`python benchmarks/studies/learning_curves.py report` from the per-run json files beside it; each run is "
+             "trained by `OMP_NUM_THREADS=1 python benchmarks/studies/learning_curves.py run <curve> --seed <k>` "
              "(see the script's docstring). 10 episodes per task from the standard start; the maze's numbers "
              "are success over its 20 evaluation goals, walker's the mean return over stand, walk, run and flip "
              "and the share of the oracle (SB3 TD3 trained on each task's true reward, as many steps, same data).",

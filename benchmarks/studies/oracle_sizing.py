@@ -6,7 +6,7 @@ means nothing. For each budget (dataset size x gradient steps) this runs the exp
 ``oracle`` and ``random`` jobs on the DMC domains (RND data, as the cpu presets collect it) and
 tabulates the oracle / random ratio per task.
 
-Run: ``OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs walker cheetah quadruped
+Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/oracle_sizing.py --envs walker cheetah quadruped
 --data-steps 200000 --grad-steps 20000 --seed 0``. Resumable: each budget's jobs live under
 ``runs/oracle_sizing/d<steps>_g<grad>/`` (the runner skips finished ones); the table merges every
 budget found there into ``results/oracle_sizing.{json,md}``, keeping the committed budgets that are not.
@@ -62,7 +62,8 @@ def oracle_overrides(data_steps: int, policy: str) -> dict[str, Any]:
 
 def command(envs: list[str], data_steps: int, grad_steps: list[int], seed: int, curve: bool, policy: str,
             tasks: list[str] | None = None) -> str:
-    return (f"OMP_NUM_THREADS=1 python benchmarks/oracle_sizing.py --envs {' '.join(envs)} --data-steps {data_steps} "
+    return (f"OMP_NUM_THREADS=1 python benchmarks/studies/oracle_sizing.py --envs {' '.join(envs)} "
+            f"--data-steps {data_steps} "
             f"--grad-steps {' '.join(map(str, grad_steps))} --seed {seed}" + (" --curve" if curve else "")
             + (f" --oracle-policy {policy}" if suffix(policy) else "")
             + (f" --tasks {' '.join(tasks)}" if tasks else ""))

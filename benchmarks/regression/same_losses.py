@@ -12,7 +12,7 @@ A reference path holds the old commit's ``sb3_sc`` and ``sc_envs``::
 
     git worktree add --detach /tmp/ref <commit>
     mkdir /tmp/ref_path && ln -s /tmp/ref/sb3_sc /tmp/ref_path/ && ln -s /tmp/ref/envs /tmp/ref_path/sc_envs
-    python benchmarks/same_losses.py --reference /tmp/ref_path
+    python benchmarks/regression/same_losses.py --reference /tmp/ref_path
 
 Exits 1 when a loss differs.
 """
@@ -105,7 +105,7 @@ def in_subprocess(variant: str, dataset: Path, steps: int, import_path: str | No
     cmd = [sys.executable, __file__, "--worker", variant, "--dataset", str(dataset), "--steps", str(steps)]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env, cwd=tempfile.gettempdir())
     result = json.loads(out.stdout.strip().splitlines()[-1])
-    expected = Path(import_path or Path(__file__).resolve().parents[1]) / "sb3_sc"
+    expected = Path(import_path or Path(__file__).resolve().parents[2]) / "sb3_sc"
     if Path(result["sb3_sc"]).resolve().parent != expected.resolve():
         raise RuntimeError(f"the run imported {result['sb3_sc']}, not {expected}")
     return result["losses"]

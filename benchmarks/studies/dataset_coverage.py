@@ -14,7 +14,7 @@ Speed: CPU seconds of this process (``time.process_time``, one thread with OMP_N
 the machine is shared, so wall time is reported too but says little), the RND agent's steady rate
 after its uniform seed steps, and its extrapolation to 1M transitions.
 
-Run: ``OMP_NUM_THREADS=1 python benchmarks/dataset_coverage.py --seed 0 --steps 20000 --domains
+Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/dataset_coverage.py --seed 0 --steps 20000 --domains
 point_mass_maze walker``. Domains merge into ``results/dataset_coverage.json`` (a rerun replaces
 its domains); ``results/dataset_coverage.md`` is rewritten from it, with one PNG per domain.
 """
@@ -45,7 +45,7 @@ from sb3_sc.exploration import CPU_SIZES, RNDExplorer
 from sb3_sc.viz.figures import pyplot, save_png
 from sc_envs import dmc
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results"
 POLICIES = ("random", "ou", "rnd")
 ROOMS = ("top-left", "top-right", "bottom-left", "bottom-right")  # the URLB goals' room order
 # (column of physics_quantities, label, threshold reported as a share) per robot domain
@@ -228,7 +228,7 @@ def main() -> None:
     result = json.loads(path.read_text()) if path.exists() else {"domains": {}}
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             cwd=RESULTS.parent).stdout.strip()
-    command = "OMP_NUM_THREADS=1 python " + " ".join(["benchmarks/dataset_coverage.py", *sys.argv[1:]])
+    command = "OMP_NUM_THREADS=1 python " + " ".join(["benchmarks/studies/dataset_coverage.py", *sys.argv[1:]])
     for domain in args.domains:
         load = os.getloadavg()[0]
         d = run_domain(domain, args.steps, args.seed, tuple(args.policies))

@@ -12,7 +12,7 @@ so the benchmark resumes on a fresh checkout: the runner skips finished jobs, an
 ``results/data_policy_oracle.json`` already holds from before per-job results were kept is not rerun), their
 models under ``runs/data_policy_oracle/<policy>/``, their datasets under ``data/zero_shot`` beside the grid's.
 
-Run: ``OMP_NUM_THREADS=1 python benchmarks/data_policy_oracle.py --envs walker cheetah quadruped --seeds 0 1 2``
+Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/data_policy_oracle.py --envs walker cheetah quadruped --seeds 0 1 2``
 (per task ~4 min of one idle thread on walker and cheetah, ~9 on quadruped). Writes
 ``results/data_policy_oracle.{json,md}`` after each domain.
 """
@@ -30,7 +30,7 @@ from sb3_sc.experiments import make_jobs, run_zero_shot
 from sb3_sc.experiments.grid import git_revision, resolve_env, result_path
 from sb3_sc.zoo import load_preset
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results"
 GRID = RESULTS / "zero_shot"
 JOBS = RESULTS / "data_policy_oracle"
@@ -138,7 +138,7 @@ def main() -> None:
                          "compares the policies from the URLB start)")
     path = RESULTS / "data_policy_oracle.json"
     result: dict[str, dict[str, Any]] = json.loads(path.read_text()) if path.exists() else {}
-    command = ("OMP_NUM_THREADS=1 python benchmarks/data_policy_oracle.py --envs " + " ".join(args.envs)
+    command = ("OMP_NUM_THREADS=1 python benchmarks/studies/data_policy_oracle.py --envs " + " ".join(args.envs)
                + " --seeds " + " ".join(map(str, args.seeds)))
     for env in args.envs:
         domain = sc_envs.domain_of(env)

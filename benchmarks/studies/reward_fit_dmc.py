@@ -18,7 +18,7 @@ models, how many clusters hold 90% of the dataset's states.
 
 Writes ``results/reward_fit_dmc.{json,md}`` after each domain. Evaluation only: a few minutes per domain.
 
-Run: ``python benchmarks/reward_fit_dmc.py --envs walker cheetah quadruped --seeds 0 1 2``
+Run: ``python benchmarks/studies/reward_fit_dmc.py --envs walker cheetah quadruped --seeds 0 1 2``
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
 from sb3_sc.experiments.reward_mse import assign, kmeans
 from sb3_sc.sctd3 import SCTD3
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results"
 ALGOS = ("sc", "sc-lap", "sf-minpath", "sf-lap")
 REFERENCES = ("obs-kmeans", "obs-linear")
 N_SAMPLES = 10_000  # the grid's reward samples per task, and the held-out set's size
@@ -153,7 +153,7 @@ def main() -> None:
     parser.add_argument("--grid-runs", type=Path, default=Path("runs/zero_shot"), help="the grid's --runs")
     parser.add_argument("--grid-data", type=Path, default=Path("data/zero_shot"), help="the grid's --data")
     args = parser.parse_args()
-    command = (f"python benchmarks/reward_fit_dmc.py --envs {' '.join(args.envs)} "
+    command = (f"python benchmarks/studies/reward_fit_dmc.py --envs {' '.join(args.envs)} "
                f"--seeds {' '.join(map(str, args.seeds))}")
     domains: dict[str, dict[str, Any]] = {}
     for env in args.envs:

@@ -1,6 +1,6 @@
 """Data throughput: collection steps/s per env, relabel transitions/s per domain, 1M-maze load time.
 
-Writes ``results/data_throughput.{json,md}``. Run: ``python benchmarks/data_throughput.py --seed 0``.
+Writes ``results/data_throughput.{json,md}``. Run: ``python benchmarks/speed/data_throughput.py --seed 0``.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import sc_envs
 from sb3_sc import OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results"
 
 
 def timed(fn):
@@ -94,7 +94,8 @@ def main() -> None:
     parser.add_argument("--data-root", type=Path, default=Path("data/bench"))
     args = parser.parse_args()
     result = {
-        "command": f"python benchmarks/data_throughput.py --seed {args.seed} --collect-steps {args.collect_steps}",
+        "command": (f"python benchmarks/speed/data_throughput.py --seed {args.seed} "
+                    f"--collect-steps {args.collect_steps}"),
         "machine": platform.processor() or platform.machine(),
         "cpus": len(__import__("os").sched_getaffinity(0)),
         "collect_steps_per_s": collection_speed(args.collect_steps, args.seed),

@@ -1,11 +1,11 @@
 """Update speed: one full SCTD3 gradient step (every part) and one GoalTD3 step at the `cpu` and `paper`
-sizes, in fp32 and bf16, beside the straightforward reference step of ``benchmarks/reference_step.py``;
+sizes, in fp32 and bf16, beside the straightforward reference step of ``benchmarks/speed/reference_step.py``;
 achieved FLOP/s as a fraction of this machine's dense matmul peaks (fp32 and bf16, measured in the
 same run); where the library's step spends its time (per part, matmul vs other ops vs Python); and
 how to use the cores: one process with 1 or all threads, or one 1-thread process per core (seeds or
 runs side by side).
 
-Writes ``results/update_speed.{json,md}``. Run: ``python benchmarks/update_speed.py --seed 0``.
+Writes ``results/update_speed.{json,md}``. Run: ``python benchmarks/speed/update_speed.py --seed 0``.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from sb3_sc.zoo import RUN_KEYS, goal_td3_kwargs, load_preset
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference_step import ReferenceSCTD3
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results"
 ENV = "SC/point_mass_maze-v0"
 MATMULS = ("aten::addmm", "aten::mm", "aten::bmm", "aten::baddbmm")
 
@@ -186,7 +186,7 @@ def markdown(result: dict[str, Any]) -> str:
     lines = ["# Update speed: one full SCTD3 step (goal reacher, encoder, K-Means, USFA, actor)", "",
              f"`{result['command']}` on {result['cpus']} CPUs, {result['torch_threads']} torch threads. Dense "
              f"2048x2048 matmul peaks measured in the same run: fp32 {fp32:.0f} GFLOP/s, bf16 {bf16:.0f} GFLOP/s.",
-             "The reference is `benchmarks/reference_step.py` (the same step written straightforwardly).", "",
+             "The reference is `benchmarks/speed/reference_step.py` (the same step written straightforwardly).", "",
              "| size | step | ms/step | steps/s | GFLOP/step | GFLOP/s | % of peak (same dtype) |",
              "|---|---|---:|---:|---:|---:|---:|"]
     for size, row in result["sizes"].items():
@@ -237,7 +237,7 @@ def main() -> None:
         print(json.dumps({"ms_per_step": cpu_step_ms(data, args.seed, args.cpu_steps)}))
         return
     result: dict[str, Any] = {
-        "command": "python benchmarks/update_speed.py", "torch_threads": torch.get_num_threads(),
+        "command": "python benchmarks/speed/update_speed.py", "torch_threads": torch.get_num_threads(),
         "cpus": len(os.sched_getaffinity(0)), "torch": torch.__version__,
         "fp32_matmul_peak_gflop_per_s": matmul_peak(torch.float32) / 1e9,
         "bf16_matmul_peak_gflop_per_s": matmul_peak(torch.bfloat16) / 1e9,

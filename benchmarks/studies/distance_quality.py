@@ -5,7 +5,7 @@ the clusters are made of; SCTD3 only) and of plain Euclidean distance. Cross-roo
 rooms of the four-room maze; on a PointMaze, pairs whose straight segment crosses a wall.
 
 Writes ``results/distance_quality.{json,md,png}`` (the png: model distance against geodesic distance). Run:
-``python benchmarks/distance_quality.py --model runs/demo/model.zip --seed 0``.
+``python benchmarks/studies/distance_quality.py --model runs/demo/model.zip --seed 0``.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from sb3_sc import SCTD3, GoalTD3, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.viz.figures import pyplot, save_png
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results"
 
 
 def room(xy: np.ndarray) -> np.ndarray:
@@ -120,7 +120,7 @@ def main() -> None:
         model = cls.load(path, dataset=data)
         rows[str(path)] = distance_quality(model, model.dataset, args.pairs, args.seed)
         print(path, {k: v for k, v in rows[str(path)].items() if k != "curve"})
-    write_json(RESULTS / f"{args.out}.json", {"command": "python benchmarks/distance_quality.py " +
+    write_json(RESULTS / f"{args.out}.json", {"command": "python benchmarks/studies/distance_quality.py " +
                                               " ".join(f"--model {m}" for m in args.model), "results": rows})
     lines = ["# Distance quality (Spearman rho with the geodesic distance)", "",
              "model.distance: the goal reacher's Eq. (5); latent: ||varphi(s) - varphi(g)|| (SCTD3 only).", "",

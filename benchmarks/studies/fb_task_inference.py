@@ -17,7 +17,7 @@ Per seed of the zero-shot grid's ``fb`` job (its saved model; the grid must have
 The centred z is a diagnostic, not the reference's FB: the grid keeps ``standard``. Writes
 ``results/fb_task_inference_<domain>.{json,md}`` after each seed.
 
-Run: ``python benchmarks/fb_task_inference.py --env SC/walker-v0 --seeds 0`` (evaluation only: 2 x 4 tasks x 10
+Run: ``python benchmarks/studies/fb_task_inference.py --env SC/walker-v0 --seeds 0`` (evaluation only: 2 x 4 tasks x 10
 episodes of 1,000 steps, a few minutes a seed on one core).
 """
 
@@ -37,7 +37,7 @@ from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
 from sb3_sc.fb import FBTD3
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results"
 N_SAMPLES = 10_000  # the grid's reward samples per task
 N_MASS_STATES = 1_000  # of the reward samples' states, where the mass is measured
 N_ACTIONS = 16  # uniform actions per state for the mass's spread
@@ -107,7 +107,8 @@ def main() -> None:
     args = parser.parse_args()
     domain = sc_envs.domain_of(args.env)
     tasks = list(sc_envs.tasks(domain))
-    command = f"python benchmarks/fb_task_inference.py --env {args.env} --seeds {' '.join(map(str, args.seeds))}"
+    command = (f"python benchmarks/studies/fb_task_inference.py --env {args.env} "
+               f"--seeds {' '.join(map(str, args.seeds))}")
     jobs = make_jobs([args.env], ["fb"], args.seeds, episodes=args.episodes)
     missing = [str(args.grid_runs / job.name / "model.zip") for job in jobs
                if not (args.grid_runs / job.name / "model.zip").exists()]

@@ -1,6 +1,6 @@
 """Latent quality of the feature learners, each trained alone on one goal reacher: Spearman rho of
 ||varphi(s) - varphi(g)|| (what the clusters are made of) with the geodesic, beside Euclidean distance
-and the goal reacher's own distance (``benchmarks/distance_quality.py``'s measures).
+and the goal reacher's own distance (``benchmarks/studies/distance_quality.py``'s measures).
 
 Per seed: the goal reacher of a trained SC model (``--models``, one per seed, e.g. the cpu models of
 ``zero_shot_maze.py``) or one trained here alone (``--reacher-steps`` gradient steps of SCTD3's
@@ -8,7 +8,7 @@ sequential schedule, the cpu preset's sizes); then, for each ``--features`` lear
 trained for ``--encoder-steps`` on that same, frozen goal reacher. No USFA is trained. Writes
 ``results/<out>.{json,md}``.
 
-Run: ``python benchmarks/latent_quality.py --env SC/point_mass_maze-v0 --seeds 1 2 3
+Run: ``python benchmarks/studies/latent_quality.py --env SC/point_mass_maze-v0 --seeds 1 2 3
 --models runs/zero_shot_maze/sc_seed{1,2,3}/model.zip --datasets data/maze_cpu_seed{1,2,3}``.
 """
 
@@ -24,12 +24,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from distance_quality import distance_quality, sample_pairs
-from studies.levers import LeverSCTD3
+from levers import LeverSCTD3
 
 from sb3_sc import SCTD3, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results"
 # the cpu preset's SCTD3 arguments for the mazes (zoo_configs/sctd3.yml), the schedule aside
 CPU = {"n_clusters": 100, "latent_dim": 50, "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.99, "tau": 0.01,
        "goal_reacher_kwargs": {"goal_mix": (0.2, 0.5, 0.3)}, "policy_kwargs": {"hidden_dim": 256, "feature_dim": 128,
@@ -120,7 +120,7 @@ def main() -> None:
                 model.save(args.save_models / f"{features}_seed{seed}.zip")
             rows.setdefault(features, {})[str(seed)] = row
             print(seed, features, {k: round(row[k], 3) for k in MEASURES}, flush=True)
-    command = "python benchmarks/latent_quality.py " + shlex.join(sys.argv[1:])  # as run: no option left out
+    command = "python benchmarks/studies/latent_quality.py " + shlex.join(sys.argv[1:])  # as run: no option left out
     write_json(RESULTS / f"{args.out}.json", {"command": command, "results": rows})
     lines = [f"# Latent quality on {args.env} (Spearman rho with the geodesic distance)", "", f"`{command}`", "",
              "Each learner's encoder trained alone (no USFA), on the same frozen goal reacher per seed where it "

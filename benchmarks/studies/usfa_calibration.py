@@ -20,7 +20,7 @@ gamma^tail of the infinite one):
 Writes ``results/<--name>.{json,md}`` (default ``usfa_calibration``) after each model. Evaluation only: about a
 minute per model.
 
-Run: ``python benchmarks/usfa_calibration.py --envs walker cheetah quadruped --seeds 0 1``
+Run: ``python benchmarks/studies/usfa_calibration.py --envs walker cheetah quadruped --seeds 0 1``
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
 from sb3_sc.sctd3 import SCTD3
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results"
 ALGOS = ("sc", "sf-lap")
 
 
@@ -120,7 +120,7 @@ def main() -> None:
     parser.add_argument("--grid-data", type=Path, default=Path("data/zero_shot"), help="the grid's --data")
     parser.add_argument("--name", default="usfa_calibration", help="results/<name>.{json,md}")
     args = parser.parse_args()
-    command = (f"python benchmarks/usfa_calibration.py --name {args.name} --envs {' '.join(args.envs)} "
+    command = (f"python benchmarks/studies/usfa_calibration.py --name {args.name} --envs {' '.join(args.envs)} "
                f"--algos {' '.join(args.algos)} "
                f"--seeds {' '.join(map(str, args.seeds))} --episodes {args.episodes}")
     rows: dict[str, dict[str, Any]] = {}

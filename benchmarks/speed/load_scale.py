@@ -7,7 +7,7 @@ relabelling reads them).
 
 The first three phases run in one fresh process, so each peak is that of everything up to it; the
 model load runs in another. Writes ``results/load_scale.{json,md}``. Run:
-``OMP_NUM_THREADS=1 python benchmarks/load_scale.py --seed 0`` (the generated folder, ~8 GB on disk,
+``OMP_NUM_THREADS=1 python benchmarks/speed/load_scale.py --seed 0`` (the generated folder, ~8 GB on disk,
 is kept under ``data/bench/`` and reused).
 """
 
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results"
 DOMAIN = "quadruped"
 ENV = "SC/quadruped-v0"
 STEPS = 1_000
@@ -160,7 +160,7 @@ def main() -> None:
         in_subprocess("generate", args, Path())
     with tempfile.TemporaryDirectory() as tmp:
         model_path = Path(tmp) / "model.zip"
-        result = {"command": f"OMP_NUM_THREADS=1 python benchmarks/load_scale.py --seed {args.seed}",
+        result = {"command": f"OMP_NUM_THREADS=1 python benchmarks/speed/load_scale.py --seed {args.seed}",
                   **in_subprocess("train", args, model_path)}
         result["load_model"] = in_subprocess("load_model", args, model_path)
     result["before"] = BEFORE

@@ -6,7 +6,7 @@ separately, numpy batches are
 turned into tensors every step, the K-Means update loops over clusters in Python (the paper's
 Listing 1), the two directions of the Eq. (5) distance are separate passes, actor losses
 backpropagate into the critics (and the gradients are thrown away), per-tensor Adam and Polyak
-loops. Used by ``benchmarks/update_speed.py``; not part of the library.
+loops. Used by ``benchmarks/speed/update_speed.py``; not part of the library.
 """
 
 from __future__ import annotations

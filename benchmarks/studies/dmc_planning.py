@@ -11,7 +11,7 @@ minus sc's, per task and in the mean over tasks, with 95% bootstrap intervals ov
 (:func:`~sb3_sc.experiments.scores.stratified_bootstrap`).
 Writes ``results/<out>.{json,md}`` after each seed.
 
-Run: ``python benchmarks/dmc_planning.py --env SC/walker-v0 --seeds 0 1 2`` (about an hour per seed on
+Run: ``python benchmarks/studies/dmc_planning.py --env SC/walker-v0 --seeds 0 1 2`` (about an hour per seed on
 one core: 20,000 gradient steps, then 3 modes x 4 tasks x 10 episodes of 1,000 steps).
 """
 
@@ -33,7 +33,7 @@ from sb3_sc.experiments.job import Job
 from sb3_sc.experiments.scores import aggregate_mean, stratified_bootstrap
 from sb3_sc.experiments.worker import execute
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results"
 MODES = ("sc", "switch", "plan")
 
 
@@ -97,7 +97,7 @@ def main() -> None:
     args = parser.parse_args()
     domain = sc_envs.domain_of(args.env)
     tasks = list(sc_envs.tasks(domain))
-    command = f"python benchmarks/dmc_planning.py --env {args.env} --seeds {' '.join(map(str, args.seeds))}"
+    command = f"python benchmarks/studies/dmc_planning.py --env {args.env} --seeds {' '.join(map(str, args.seeds))}"
     name = args.out or f"dmc_planning_{domain}"
     rows: dict[int, dict[str, dict[str, float]]] = {}
     jobs = {job.seed: job for job in make_jobs([args.env], ["sc"], args.seeds, episodes=args.episodes)}

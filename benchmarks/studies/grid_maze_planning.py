@@ -8,7 +8,7 @@ model, builds the planning agent (default settings: ``plan`` mode on the mazes) 
 evaluates it with the grid's protocol (``evaluate_job``: the job's tasks, episodes, seed and reward samples),
 beside the plain policy's committed result. No training: a few minutes per seed.
 
-Run: ``python benchmarks/grid_maze_planning.py --seeds 0 1 2`` (after the grid's maze ``sc`` jobs).
+Run: ``python benchmarks/studies/grid_maze_planning.py --seeds 0 1 2`` (after the grid's maze ``sc`` jobs).
 Writes ``results/grid_maze_planning.{json,md}``.
 """
 
@@ -26,7 +26,7 @@ from sb3_sc.experiments import Job, evaluate_job, make_jobs
 from sb3_sc.experiments.grid import git_revision, prepare_datasets, result_path
 from sc_envs import point_mass_maze
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results"
 ENV = "SC/point_mass_maze-v0"
 TASKS = tuple(point_mass_maze.REACH_TARGETS)  # the grid's maze tasks (its --tasks)
@@ -85,7 +85,7 @@ def main() -> None:
             rows[str(job.seed)] = {**row, "commit": git_revision()}
     if not rows:
         raise SystemExit("no finished grid sc job on the maze yet")
-    command = "python benchmarks/grid_maze_planning.py --seeds " + " ".join(sorted(rows, key=int))
+    command = "python benchmarks/studies/grid_maze_planning.py --seeds " + " ".join(sorted(rows, key=int))
     write_json(path, rows)
     write_text(RESULTS / "grid_maze_planning.md", markdown(rows, command))
     print((RESULTS / "grid_maze_planning.md").read_text())

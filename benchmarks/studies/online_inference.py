@@ -13,7 +13,7 @@ condition, anywhere in the free space (``reset="uniform"``: the agent sees more 
 the rewards are still unknown). The goal reward is sparse (tolerance margin 0.03 around the
 goal), so online w stays 0 until an episode first comes near the goal.
 
-Run: ``OMP_NUM_THREADS=1 nice -n 5 python benchmarks/online_inference.py --seed 0``. Without
+Run: ``OMP_NUM_THREADS=1 nice -n 5 python benchmarks/studies/online_inference.py --seed 0``. Without
 ``--model`` on disk it first trains one at the cpu preset (``--train-steps``, dataset collected as
 the preset says). Writes ``results/online_inference.{json,md,png}``.
 """
@@ -263,7 +263,7 @@ def main() -> None:
         "per_task": per_task, "wall_s": time.time() - start, "python": platform.python_version(),
         "threads": os.environ.get("OMP_NUM_THREADS"),
     }
-    results["command"] = ("OMP_NUM_THREADS=1 nice -n 5 python benchmarks/online_inference.py "
+    results["command"] = ("OMP_NUM_THREADS=1 nice -n 5 python benchmarks/studies/online_inference.py "
                           + " ".join(sys.argv[1:])).strip()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json(args.out.with_suffix(".json"), results)

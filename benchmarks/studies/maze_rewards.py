@@ -8,7 +8,7 @@ Each task is inferred from 10,000 relabelled dataset transitions (Eq. 10); the r
 the reward over the episode, from the URLB start. The modes run the same reward and start, so the
 difference of returns is paired; its 95% interval is a bootstrap over (seed, reward) pairs.
 
-Run: ``python benchmarks/maze_rewards.py --seeds 0 1 2`` (the models of ``zero_shot_maze.py``, reused).
+Run: ``python benchmarks/studies/maze_rewards.py --seeds 0 1 2`` (the models of ``zero_shot_maze.py``, reused).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from sb3_sc.common.io import write_json, write_text
 from sb3_sc.evaluation import rollout
 from sc_envs import point_mass_maze
 
-RESULTS = Path(__file__).resolve().parents[1] / "results" / "maze_rewards"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "maze_rewards"
 START = np.array(point_mass_maze.REACH_TARGETS["reach_top_left"])  # the URLB start room's centre
 MODES = ("sc", "switch", "plan")
 Reward = Callable[[np.ndarray], np.ndarray]
@@ -100,7 +100,8 @@ def main() -> None:
         rows[str(seed)] = per_family
         write_json(json_path, {"episodes": args.episodes, "rewards_per_family": args.rewards, "rows": rows})
     lines = ["# Beyond goals: value iteration on w (plan) and the switch against the plain SC policy", "",
-             f"`python benchmarks/maze_rewards.py --seeds {' '.join(map(str, args.seeds))}`: {args.rewards} rewards "
+             f"`python benchmarks/studies/maze_rewards.py --seeds {' '.join(map(str, args.seeds))}`: "
+             f"{args.rewards} rewards "
              f"per family and seed, {args.episodes} episodes each from the URLB start; seeds {', '.join(rows)}.", "",
              "| family | sc return | switch return | plan return | plan - sc (95% CI) | switch - sc (95% CI) |",
              "|---|---:|---:|---:|---:|---:|"]
