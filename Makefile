@@ -5,7 +5,7 @@ SEED ?= 0
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install test wheel-check demo lint bench clean
+.PHONY: install test wheel-check demo lint docs bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -14,7 +14,7 @@ $(BIN)/python:
 # torch first: a bare `torch` requirement would otherwise pull a multi-GB CUDA build.
 $(STAMP): $(BIN)/python setup.cfg pyproject.toml
 	$(BIN)/pip install --quiet "$(TORCH)"
-	$(BIN)/pip install --quiet -e ".[all,test]"
+	$(BIN)/pip install --quiet -e ".[all,test,docs]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -43,6 +43,11 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check sb3_sc envs tests benchmarks
 	$(BIN)/mypy sb3_sc envs
+
+# the docs site (docs/, Sphinx + MyST): warnings are errors
+docs: $(STAMP)
+	$(BIN)/python -m sphinx -W --keep-going -q -b html docs docs/_build/html
+	@echo "docs: docs/_build/html/index.html"
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/speed/data_throughput.py --seed $(SEED)

@@ -1,5 +1,5 @@
-"""Every ```python block of README.md runs: top to bottom in one namespace, as a reader pastes them into one
-session, in a temporary folder, with the README's sizes cut down by :data:`SIZES`."""
+"""Every ```python block of README.md and of the docs pages runs: top to bottom in one namespace per page, as a
+reader pastes them into one session, in a temporary folder, with the sizes cut down by :data:`SIZES`."""
 
 import re
 from pathlib import Path
@@ -9,8 +9,11 @@ import numpy as np
 import pytest
 
 from sb3_sc import OfflineDataset
+from sb3_sc.features import FEATURE_LEARNERS
 
 README = Path(__file__).resolve().parents[1] / "README.md"
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+DOC_PAGES = sorted(p for p in DOCS.rglob("*.md") if "_build" not in p.parts and "```python" in p.read_text())
 
 # README text -> its tiny stand-in. Plain substitution (the README stays as a reader would write it); each
 # must occur in the README, so a rewritten example cannot silently run at full size.
@@ -53,6 +56,23 @@ def test_readme_python_blocks_run(tmp_path, monkeypatch):
     for line, code in blocks:
         exec(compile(shrink(code), f"README.md, block at line {line}", "exec"), namespace)
     assert namespace["model"].task is not None and np.isfinite(namespace["mean_return"])
+
+
+def test_the_docs_have_code_to_run():
+    assert DOC_PAGES, "no docs page holds a python block"
+
+
+@pytest.mark.parametrize("page", DOC_PAGES, ids=lambda p: str(p.relative_to(DOCS)))
+def test_docs_python_blocks_run(page, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    registered = dict(FEATURE_LEARNERS)  # a page may register a feature learner: the next tests start without it
+    namespace: dict = {"__name__": "__docs__"}
+    try:
+        for line, code in python_blocks(page.read_text()):
+            exec(compile(shrink(code), f"{page.relative_to(DOCS)}, block at line {line}", "exec"), namespace)
+    finally:
+        FEATURE_LEARNERS.clear()
+        FEATURE_LEARNERS.update(registered)
 
 
 @pytest.mark.parametrize("text, expected", [

@@ -216,6 +216,13 @@ class OfflineDataset:
 
     # --- rewards -----------------------------------------------------------------------------
 
+    def reward_samples(self, task: str | RewardFn, n_reward_samples: int = 10_000,
+                       seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """``n_reward_samples`` random transitions (without replacement): their next observations and ``task``'s
+        relabelled rewards, the reward samples of Eq. (10) that ``model.infer_task`` takes."""
+        idx = reward_sample_indices(len(self), n_reward_samples, seed)
+        return self.next_observations[idx], self.relabel(task)[idx]
+
     def relabel(self, task: str | RewardFn) -> np.ndarray:
         """Reward of every transition for ``task``: a task name of the dataset's domain, relabelled from
         the stored post-step physics (ExORL relabelling), or a reward function of the next observations
@@ -622,8 +629,7 @@ def reward_samples(dataset: Any, task: str | RewardFn, n_reward_samples: int = 1
     observations, see :meth:`~sb3_sc.common.datasets.OfflineDataset.relabel`)."""
     if dataset is None:
         raise ValueError("zero-shot inference needs the model's dataset (pass dataset= to the model or to load)")
-    idx = reward_sample_indices(len(dataset), n_reward_samples, seed)
-    return dataset.next_observations[idx], dataset.relabel(task)[idx]
+    return dataset.reward_samples(task, n_reward_samples, seed)
 
 
 def reward_sample_indices(n_transitions: int, n_reward_samples: int = 10_000, seed: int = 0) -> np.ndarray:

@@ -40,7 +40,7 @@ class OnlineKMeans(Clustering):
 
     Each ``partial_fit`` assigns the batch to its nearest centres and moves every non-empty
     cluster's centre towards its batch mean with weight ``alpha``; empty clusters keep their centre.
-    The first call sets the centres to distinct random batch points. Vectorised with index_add_.
+    The first call sets the centres to distinct random batch points. Vectorised with ``index_add_``.
 
     :param reseed_after: a cluster empty in this many consecutive batches is moved to a random
         batch point (None: never, as in Listing 1). While the latent space is being learned it
