@@ -12,6 +12,7 @@ autodoc_member_order = "bysource"
 autodoc_typehints = "description"
 autodoc_default_options = {"members": True, "show-inheritance": True}
 myst_heading_anchors = 3
+myst_all_links_external = True  # links into results/ and the code point at the repository, not at pages
 html_theme = "alabaster"
 html_title = f"sb3_sc {release}"
 nitpicky = False
