@@ -64,7 +64,7 @@ ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "learning_curves"
 PRESET = "cpu"
 EPISODES = 10
-STEPS_SHOWN = (10, 20, 30, 50, 100, 150, 200, 300)  # thousands of gradient steps, the table's columns
+STEPS_SHOWN = (10, 20, 30, 40, 50, 100, 150, 200, 300)  # thousands of gradient steps, the table's columns
 MAZE_GOALS = tuple(f"goal_{i:02d}" for i in range(20))
 WALKER_TASKS = ("stand", "walk", "run", "flip")
 
