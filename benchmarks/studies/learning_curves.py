@@ -399,6 +399,8 @@ def plot(runs: list[dict[str, Any]], oracles: dict[int, dict[int, Any]], path: P
         ax.grid(alpha=0.3)
         if ax.lines:
             ax.legend(fontsize=8)
+    if not share.lines:
+        share.text(0.5, 0.5, "no walker-oracle run yet", ha="center", va="center", transform=share.transAxes)
     share.axhline(70, color="grey", ls="--", lw=1)
     maze.axhline(60, color="grey", ls="--", lw=1)
     fig.tight_layout()
