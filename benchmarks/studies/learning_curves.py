@@ -17,10 +17,12 @@ task vectors inferred from 10,000 relabelled transitions). Runs:
 Each evaluation point is written to ``results/learning_curves/<run>-seed<k>.json`` as soon as it exists,
 with the commit that trained it, the machine and the dataset's digest. The training state (model,
 optimisers, every random generator, the K-Means empty counters) is checkpointed at each point under
-``results/learning_curves/checkpoints/`` and removed when the run is complete: a run stopped at any time
-resumes from its last point and gives the same numbers as an uninterrupted one on the same machine
-(the evaluation does not touch the training's random streams). A resumed run refuses data whose digest
-differs from the one it started on.
+``runs/learning_curves/<run>/checkpoint/`` (outside git) and removed when the run is complete: a run stopped
+at any time resumes from its last point and gives the same numbers as an uninterrupted one on the same
+machine (the evaluation does not touch the training's random streams). A resumed run refuses data whose
+digest differs from the one it started on. A run whose json has points but whose checkpoint is gone (a fresh
+checkout) starts again from step 0, keeping the earlier points under ``previous`` and marking each new point
+that repeats one (``same_as_previous``): the rerun checks the curve's reproducibility.
 
 Run (one torch thread per run, two runs use the two cores)::
 
@@ -257,14 +259,15 @@ def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Pa
     if record is not None and record["dataset"]["digest"] != digest:
         raise SystemExit(f"{out} was trained on dataset {record['dataset']['digest']}; {data.path} is {digest} "
                          "(another machine collected other data): delete the run's json and checkpoint to restart")
-    trainer = Trainer(curve, data, seed, results / "checkpoints" / run_name(name, seed),
-                      ROOT / "runs" / "learning_curves" / run_name(name, seed))
+    folder = ROOT / "runs" / "learning_curves" / run_name(name, seed)
+    trainer = Trainer(curve, data, seed, folder / "checkpoint", folder / "logs")
     resumed = trainer.load()
     if record is not None and record["points"] and not resumed:
-        if record["points"][-1]["step"] >= stop:
-            return out  # already there
-        raise SystemExit(f"{out} stops at step {record['points'][-1]['step']} but its checkpoint "
-                         f"{trainer.folder} is gone: delete the json to restart the run")
+        if record["points"][-1]["step"] >= curve.steps:
+            return out  # complete: its checkpoint was removed on purpose
+        if len(record["points"]) > len(record.get("previous", [])):  # no checkpoint here: start again from 0
+            record["previous"] = record["points"]
+        record["points"] = []
     if record is None:
         config = {k: v for k, v in trainer.config.items() if k != "n_timesteps"}
         record = {"curve": name, "seed": seed, "env_id": curve.env_id, "algo": curve.algo, "preset": PRESET,
@@ -285,6 +288,9 @@ def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Pa
                        "machine": machine(), "train_s": round(trained, 1),
                        "eval_s": round(time.perf_counter() - start - trained, 1),
                        "finished": datetime.datetime.now().isoformat(timespec="seconds"), "agents": results_now})
+        earlier = {p["step"]: p["agents"] for p in record.get("previous", [])}
+        if step in earlier:
+            points[-1]["same_as_previous"] = earlier[step] == json.loads(json.dumps(results_now))
         write_json(out, record)
         tqdm.write(f"{run_name(name, seed)} at {step}: {headline(curve, results_now)}")
     if trainer.step >= curve.steps:  # complete: the curve is the result, the checkpoint is no longer needed

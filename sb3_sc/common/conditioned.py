@@ -100,7 +100,8 @@ class ConditionedTD3(TD3):
         options = upgrade(type(self).__name__, deprecated, BASE_CHANGES, {"online_kwargs": online_kwargs})
         if options.get("policy_delay", 1) < 1:
             raise ValueError(f"policy_delay must be >= 1, got {options['policy_delay']}")
-        self.check_base_options(dataset is not None, batch_size, tau, gamma, precision, options["online_kwargs"])
+        self.check_base_options(type(self).__name__, dataset is not None, batch_size, tau, gamma, precision,
+                                options["online_kwargs"])
         online = {**ONLINE_OPTIONS, **(options["online_kwargs"] or {})}
         super().__init__(
             policy, env,  # type: ignore[arg-type]  # SB3's TD3 types env without None, but load() passes None
@@ -122,7 +123,7 @@ class ConditionedTD3(TD3):
             self._setup_model()
 
     @staticmethod
-    def check_base_options(offline: bool, batch_size: int, tau: float, gamma: float, precision: str,
+    def check_base_options(owner: str, offline: bool, batch_size: int, tau: float, gamma: float, precision: str,
                            online_kwargs: dict[str, Any] | None) -> None:
         """The checks of the options every zero-shot agent has, before anything is built.
 
@@ -136,7 +137,7 @@ class ConditionedTD3(TD3):
             raise ValueError(f"gamma must be in (0, 1), got {gamma}")
         if precision not in ("fp32", "bf16"):
             raise ValueError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
-        online = check_keys("online_kwargs", "online_kwargs", online_kwargs, ONLINE_OPTIONS)
+        online = check_keys(owner, "online_kwargs", online_kwargs, ONLINE_OPTIONS)
         if offline and online_kwargs:
             raise ValueError(f"online_kwargs ({', '.join(online_kwargs)}) do not apply offline: the replay buffer is "
                              "the dataset and every timestep is a gradient step (leave them unset, or learn online "

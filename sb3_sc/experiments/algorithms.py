@@ -327,5 +327,10 @@ def sweep(algos: Sequence[str], axis: str) -> list[str]:
     key, colon, values = axis.partition(":")
     if not colon or not key or not values:
         raise ValueError(f"sweep {axis!r}: expected key:v1,v2,... e.g. latent_dim:25,50,100,200")
-    return [f"{name}{SWEEP_SEPARATOR}{key}={value.strip()}" if not ALGORITHMS[name].reference else name
-            for name in algos for value in (values.split(",") if not ALGORITHMS[name].reference else [""])]
+    swept = []
+    for name in algos:
+        if ALGORITHMS[name].reference:
+            swept.append(name)
+        else:
+            swept += [f"{name}{SWEEP_SEPARATOR}{key}={value.strip()}" for value in values.split(",")]
+    return swept

@@ -52,7 +52,6 @@ SC_CHANGES: dict[str, Change] = {
     "psi_loss": Removed("mse", "measured to give nothing on the maze"),
 }
 """SCTD3's options that moved (a warning, for one release) or went (see :mod:`sb3_sc.common.options`)."""
-SAVED_GOAL_OPTIONS = ("goal_gamma", "goal_mix", "goal_n_step")  # a saved model's goal reacher options
 
 
 class SCTD3(TaskConditionedTD3):
@@ -166,7 +165,7 @@ class SCTD3(TaskConditionedTD3):
                           FutureWarning, stacklevel=3)
             goal_reacher_kwargs = goal_reacher_kwargs if goal_reacher_kwargs is not None else {}
         own = {name: deprecated.pop(name) for name in list(deprecated) if name in SC_CHANGES}
-        idle = [name for name in own if name in SAVED_GOAL_OPTIONS]
+        idle = [name for name in own if getattr(SC_CHANGES[name], "into", None) == "goal_reacher_kwargs"]
         learner = feature_learner(features)  # raises for an unknown name
         if idle and not learner.needs_goal_reacher and goal_reacher_kwargs is None:
             raise ValueError(f"{owner}: {idle[0]} does nothing under features={features!r}, which trains no goal "
@@ -209,19 +208,15 @@ class SCTD3(TaskConditionedTD3):
         bound = inspect.signature(cls.__init__).bind(None, "MlpPolicy", None, **kwargs)
         bound.apply_defaults()
         args = bound.arguments
-        try:
-            cls._check_all(offline, args)
-        except TypeError as e:  # an option that never existed: a usage error like the others
+        try:  # an option that never existed is a TypeError in Python, a usage error here like the others
+            parts = cls.check_sc_options(args["n_clusters"], args["latent_dim"], args["features"], args["clustering"],
+                                         args["batch_size"], args["mix_ratio"], args["goal_reacher_kwargs"],
+                                         args["features_kwargs"], args["clustering_kwargs"], args["policy_kwargs"],
+                                         args["deprecated"])
+            options = upgrade(cls.__name__, parts["base"], BASE_CHANGES, {"online_kwargs": args["online_kwargs"]})
+        except TypeError as e:
             raise ValueError(str(e)) from e
-
-    @classmethod
-    def _check_all(cls, offline: bool, args: dict[str, Any]) -> None:
-        parts = cls.check_sc_options(args["n_clusters"], args["latent_dim"], args["features"], args["clustering"],
-                                     args["batch_size"], args["mix_ratio"], args["goal_reacher_kwargs"],
-                                     args["features_kwargs"], args["clustering_kwargs"], args["policy_kwargs"],
-                                     args["deprecated"])
-        options = upgrade(cls.__name__, parts["base"], BASE_CHANGES, {"online_kwargs": args["online_kwargs"]})
-        cls.check_base_options(offline, args["batch_size"], args["tau"], args["gamma"], args["precision"],
+        cls.check_base_options(cls.__name__, offline, args["batch_size"], args["tau"], args["gamma"], args["precision"],
                                options["online_kwargs"])
 
     def _upgrade_saved_options(self) -> None:
@@ -230,10 +225,15 @@ class SCTD3(TaskConditionedTD3):
         if not saved and with_goal_reacher is None:
             return
         trained_reacher = feature_learner(self.feature_learner).needs_goal_reacher or bool(with_goal_reacher)
-        relevant: tuple[str, ...] = {"kmeans": ("kmeans_alpha", "kmeans_reseed_after"),
-                                     "kcenters": ("kcenters_interval", "kcenters_points")}.get(str(self.clustering), ())
-        saved = {name: value for name, value in saved.items() if isinstance(SC_CHANGES[name], Removed)
-                 or name in relevant or (name in SAVED_GOAL_OPTIONS and trained_reacher)}
+        def applies(name: str) -> bool:  # a saved option this model's variant reads (0.1 saved them all)
+            change = SC_CHANGES[name]
+            if not isinstance(change, Moved):
+                return True  # a removed option: checked against its neutral value
+            if change.into == "clustering_kwargs":
+                return change.key in CLUSTERING_OPTIONS[self.clustering]
+            return trained_reacher  # goal_reacher_kwargs
+
+        saved = {name: value for name, value in saved.items() if applies(name)}
         saved["experimental"] = saved.get("experimental") or {}
         policy_kwargs, moved = split_policy_kwargs(type(self).__name__, self.policy_kwargs, warn=False)
         parts = upgrade(type(self).__name__, saved, SC_CHANGES,
