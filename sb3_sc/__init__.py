@@ -8,6 +8,7 @@ from pathlib import Path
 import sc_envs
 from sb3_sc import exploration  # noqa: F401  (registers the "rnd" collection policy)
 from sb3_sc.common.datasets import DatasetError, OfflineDataset
+from sb3_sc.common.envs import GoalObservation, make_env
 from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3
 from sb3_sc.planning import HierarchicalSC
@@ -17,5 +18,5 @@ from sb3_sc.wrappers import ClusterRewardWrapper, TaskConditionedObservation, Ze
 __version__ = (Path(__file__).parent / "version.txt").read_text().strip()
 sc_envs.register()
 
-__all__ = ["FBTD3", "SCTD3", "ClusterRewardWrapper", "DatasetError", "GoalTD3", "HierarchicalSC", "OfflineDataset",
-           "TaskConditionedObservation", "ZeroShotWrapper", "__version__"]
+__all__ = ["FBTD3", "SCTD3", "ClusterRewardWrapper", "DatasetError", "GoalObservation", "GoalTD3", "HierarchicalSC",
+           "OfflineDataset", "TaskConditionedObservation", "ZeroShotWrapper", "__version__", "make_env"]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -15,10 +15,11 @@ from tqdm.auto import tqdm
 
 import sc_envs
 from sb3_sc.common.conditioned import ConditionedTD3
-from sb3_sc.common.datasets import reward_samples
+from sb3_sc.common.datasets import reward_sample_indices, reward_samples
+from sb3_sc.common.envs import has_goals
 from sb3_sc.common.protocols import ZeroShotModel
 from sb3_sc.planning import HierarchicalSC
-from sb3_sc.wrappers import TaskConditionedObservation
+from sb3_sc.wrappers import TaskConditionedObservation, ZeroShotWrapper
 
 
 def infer_from_dataset(model: ZeroShotModel, task: str, n_reward_samples: int = 10_000, seed: int = 0) -> np.ndarray:
@@ -152,6 +153,76 @@ def _run_conditioned(model: ZeroShotModel, env_id: str, tasks: list[str], succes
     episodes = rollout(envs, lambda obs, start: model.predict(np.concatenate([obs, cond], -1), deterministic=True)[0],
                        seed, [success_fns[tasks[t]] for t in owners], keep_observations, progress_bar)
     return vectors, episodes
+
+
+EnvFactory = Callable[[], gym.Env]
+
+
+def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | None, make_env: EnvFactory,
+                    reward_of: Callable[[np.ndarray], np.ndarray] | None = None, n_episodes: int = 10,
+                    n_reward_samples: int = 10_000, online: bool | None = None, seed: int = 0,
+                    progress_bar: bool = False) -> dict[str, Any]:
+    """Zero-shot episodes on any Gymnasium env, through :class:`~sb3_sc.wrappers.ZeroShotWrapper`.
+
+    The task is ``reward_of`` (a reward function of next observations; the return is then summed from
+    it, not from the env's reward) where given; else a goal env's own goal at every reset; else the
+    env's own reward, as the dataset recorded it at collection (``online=True``: as the env returns
+    it while the agent acts, with count-based optimism). Episode ``i`` resets with ``seed + i``.
+
+    :param agent: a zero-shot model or a :class:`~sb3_sc.planning.HierarchicalSC`; None: uniform random actions
+    :param make_env: makes the env (flat Box observations, e.g. :func:`~sb3_sc.common.envs.make_env`)
+    :return: ``{"return", "returns", "success"}`` (success: the share of episodes in which the env's
+        ``info["success"]`` or ``info["is_success"]`` was true at some step; None if it reports neither),
+        and ``"first_reward_episode"`` / ``"first_success_episode"``: the 1-based episode of the first
+        positive reward and of the first success (None: never)
+    """
+    env = make_env()
+    if agent is not None:
+        model = agent.model if isinstance(agent, HierarchicalSC) else agent
+        samples = None
+        if reward_of is None and not online and not has_goals(env) and model.dataset is not None:
+            samples = dataset_reward_samples(model.dataset, n_reward_samples, seed)
+        env = ZeroShotWrapper(env, agent, samples=samples, reward_of=reward_of, n_reward_samples=n_reward_samples,
+                              online=online, seed=seed)
+    env.action_space.seed(seed)
+    returns, successes, rewarded = [], [], []
+    for episode in tqdm(range(n_episodes), desc="episodes", disable=not progress_bar):
+        obs, _ = env.reset(seed=seed + episode)
+        total, success, positive, done, start = 0.0, None, False, False, True
+        while not done:
+            if agent is None:
+                action = env.action_space.sample()
+            else:
+                action = agent.predict(obs, episode_start=np.array([start]), deterministic=True)[0]
+            obs, reward, terminated, truncated, info = env.step(action)
+            start, done = False, terminated or truncated
+            if reward_of is not None:
+                seen = env.model_observation if isinstance(env, ZeroShotWrapper) else np.asarray(obs, np.float32)
+                reward = float(np.asarray(reward_of(seen[None])).reshape(-1)[0])
+            total += float(reward)
+            positive |= float(reward) > 0
+            reported = info.get("success", info.get("is_success"))
+            if reported is not None:
+                success = bool(success) or bool(reported)
+        returns.append(total)
+        successes.append(success)
+        rewarded.append(positive)
+    env.close()
+    reported = [s for s in successes if s is not None]
+    return {"return": float(np.mean(returns)), "returns": returns,
+            "success": float(np.mean(reported)) if reported else None,
+            "first_reward_episode": _first(rewarded), "first_success_episode": _first(successes)}
+
+
+def dataset_reward_samples(dataset: Any, n_reward_samples: int = 10_000,
+                           seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Reward samples of the env's own reward, as the dataset recorded it at collection."""
+    idx = reward_sample_indices(len(dataset), n_reward_samples, seed)
+    return dataset.next_observations[idx], dataset.rewards[idx]
+
+
+def _first(flags: Sequence[bool | None]) -> int | None:
+    return next((i + 1 for i, flag in enumerate(flags) if flag), None)
 
 
 class ZeroShotEvalCallback(EvalCallback):

@@ -8,22 +8,39 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import yaml
 from stable_baselines3.common.logger import configure
 
 import sc_envs
-from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.common.datasets import OfflineDataset, RewardFn
+from sb3_sc.common.envs import has_goals, make_env
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.evaluation import evaluate_zero_shot
+from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot
 from sb3_sc.sctd3 import SCTD3
-from sb3_sc.zoo import RUN_KEYS, load_preset, with_overrides
+from sb3_sc.zoo import AUTO_PRESET, DEFAULT_PRESET, RUN_KEYS, auto_preset, has_preset, load_preset, with_overrides
 
 
-def dataset_for(env_id: str, preset: dict[str, Any], path: str | os.PathLike, seed: int) -> OfflineDataset:
+def preset_args(env_id: str, preset: str | None = None, env: gym.Env | None = None,
+                n_transitions: int | None = None) -> dict[str, Any]:
+    """The SCTD3 arguments (and run keys) of ``preset`` for ``env_id``: a file preset, or ``"auto"``
+    (:func:`~sb3_sc.zoo.auto_preset`, sized for ``env`` and a dataset of ``n_transitions``).
+
+    :param preset: None: ``cpu`` where the env has an entry in it, else ``auto``
+    """
+    if preset is None:
+        preset = DEFAULT_PRESET if has_preset(env_id) else AUTO_PRESET
+    if preset != AUTO_PRESET:
+        return load_preset(env_id, preset)
+    return auto_preset(env if env is not None else make_env(env_id), n_transitions)
+
+
+def dataset_for(env_id: str, preset: dict[str, Any], path: str | os.PathLike, seed: int,
+                env_kwargs: dict[str, Any] | None = None, obs_keys: list[str] | None = None) -> OfflineDataset:
     """The dataset at ``path``, collected there first (as the preset says) if it does not exist."""
     path = Path(path)
     if (path / "buffer").is_dir():
         return OfflineDataset.load(path)
-    env = gym.make(env_id)
+    env = make_env(env_id, env_kwargs, obs_keys)
     spec = preset["dataset"]
     data = OfflineDataset.collect(env, spec["steps"], policy=spec["policy"], seed=seed)
     env.close()
@@ -31,15 +48,18 @@ def dataset_for(env_id: str, preset: dict[str, Any], path: str | os.PathLike, se
     return data
 
 
-def train(env_id: str, dataset: OfflineDataset, out: str | os.PathLike, preset: str = "cpu",
-          steps: int | None = None, seed: int = 0, device: str = "auto", **overrides: Any) -> SCTD3:
-    """Train SCTD3 offline with a preset; writes ``model.zip``, ``progress.csv`` and ``training_curves.png``."""
+def train(env_id: str, dataset: OfflineDataset, out: str | os.PathLike, preset: str | None = DEFAULT_PRESET,
+          steps: int | None = None, seed: int = 0, device: str = "auto", env_kwargs: dict[str, Any] | None = None,
+          obs_keys: list[str] | None = None, **overrides: Any) -> SCTD3:
+    """Train SCTD3 offline with a preset (``"auto"``: sized for the env and ``dataset``); writes ``model.zip``,
+    ``preset.yml`` (the arguments it used), ``progress.csv`` and ``training_curves.png``."""
     out = Path(out)
-    args = with_overrides(load_preset(env_id, preset), overrides)
-    n_steps = steps or args.pop("n_timesteps")
+    env = make_env(env_id, env_kwargs, obs_keys)
+    args = with_overrides(preset_args(env_id, preset, env, len(dataset)), overrides)
+    n_steps = steps or args["n_timesteps"]
+    write_text(out / "preset.yml", yaml.safe_dump({env_id: {**args, "n_timesteps": n_steps}}, sort_keys=False))
     for key in RUN_KEYS:
         args.pop(key, None)
-    env = gym.make(env_id)
     model = SCTD3("MlpPolicy", env, dataset=dataset, seed=seed, device=device, verbose=0, **args)
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     model.learn(n_steps, progress_bar=True)
@@ -75,6 +95,43 @@ def evaluate(model: Any, env_id: str, out: str | os.PathLike, tasks: list[str] |
     write_text(out / "report.md", report_markdown(env_id, results, n_episodes, seed,
                                                   curves=(out / "training_curves.png").exists()))
     return results["SC policy"]
+
+
+def evaluate_env(model: Any, env_id: str, out: str | os.PathLike, reward_of: RewardFn | None = None,
+                 reward_name: str | None = None, n_episodes: int = 10, seed: int = 0,
+                 agents: dict[str, Any] | None = None, env_kwargs: dict[str, Any] | None = None,
+                 obs_keys: list[str] | None = None) -> dict[str, dict[str, Any]]:
+    """Zero-shot return and success on any Gymnasium env, beside a random policy; writes ``report.md``/``.json``.
+
+    The task is ``reward_of`` (a reward function of next observations) where given, else the env's own:
+    a goal env's goal at every reset, or the reward the dataset recorded (:func:`evaluate_on_env`).
+
+    :param reward_name: how the report names ``reward_of`` (e.g. its ``MODULE:FUNCTION``)
+    :param agents: more agents beside ``model`` (name -> agent, e.g. a :class:`~sb3_sc.planning.HierarchicalSC`)
+    :return: agent name -> :func:`evaluate_on_env`'s result, the random policy's under ``"random"``
+    """
+    out = Path(out)
+    make = lambda: make_env(env_id, env_kwargs, obs_keys)  # noqa: E731
+    probe = make()
+    task = reward_name or ("reward_of" if reward_of is not None else
+                           "the env's goals (compute_reward)" if has_goals(probe) else "the env's own reward")
+    probe.close()
+    columns = {"SC policy": model, **(agents or {}), "random": None}
+    results = {name: evaluate_on_env(agent, make, reward_of=reward_of, n_episodes=n_episodes, seed=seed,
+                                     progress_bar=True) for name, agent in columns.items()}
+    write_json(out / "report.json", {"env_id": env_id, "env_kwargs": env_kwargs or {}, "task": task,
+                                     "n_episodes": n_episodes, "seed": seed, "agents": results})
+    lines = [f"# Zero-shot evaluation on {env_id}", "",
+             f"Task: {task}; {n_episodes} episodes from the env's own resets (seeds {seed} to "
+             f"{seed + n_episodes - 1}). Success: the env's `info[\"success\"]`/`info[\"is_success\"]` at "
+             "some step.", "",
+             "| agent | mean return | success | first rewarded episode | first success |", "|---|---:|---:|---:|---:|"]
+    for name, r in results.items():
+        cells = [f"{r['return']:.1f}", "" if r["success"] is None else f"{100 * r['success']:.0f}%",
+                 str(r["first_reward_episode"] or "never"), str(r["first_success_episode"] or "never")]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    write_text(out / "report.md", "\n".join(lines) + "\n")
+    return results
 
 
 def report_markdown(env_id: str, results: dict[str, dict[str, dict[str, Any]]], n_episodes: int, seed: int,

@@ -10,9 +10,11 @@ import numpy as np
 import torch
 
 from sb3_sc.common.datasets import reward_samples
+from sb3_sc.common.envs import has_goals
 from sb3_sc.common.observations import GOAL_KEYS, TASK_KEY, dict_observation
 from sb3_sc.common.protocols import ClusteredModel, ZeroShotModel
-from sb3_sc.common.tasks import cluster_mean_task, normalize_task
+from sb3_sc.common.tasks import normalize_task, optimistic_cluster_task
+from sb3_sc.planning import HierarchicalSC
 
 
 class TaskConditionedObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
@@ -86,59 +88,88 @@ class ClusterRewardWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
 
 class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
-    """Makes a pre-trained zero-shot model act on *the env's own reward*: observations carry its task w,
-    so ``model.predict(obs)`` and SB3's ``evaluate_policy(model, wrapped)`` act zero-shot.
+    """Makes a pre-trained zero-shot agent act on *the env's own reward*, with no training: observations
+    carry its task w, so ``model.predict(obs)`` and SB3's ``evaluate_policy(model, wrapped)`` act zero-shot.
 
-    With ``samples`` or ``reward_of``, w is inferred once by the model's own ``infer_task`` (Eq. 10 for
-    SC) and fixed. Without either, w is inferred online from the rewards the env returns: SC's task
-    inference is a per-cluster mean, so every step adds r(s') to the running mean of the cluster of s'
-    (:func:`~sb3_sc.common.tasks.cluster_mean_task`), and w is that of all samples seen since the last
-    :meth:`reset_task` (it carries over between episodes). A cluster never seen keeps the neutral value
-    that ``infer_task`` gives it: the mean of the seen clusters' means, 0 after centring, so the agent is
-    neither drawn to nor kept from places it knows nothing about (an optimistic value would drive it to
-    explore instead, and a pessimistic one away from every unseen cluster). Before any reward, w = 0.
-    Given the same samples, the online w equals ``infer_task``'s. Online inference needs a clustered
-    SCTD3: SF's least squares and FB's E[r B] are not per-cluster means (pass ``samples`` or ``reward_of``).
+    Where w comes from:
+
+    - ``samples`` or ``reward_of``: inferred once by the model's ``infer_task`` (Eq. 10 for SC) and fixed.
+    - a *goal env* (one with ``compute_reward`` and a ``desired_goal``, as a Dict observation or
+      through :class:`~sb3_sc.common.envs.GoalObservation`), by default: at every reset, from the
+      episode's own goal: the env's ``compute_reward`` of that goal on ``n_reward_samples`` of the
+      achieved goals that the model's dataset stores (data collected through ``GoalObservation``).
+    - otherwise (or with ``online=True``), online from the rewards the env returns: every step adds
+      r(s') to the statistics of the cluster of s', and w is Eq. (10) with count-based optimism
+      (:func:`~sb3_sc.common.tasks.optimistic_cluster_task`): a cluster seen rarely or never looks better
+      than its mean, so the agent goes to look for a sparse reward, and w tends to the plain per-cluster
+      means as it visits them (``optimism=0``: the plain means from the start, which with the same samples
+      equal ``infer_task``'s). The statistics carry over between episodes until :meth:`reset_task`.
+      Online inference needs a clustered SCTD3: SF's least squares and FB's E[r B] are no per-cluster means.
 
     Observations become ``[obs, w]`` (float32 Box) for a flat Box env, or for a Dict env of 1-D Boxes
     the env's Dict with a ``"task"`` entry; the model sees the non-goal keys (:func:`dict_observation`).
+    A :class:`~sb3_sc.planning.HierarchicalSC` holds its task itself: its observations stay the env's
+    (a flat Box), and its task is set at each reset (``set_reward`` on the goal's samples, ``set_task``
+    online), so ``evaluate_policy(agent, wrapped)`` evaluates the planning agent (one env per agent).
 
-    :param model: a trained zero-shot model (:class:`~sb3_sc.sctd3.SCTD3`, :class:`~sb3_sc.fb.FBTD3`, or
-        :class:`~sb3_sc.goal.GoalTD3`, whose condition is a goal) on this env's observations
+    :param model: a trained zero-shot model (:class:`~sb3_sc.sctd3.SCTD3`, :class:`~sb3_sc.fb.FBTD3`,
+        :class:`~sb3_sc.goal.GoalTD3`, whose condition is a goal) on this env's observations, or a
+        :class:`~sb3_sc.planning.HierarchicalSC`
     :param samples: ``(next_observations, rewards)`` of the reward to act on
     :param reward_of: reward function of next observations (N, obs_dim) -> (N,), applied to
         ``n_reward_samples`` transitions of the model's dataset
-    :param n_reward_samples: dataset transitions relabelled with ``reward_of`` (as in zero-shot evaluation)
-    :param seed: seeds the choice of those transitions
+    :param n_reward_samples: dataset transitions relabelled (``reward_of`` or the episode's goal)
+    :param online: True: online inference also on a goal env; None: online where w has no other source
+    :param optimism: online: the bonus of a cluster never seen, as a share of the spread of the means
+    :param seed: seeds the choice of the relabelled transitions
     """
 
-    def __init__(self, env: gym.Env, model: ZeroShotModel, samples: tuple[np.ndarray, np.ndarray] | None = None,
+    def __init__(self, env: gym.Env, model: ZeroShotModel | HierarchicalSC,
+                 samples: tuple[np.ndarray, np.ndarray] | None = None,
                  reward_of: Callable[[np.ndarray], np.ndarray] | None = None, n_reward_samples: int = 10_000,
-                 seed: int = 0) -> None:
+                 online: bool | None = None, optimism: float = 0.5, seed: int = 0) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, model=model, samples=samples, reward_of=reward_of,  # as given
-                                                 n_reward_samples=n_reward_samples, seed=seed, _disable_deepcopy=True)
+                                                 n_reward_samples=n_reward_samples, online=online,
+                                                 optimism=optimism, seed=seed, _disable_deepcopy=True)
         gym.Wrapper.__init__(self, env)
+        fixed = samples is not None or reward_of is not None
         if samples is not None and reward_of is not None:
             raise ValueError("pass samples=(next_observations, rewards) or reward_of=, not both")
-        self.model = model
-        self.task_dim = model.condition_dim
-        self.observation_space = self._task_space(env.observation_space, model.obs_dim)
-        self.online = samples is None and reward_of is None
+        if online and fixed:
+            raise ValueError("online=True infers w from the env's rewards: pass neither samples= nor reward_of=")
+        if optimism < 0:
+            raise ValueError(f"optimism must be >= 0, got {optimism}")
+        self.agent = model
+        self.model: ZeroShotModel = model.model if isinstance(model, HierarchicalSC) else model
+        self.task_dim = self.model.condition_dim
+        self.n_reward_samples, self.optimism, self.seed = n_reward_samples, optimism, seed
+        self.observation_space = self._task_space(env.observation_space, self.model.obs_dim)
+        self.mode = "fixed" if fixed else "online" if online or not has_goals(env) else "goal"
+        if online is False and self.mode == "online":
+            raise ValueError("online=False: w needs samples=, reward_of= or a goal env (compute_reward and a "
+                             "desired_goal)")
         self._counts: np.ndarray | None = None
-        if self.online:
-            if not getattr(model, "clustered", False):
+        self.task = np.zeros(self.task_dim, np.float32)
+        self.model_observation = np.zeros(self.model.obs_dim, np.float32)  # the last one, as the model reads it
+        if self.mode == "online":
+            if not getattr(self.model, "clustered", False):
                 raise ValueError(f"online task inference needs a clustered SCTD3 (Eq. 10: a per-cluster mean); "
-                                 f"{type(model).__name__} infers its task otherwise (SF: least squares, FB: the mean "
-                                 "of r B(s'), GoalTD3: the best state): pass samples=(next_observations, rewards) "
-                                 "or reward_of=")
+                                 f"{type(self.model).__name__} infers its task otherwise (SF: least squares, FB: "
+                                 "the mean of r B(s'), GoalTD3: the best state): pass samples=(next_observations, "
+                                 "rewards) or reward_of=")
             self.reset_task()
-        else:
+        elif self.mode == "fixed":
             if reward_of is not None:
-                samples = reward_samples(model.dataset, reward_of, n_reward_samples, seed)
+                samples = reward_samples(self.model.dataset, reward_of, n_reward_samples, seed)
             assert samples is not None
             if len(samples) != 2:
                 raise ValueError("samples must be a pair (next_observations, rewards)")
-            self.task = np.asarray(model.infer_task(*samples), np.float32)
+            self._infer(*samples)
+
+    @property
+    def planning(self) -> bool:
+        """Whether the agent is a :class:`~sb3_sc.planning.HierarchicalSC` (its observations carry no task)."""
+        return isinstance(self.agent, HierarchicalSC)
 
     def _task_space(self, space: gym.Space, obs_dim: int) -> gym.Space:
         """The observation space with the task added; checks that the model reads ``space``."""
@@ -148,8 +179,12 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         task_box = gym.spaces.Box(-np.inf, np.inf, (self.task_dim,), np.float32)
         if flat_box(space):
             dims = int(np.prod(cast(gym.spaces.Box, space).shape))
-            out: gym.Space = gym.spaces.Box(-np.inf, np.inf, (dims + self.task_dim,), np.float32)
+            out: gym.Space = space if self.planning else gym.spaces.Box(-np.inf, np.inf, (dims + self.task_dim,),
+                                                                          np.float32)
         elif isinstance(space, gym.spaces.Dict) and all(flat_box(s) for s in space.spaces.values()):
+            if self.planning:
+                raise ValueError("a HierarchicalSC acts on flat Box observations: wrap a Dict env in GoalObservation "
+                                 "(sb3_sc.make_env does)")
             if TASK_KEY in space.spaces:
                 raise ValueError(f"the env's Dict observation already has a {TASK_KEY!r} key")
             dims = sum(int(np.prod(cast(gym.spaces.Box, s).shape)) for k, s in space.spaces.items()
@@ -162,27 +197,54 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return out
 
     @property
+    def online(self) -> bool:
+        """Whether w is inferred from the env's rewards."""
+        return self.mode == "online"
+
+    @property
+    def _source(self) -> str:
+        return "set per goal (the goal env's desired_goal)" if self.mode == "goal" else "fixed (samples= or reward_of=)"
+
+    @property
     def cluster_counts(self) -> np.ndarray:
         """(d,) int: the steps whose next state fell in each cluster since the last :meth:`reset_task` (online)."""
         if self._counts is None:
-            raise ValueError("the task is fixed (samples= or reward_of=): there are no online cluster counts")
+            raise ValueError(f"the task is {self._source}, not online: there are no online cluster counts")
         return self._counts
 
     def reset_task(self) -> None:
-        """Forget the rewards seen so far (online inference only): w = 0 until the next reward."""
+        """Forget the rewards seen so far (online inference only)."""
         if not self.online:
-            raise ValueError("the task is fixed (samples= or reward_of=): wrap the env again for another reward")
+            raise ValueError(f"the task is {self._source}, not online: wrap the env again for another reward")
         self._counts = np.zeros(self.task_dim, np.int64)
         self._reward_sums = np.zeros(self.task_dim, np.float64)
-        self.task = np.zeros(self.task_dim, np.float32)
+        self._update_task()
 
-    def _update_task(self, next_obs: np.ndarray, reward: float) -> None:
-        """Add r(s') to the statistics of the cluster of s' and recompute w (Eq. 10, normalised)."""
+    def _infer(self, next_observations: np.ndarray, rewards: np.ndarray) -> None:
+        """w from reward samples: the planning agent's ``set_reward`` or the model's ``infer_task``."""
+        if isinstance(self.agent, HierarchicalSC):
+            self.task = np.asarray(self.agent.set_reward(next_observations, rewards), np.float32)
+        else:
+            self.task = np.asarray(self.model.infer_task(next_observations, rewards), np.float32)
+
+    def _observe(self, next_obs: np.ndarray, reward: float) -> None:
+        """Add r(s') to the statistics of the cluster of s'."""
         in_cluster = cast(ClusteredModel, self.model).features(next_obs)[0] > 0  # online: SC, phi(s') one-hot
         self._counts = self.cluster_counts + in_cluster
         self._reward_sums += in_cluster * reward
-        w = cluster_mean_task(torch.as_tensor(self.cluster_counts), torch.as_tensor(self._reward_sums))
+
+    def _update_task(self) -> None:
+        """w from the online statistics: Eq. (10) with optimism, normalised."""
+        w = optimistic_cluster_task(torch.as_tensor(self.cluster_counts), torch.as_tensor(self._reward_sums),
+                                    self.optimism)
         self.task = normalize_task(w, center=True).numpy().astype(np.float32)
+
+    def _episode_goal(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
+        goal = observation["desired_goal"] if isinstance(observation, Mapping) else info.get("desired_goal")
+        if goal is None:
+            raise ValueError("the goal env's reset reported no desired_goal (in a Dict observation, or in info "
+                             "through GoalObservation)")
+        return np.asarray(goal, np.float64)
 
     def _model_observation(self, observation: Any) -> np.ndarray:
         if isinstance(observation, Mapping):
@@ -190,19 +252,34 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return np.asarray(observation, np.float32)
 
     def observation(self, observation: Any) -> Any:
-        """``observation`` with the current task: ``[obs, w]``, or the Dict with a ``"task"`` entry."""
+        """``observation`` with the current task: ``[obs, w]``, the Dict with a ``"task"`` entry, or (planning
+        agent) the env's own."""
+        if self.planning:
+            return observation
         if isinstance(observation, Mapping):
             return {**observation, TASK_KEY: self.task.copy()}
         return np.concatenate([np.asarray(observation, np.float32), self.task])
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict]:
         obs, info = self.env.reset(**kwargs)
+        self.model_observation = self._model_observation(obs)
+        if self.mode == "goal":
+            dataset = self.model.dataset
+            if dataset is None:
+                raise ValueError("zero-shot inference needs the model's dataset (pass dataset= to the model or load)")
+            compute_reward = self.env.unwrapped.compute_reward  # type: ignore[attr-defined]
+            goal = self._episode_goal(obs, info)
+            self._infer(*dataset.goal_reward_samples(compute_reward, goal, self.n_reward_samples, self.seed))
+        elif self.online and isinstance(self.agent, HierarchicalSC):
+            self.agent.set_task(self.task)  # the planning agent's task changes between episodes only
         return self.observation(obs), info
 
     def step(self, action: np.ndarray) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
+        self.model_observation = self._model_observation(obs)
         if self.online:
-            self._update_task(self._model_observation(obs), float(reward))
+            self._observe(self.model_observation, float(reward))
+            self._update_task()
         return self.observation(obs), reward, terminated, truncated, info
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:

@@ -100,9 +100,32 @@ def trained(maze_dataset, tmp_path_factory):
 # Each mistake, and what the one line on stderr says. {root}: the `trained` folder.
 MISTAKES = {
     "unknown env id": (["collect", "--env", "SC/nope-v0", "--steps", "10", "--out", "{root}/x"],
-                       "unknown env id 'SC/nope-v0'; known: SC/point_mass_maze-v0, SC/walker-v0"),
-    "not a benchmark env": (["collect", "--env", "CartPole-v1", "--steps", "10", "--out", "{root}/x"],
-                            "CartPole-v1 is not one of sb3-sc's envs"),
+                       "unknown env id 'SC/nope-v0': no imported module registers it (pass --import MODULE"),
+    "misspelt env id": (["train", "--env", "HalfCheetah-v6", "--dataset", "{root}/data", "--out", "{root}/r"],
+                        "did you mean HalfCheetah-v5"),
+    "module that does not import": (["collect", "--env", "Foo-v0", "--import", "no_such_envs", "--steps", "10",
+                                     "--out", "{root}/x"], "cannot import module 'no_such_envs' to register its envs"),
+    "kwargs the env does not take": (["collect", "--env", "Pendulum-v1", "--env-kwargs", "bogus:1", "--steps", "10",
+                                      "--out", "{root}/x"], "Pendulum-v1: "),
+    "Dict env without the asked keys": (["collect", "--env", "PointMaze_UMaze-v3", "--obs-keys", "velocity",
+                                         "--steps", "10", "--out", "{root}/x"],
+                                        "observation keys ['velocity'] are not in the env's Dict observation"),
+    "tasks of an env that has none": (["evaluate", "--model", "{root}/run/model.zip", "--env", "Pendulum-v1",
+                                       "--tasks", "goal_01", "--out", "{root}/e"],
+                                      "Pendulum-v1 has none: pass --reward MODULE:FUNCTION"),
+    "model of other shapes": (["evaluate", "--model", "{root}/run/model.zip", "--env", "HalfCheetah-v5", "--out",
+                               "{root}/e"], "this model was trained on SC/point_mass_maze-v0, not HalfCheetah-v5"),
+    "reward without a function": (["evaluate", "--model", "{root}/run/model.zip", "--env", MAZE, "--reward",
+                                   "rewards_of_the_cli_tests", "--out", "{root}/e"], "expected MODULE:FUNCTION"),
+    "reward module that does not import": (["evaluate", "--model", "{root}/run/model.zip", "--env", MAZE, "--reward",
+                                            "no_such_rewards:f", "--out", "{root}/e"],
+                                           "cannot import module 'no_such_rewards'"),
+    "reward function that does not exist": (["evaluate", "--model", "{root}/run/model.zip", "--env", MAZE,
+                                             "--reward", "rewards_of_the_cli_tests:nope", "--out", "{root}/e"],
+                                            "has no function 'nope'"),
+    "reward of the wrong shape": (["evaluate", "--model", "{root}/run/model.zip", "--env", MAZE, "--reward",
+                                   "rewards_of_the_cli_tests:per_dimension", "--out", "{root}/e"],
+                                  "the reward function returned shape (2500, 4), expected (2500,)"),
     "unknown preset": (["train", "--env", MAZE, "--preset", "nope", "--dataset", "{root}/data", "--out", "{root}/r"],
                        "has no preset 'nope'; known: cpu"),
     "bad hyperparameter": (["train", "--env", MAZE, "--dataset", "{root}/data", "--out", "{root}/r",
@@ -127,7 +150,9 @@ MISTAKES = {
     "missing --dataset of a model": (["viz", "--model", "{root}/run/model.zip", "--dataset", "{root}/nodata",
                                       "--out", "{root}/v"], "{root}/nodata: no such dataset folder"),
     "unknown grid env": (["experiment", "zero-shot", "--envs", "nope", "--out", "{root}/z"],
-                         "unknown env id 'nope'; known: SC/point_mass_maze-v0"),
+                         "unknown env id 'nope': no imported module registers it"),
+    "grid on an env without named tasks": (["experiment", "zero-shot", "--envs", "Pendulum-v1", "--out", "{root}/z"],
+                                           "Pendulum-v1: experiments run the named tasks of sb3-sc's envs"),
     "unknown grid preset": (["experiment", "zero-shot", "--envs", "walker", "--preset", "nope", "--out", "{root}/z"],
                             "has no preset 'nope'"),
     "unknown grid task": (["experiment", "zero-shot", "--envs", "walker", "--tasks", "goal_01", "--out", "{root}/z"],
@@ -136,8 +161,10 @@ MISTAKES = {
 
 
 @pytest.mark.parametrize("mistake", list(MISTAKES))
-def test_a_mistake_is_one_line_and_status_2(trained, capsys, mistake):
+def test_a_mistake_is_one_line_and_status_2(trained, capsys, monkeypatch, mistake):
     argv, says = MISTAKES[mistake]
+    (trained / "rewards_of_the_cli_tests.py").write_text("def per_dimension(next_obs):\n    return next_obs\n")
+    monkeypatch.chdir(trained)  # --reward imports from the current folder
     capsys.readouterr()
     assert main([a.format(root=trained) for a in argv]) == 2
     err = capsys.readouterr().err
@@ -171,7 +198,7 @@ def test_a_model_without_its_dataset_is_checked_by_shapes(trained, tmp_path, cap
     assert main(["evaluate", "--model", str(tmp_path / "run" / "model.zip"), "--env", "SC/walker-v0", "--out",
                  str(tmp_path)]) == 2
     assert "trained on SC/point_mass_maze-v0 or SC/pointmaze-four_rooms-v0 or" in capsys.readouterr().err
-    assert _trained_on(None, (3,), (1,)) == ["an env of observation shape (3,) and action shape (1,)"]
+    assert _trained_on(None, (3,), (1,), MAZE, None) == ["an env of observation shape (3,) and action shape (1,)"]
 
 
 def subcommands(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()):

@@ -1,5 +1,5 @@
 """The Gymnasium wrappers (TaskConditionedObservation, ClusterRewardWrapper, ZeroShotWrapper), foreign-env data and the
-PointMaze example."""
+goal-env example."""
 
 from __future__ import annotations
 
@@ -29,6 +29,7 @@ from sb3_sc import (
 
 TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
 MAZE = "SC/point_mass_maze-v0"
+GOAL_POINT = "SCTest/GoalPoint-v0"  # registered by conftest.py
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -38,37 +39,6 @@ def model(maze_dataset: OfflineDataset) -> SCTD3:
                   policy_kwargs=TINY)
     model.learn(30)
     return model
-
-
-class GoalDictEnv(gym.Env):
-    """A goal env with a Dict observation (as gymnasium-robotics' PointMaze): the point moves by its action,
-    reward 1 within 0.5 of a fixed goal, 20 steps per episode."""
-
-    observation_space = gym.spaces.Dict({
-        "observation": gym.spaces.Box(-np.inf, np.inf, (4,), np.float64),
-        "achieved_goal": gym.spaces.Box(-np.inf, np.inf, (2,), np.float64),
-        "desired_goal": gym.spaces.Box(-np.inf, np.inf, (2,), np.float64),
-    })
-    action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
-    goal = np.array([0.2, 0.1])
-
-    def _obs(self) -> dict[str, np.ndarray]:
-        return {"observation": np.concatenate([self.xy, self.xy]) * 0.1, "achieved_goal": self.xy.copy(),
-                "desired_goal": self.goal.copy()}
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
-        super().reset(seed=seed)
-        self.xy, self.t = self.np_random.uniform(-0.3, 0.3, 2), 0
-        return self._obs(), {}
-
-    def step(self, action: np.ndarray) -> tuple[dict, float, bool, bool, dict]:
-        self.xy = self.xy + 0.05 * np.asarray(action, np.float64)
-        self.t += 1
-        obs = self._obs()
-        return obs, float(self.compute_reward(obs["achieved_goal"], self.goal, {})), False, self.t >= 20, {}
-
-    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
-        return (np.linalg.norm(achieved_goal - desired_goal, axis=-1) <= 0.5).astype(np.float64)
 
 
 def check_both(env: gym.Env) -> None:
@@ -86,7 +56,7 @@ def check_both(env: gym.Env) -> None:
     lambda m: ClusterRewardWrapper(gym.make(MAZE), m, task=np.ones(8)),
     lambda m: ZeroShotWrapper(gym.make(MAZE, task="goal_07"), m),
     lambda m: ZeroShotWrapper(gym.make(MAZE, task="goal_07"), m, reward_of=lambda s: s[:, 0]),
-    lambda m: ZeroShotWrapper(GoalDictEnv(), m),
+    lambda m: ZeroShotWrapper(gym.make(GOAL_POINT), m, online=True),
 ], ids=["task_obs", "task_obs_fixed", "cluster_reward", "cluster_reward_task", "zero_shot_online",
         "zero_shot_fixed", "zero_shot_dict"])
 def test_wrappers_pass_both_checkers(model: SCTD3, make: Any) -> None:
@@ -95,7 +65,8 @@ def test_wrappers_pass_both_checkers(model: SCTD3, make: Any) -> None:
 
 @pytest.mark.parametrize("dict_env", [False, True])
 def test_evaluate_policy_on_the_wrapped_env(model: SCTD3, dict_env: bool) -> None:
-    env = ZeroShotWrapper(GoalDictEnv() if dict_env else gym.make(MAZE, task="goal_07", max_episode_steps=200), model)
+    env = ZeroShotWrapper(gym.make(GOAL_POINT) if dict_env else gym.make(MAZE, task="goal_07", max_episode_steps=200),
+                          model, online=True)
     assert isinstance(env.observation_space, gym.spaces.Dict if dict_env else gym.spaces.Box)
     mean, _ = evaluate_policy(model, Monitor(env), n_eval_episodes=2 if dict_env else 1)
     assert np.isfinite(mean)
@@ -103,7 +74,7 @@ def test_evaluate_policy_on_the_wrapped_env(model: SCTD3, dict_env: bool) -> Non
 
 
 def test_dict_observation_carries_the_task_and_hides_the_goal(model: SCTD3) -> None:
-    env = ZeroShotWrapper(GoalDictEnv(), model, samples=(np.zeros((3, 4)), np.array([0.0, 1.0, 2.0])))
+    env = ZeroShotWrapper(gym.make(GOAL_POINT), model, samples=(np.zeros((3, 4)), np.array([0.0, 1.0, 2.0])))
     obs, _ = env.reset(seed=0)
     assert set(obs) == {"observation", "achieved_goal", "desired_goal", "task"}
     np.testing.assert_array_equal(obs["task"], env.task)
@@ -138,7 +109,7 @@ def test_online_inference_converges_to_the_offline_task(model: SCTD3, maze_datas
     idx = rng.choice(len(maze_dataset), 400, replace=False)
     next_obs = maze_dataset.next_observations[idx]
     rewards = rng.uniform(0, 1, 8)[model.cluster(next_obs)] + 0.1 * rng.standard_normal(400)
-    env = ZeroShotWrapper(ReplayEnv(next_obs, rewards), model)
+    env = ZeroShotWrapper(ReplayEnv(next_obs, rewards), model, optimism=0.0)  # the plain means: infer_task's
     np.testing.assert_array_equal(env.task, 0)  # no reward seen yet
     env.reset(seed=0)
     for n in range(1, 401):
@@ -234,12 +205,12 @@ def test_collect_without_physics_relabels_with_a_reward_function(tmp_path: Path)
     loaded = OfflineDataset.load(tmp_path / "pendulum")
     np.testing.assert_array_equal(loaded.next_observations, data.next_observations)
     assert loaded.physics_rows.shape == (252, 0)
-    with pytest.raises(ValueError, match=r"flat Box observation space.*FilterObservation"):
-        OfflineDataset.collect(GoalDictEnv(), 10, progress_bar=False)
+    with pytest.raises(ValueError, match=r"flat Box observation space.*GoalObservation"):
+        OfflineDataset.collect(gym.make(GOAL_POINT), 10, progress_bar=False)
 
 
-def test_pointmaze_example_runs_at_tiny_scale() -> None:
-    out = subprocess.run([sys.executable, str(ROOT / "examples" / "pointmaze_umaze.py"), "--tiny", "--seed", "1"],
+def test_goal_env_example_runs_at_tiny_scale() -> None:
+    out = subprocess.run([sys.executable, str(ROOT / "examples" / "goal_env.py"), "--tiny", "--seed", "1"],
                          capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert out.returncode == 0, out.stderr[-3000:]
-    assert "w from the dataset's rewards: return" in out.stdout and "w learned online: return" in out.stdout
+    assert [line.split(":")[0] for line in out.stdout.splitlines()] == ["SC policy", "planning agent", "random"]

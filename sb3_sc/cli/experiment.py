@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from sb3_sc.experiments.grid import check_reproduce, make_jobs, run_zero_shot
     from sb3_sc.zoo import parse_hyperparams
 
-    usage.tasks([usage.env_id(env, domains=True) for env in args.envs], args.tasks)
+    usage.tasks([usage.benchmark_id(env, domains=True) for env in args.envs], args.tasks)
     with usage.input_errors():  # presets, overrides and the grid resolve before any job runs
         overrides = parse_hyperparams(args.hyperparams)
         if args.sweep:
@@ -126,7 +126,7 @@ def _run_reward_mse(args: argparse.Namespace) -> dict[str, Any]:
     from sb3_sc.experiments.reward_mse import reward_mse, study_model, write_results
     from sb3_sc.zoo import parse_hyperparams
 
-    usage.env_id(args.env)
+    usage.benchmark_id(args.env)
     if args.model and args.hyperparams:
         raise usage.UsageError("--hyperparams configures the model trained without --model; drop one of them")
     with usage.input_errors():  # a wrong preset, override, dataset or model names itself

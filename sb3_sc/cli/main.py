@@ -9,28 +9,30 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
-
 import sc_envs
 from sb3_sc.cli import experiment as experiments_cli
 from sb3_sc.cli import usage
 from sb3_sc.cli.usage import UsageError, add_command
 from sb3_sc.common.datasets import DatasetError, OfflineDataset
+from sb3_sc.common.envs import EnvError
 from sb3_sc.viz.overview import FIGURES, write_report
 from sb3_sc.viz.plane import EMBEDDINGS
 
 DESCRIPTION = ("Successor Clusters for zero-shot RL: collect a reward-free dataset, train on it,\n"
                "evaluate zero-shot on any task, look inside the model. Also python -m sb3_sc.")
 DEMO_PLAN_TASKS = ("goal_07", "goal_19")  # the adjacent room, the far room's far corner
-USER_ERRORS = (UsageError, DatasetError, FileExistsError)  # one line on stderr and exit status 2, not a traceback
+# mistakes in the input: one line on stderr and exit status 2, not a traceback
+USER_ERRORS = (UsageError, DatasetError, EnvError, FileExistsError)
 
 
 def _collect(args: argparse.Namespace) -> OfflineDataset:
     if args.out.exists() and not args.overwrite:  # before the collection, not after it
         raise UsageError(f"{args.out} already exists (pass --overwrite to replace it)")
-    env = gym.make(usage.env_id(args.env))
+    options = usage.env_options(args)  # --import first: it may register the id
+    env = usage.make(usage.env_id(args.env), **options)
     try:
-        data = OfflineDataset.collect(env, args.steps, policy=args.policy, seed=args.seed, reset=args.reset)
+        with usage.input_errors():
+            data = OfflineDataset.collect(env, args.steps, policy=args.policy, seed=args.seed, reset=args.reset)
     finally:
         env.close()
     data.save(args.out, overwrite=args.overwrite)
@@ -54,32 +56,53 @@ def _info(data: OfflineDataset, heatmap: Path | None) -> None:
 def _train(args: argparse.Namespace) -> Any:
     from sb3_sc import pipeline
     from sb3_sc.sctd3 import SCTD3
-    from sb3_sc.zoo import RUN_KEYS, load_preset, parse_hyperparams, with_overrides
+    from sb3_sc.zoo import RUN_KEYS, parse_hyperparams, with_overrides
 
-    usage.env_id(args.env)
+    options = usage.env_options(args)  # --import first: it may register the id
+    env_id = usage.env_id(args.env)
+    made = usage.make(env_id, **options)
     with usage.input_errors():
-        preset = with_overrides(load_preset(args.env, args.preset), parse_hyperparams(args.hyperparams))
         overrides = parse_hyperparams(args.hyperparams)
+        preset = with_overrides(pipeline.preset_args(env_id, args.preset, made), overrides)
         SCTD3.check_options(**{key: value for key, value in preset.items() if key not in RUN_KEYS})  # before any work
-    data = pipeline.dataset_for(args.env, preset, args.dataset, args.seed)
-    usage.dataset_matches(data, args.env)
-    model = pipeline.train(args.env, data, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
-                             device=args.device, **overrides)
-    print(f"wrote {args.out / 'model.zip'}")
+    with usage.input_errors():
+        data = pipeline.dataset_for(env_id, preset, args.dataset, args.seed, **options)
+    usage.dataset_matches(data, env_id, made)
+    model = pipeline.train(env_id, data, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
+                           device=args.device, **options, **overrides)
+    print(f"wrote {args.out / 'model.zip'} (arguments: {args.out / 'preset.yml'})")
     if args.evaluate:
-        pipeline.evaluate(model, args.env, args.out, n_episodes=args.episodes, seed=args.seed)
-        print((args.out / "report.md").read_text())
+        _report(model, env_id, args, options)
     return model
 
 
 def _evaluate(args: argparse.Namespace) -> None:
-    from sb3_sc import pipeline
-
-    usage.tasks([usage.env_id(args.env)], args.tasks)
+    options = usage.env_options(args)  # --import first: it may register the id
+    env_id = usage.env_id(args.env)
+    usage.tasks([env_id], args.tasks)
+    made = usage.make(env_id, **options)
     data = OfflineDataset.load(args.dataset) if args.dataset else None
-    model = usage.load_model(args.model, args.env, dataset=data, device=args.device)
-    pipeline.evaluate(model, args.env, args.out, tasks=args.tasks, n_episodes=args.episodes, seed=args.seed)
-    print((args.out / "report.md").read_text())
+    model = usage.load_model(args.model, env_id, dataset=data, device=args.device, made=made)
+    _report(model, env_id, args, options)
+
+
+def _report(model: Any, env_id: str, args: argparse.Namespace, options: dict[str, Any]) -> None:
+    """Evaluate zero-shot and print the report: named tasks on sb3-sc's envs, else ``--reward`` or the env's own."""
+    from sb3_sc import pipeline
+    from sb3_sc.planning import HierarchicalSC
+
+    out = args.out
+    reward = getattr(args, "reward", None)
+    if usage.is_benchmark(env_id) and reward is None:
+        pipeline.evaluate(model, env_id, out, tasks=getattr(args, "tasks", None), n_episodes=args.episodes,
+                          seed=args.seed)
+    else:
+        agents = {"planning agent": HierarchicalSC(model, seed=args.seed)} if HierarchicalSC.supports(model) else {}
+        with usage.input_errors():  # a reward function that fails or returns the wrong shape
+            pipeline.evaluate_env(model, env_id, out, reward_of=usage.reward_function(reward) if reward else None,
+                                  reward_name=reward, n_episodes=args.episodes, seed=args.seed, agents=agents,
+                                  **options)
+    print((out / "report.md").read_text())
 
 
 def _demo(args: argparse.Namespace) -> None:
@@ -94,7 +117,7 @@ def _demo(args: argparse.Namespace) -> None:
     usage.tasks([env], args.tasks)
     train = argparse.Namespace(env=env, preset="cpu", dataset=out / "dataset", out=out, steps=args.train_steps,
                                seed=args.seed, device="auto", hyperparams=None, evaluate=False,
-                               episodes=args.episodes)
+                               episodes=args.episodes, env_kwargs=None, imports=[], obs_keys=None)
     model = _train(train)
     agent = HierarchicalSC(model, seed=args.seed)
     print(f"planning agent: {agent.save(out / 'planner.zip')} ({agent.cell_graph}, {agent.cluster_graph})")
@@ -129,14 +152,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add_command(sub, "collect", "collect a reward-free dataset (ExORL layout)",
                     "sb3-sc collect --env SC/point_mass_maze-v0 --steps 200000 --policy ou --seed 0 --out data/maze")
-    p.add_argument("--env", required=True, help="Gymnasium id, e.g. SC/point_mass_maze-v0")
+    usage.add_env_arguments(p)
     p.add_argument("--steps", type=int, required=True, help="number of transitions")
     p.add_argument("--policy", default="random", choices=["random", "ou", "rnd"],
                    help="rnd: URLB's RND exploration agent, learning while it collects (maze: from the URLB start)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--reset", default=None, choices=["urlb", "uniform"],
-                   help="maze start (default uniform for random/ou: random play never leaves the URLB start room; "
-                        "urlb for rnd)")
+                   help="sb3-sc's mazes: the start (default uniform for random/ou: random play never leaves the "
+                        "URLB start room; urlb for rnd); other envs reset as they do")
     p.add_argument("--out", required=True, type=Path, help="dataset folder to write")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out folder")
 
@@ -151,8 +174,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = add_command(sub, "train", "train SCTD3 offline from a zoo_configs preset",
                     "sb3-sc train --env SC/point_mass_maze-v0 --preset cpu --dataset data/maze --out runs/maze "
                     "--seed 0 --evaluate")
-    p.add_argument("--env", required=True)
-    p.add_argument("--preset", default="cpu", help="cpu (zoo_configs/sctd3.yml) or paper (zoo_configs/sctd3_paper.yml)")
+    usage.add_env_arguments(p)
+    p.add_argument("--preset", default=None,
+                   help="cpu (zoo_configs/sctd3.yml), paper (zoo_configs/sctd3_paper.yml) or auto (sized for the "
+                        "env and the data; written to OUT/preset.yml); default: cpu where the env has one, else auto")
     p.add_argument("--dataset", type=Path, required=True, help="dataset folder (collected there if missing)")
     p.add_argument("--out", type=Path, required=True, help="run folder: model.zip, progress.csv, curves")
     p.add_argument("--steps", type=int, default=None, help="gradient steps (default: the preset's)")
@@ -160,16 +185,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="auto")
     p.add_argument("--hyperparams", nargs="+", metavar="KEY:VALUE",
                    help="override preset values, e.g. batch_size:512 'goal_reacher_kwargs:{n_step: 5}'")
-    p.add_argument("--evaluate", action="store_true", help="then evaluate zero-shot on all tasks")
+    p.add_argument("--evaluate", action="store_true",
+                   help="then evaluate zero-shot: all tasks, or the env's own reward")
     p.add_argument("--episodes", type=int, default=10)
 
     p = add_command(sub, "evaluate", "zero-shot evaluation of a trained SCTD3",
                     "sb3-sc evaluate --model runs/maze/model.zip --env SC/point_mass_maze-v0 --tasks goal_07 "
                     "--out runs/maze/eval")
     p.add_argument("--model", type=Path, required=True)
-    p.add_argument("--env", required=True)
+    usage.add_env_arguments(p)
     p.add_argument("--dataset", type=Path, default=None, help="dataset (default: the one the model saved)")
-    p.add_argument("--tasks", nargs="*", default=None, help="task names (default: all)")
+    p.add_argument("--tasks", nargs="*", default=None, help="task names of sb3-sc's envs (default: all)")
+    p.add_argument("--reward", default=None, metavar="MODULE:FUNCTION",
+                   help="reward function of next observations (N, obs_dim) -> (N,), importable from the current "
+                        "folder (default: named tasks on SC/* envs, else the env's own reward: a goal env's goals)")
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto")

@@ -32,6 +32,7 @@ META_FILE = "meta.json"
 REQUIRED_KEYS = ("observation", "action", "discount", "physics")
 Policy = Callable[[np.ndarray], np.ndarray]
 RewardFn = Callable[[np.ndarray], np.ndarray]
+GoalRewardFn = Callable[[np.ndarray, np.ndarray, Any], Any]  # a goal env's compute_reward(achieved, desired, info)
 NO_PHYSICS = np.zeros(0)  # the physics row of an env that reports none (a foreign env)
 
 
@@ -123,6 +124,8 @@ class OfflineDataset:
         )
         self.domain = None if domain is None else sc_envs.domain_of(domain)
         self.path: Path | None = None  # the folder it was loaded from or saved to
+        # the Gymnasium id it was collected on (meta.json's env_id); None if unknown
+        self.env_id: str | None = None if self.domain is None else sc_envs.env_id(self.domain)
         self._validate()
 
     # --- structure ---------------------------------------------------------------------------
@@ -199,6 +202,12 @@ class OfflineDataset:
         return self.physics_rows[self.next_rows]
 
     @cached_property
+    def rewards(self) -> np.ndarray:
+        """(N,) float32 reward the env returned for each transition when the data was collected: its own
+        reward, for zero-shot inference of that reward (training never reads it)."""
+        return self.reward_rows[self.next_rows]
+
+    @cached_property
     def discounts(self) -> np.ndarray:
         """(N,) float32: 0 where s' is terminal, 1 otherwise."""
         return self.discount_rows[self.next_rows]
@@ -241,6 +250,25 @@ class OfflineDataset:
                              "task name, or pass a reward function of the next observations")
         return sc_envs.reward_fn(self.domain, task)(self.physics_rows)[self.next_rows]
 
+    def goal_reward_samples(self, compute_reward: GoalRewardFn, desired_goal: np.ndarray,
+                            n_reward_samples: int = 10_000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """The reward samples of a goal env's goal: ``n_reward_samples`` random transitions (those of
+        :meth:`reward_samples`), rewarded by the env's ``compute_reward(achieved_goal, desired_goal, info)``
+        on the achieved goals that a dataset collected through
+        :class:`~sb3_sc.common.envs.GoalObservation` stores as its physics."""
+        goal = np.asarray(desired_goal, np.float64).reshape(-1)
+        if self.physics_rows.shape[1] != len(goal):
+            raise ValueError(f"the dataset's physics rows have dim {self.physics_rows.shape[1]}, the desired goal "
+                             f"{len(goal)}: relabel a goal env's goals on data collected through "
+                             "GoalObservation (sb3_sc.make_env), which stores the achieved goals")
+        idx = reward_sample_indices(len(self), n_reward_samples, seed)
+        achieved = self.physics[idx]
+        rewards = np.asarray(compute_reward(achieved, np.broadcast_to(goal, achieved.shape), {}), np.float32)
+        if rewards.shape != (len(idx),):
+            raise ValueError(f"compute_reward returned shape {rewards.shape} for {len(idx)} achieved goals, "
+                             f"expected ({len(idx)},)")
+        return self.next_observations[idx], rewards
+
     # --- collection --------------------------------------------------------------------------
 
     @classmethod
@@ -258,8 +286,8 @@ class OfflineDataset:
         :param env: an env with a Box observation space. Where its ``info`` holds ``"physics"`` (every
             ``SC/*`` env does), the dataset is relabelled by task name; other envs store physics rows of
             dim 0, and their data is relabelled with a reward function of observations (:meth:`relabel`).
-            A Dict env is flattened first, goal keys left out, e.g.
-            ``FlattenObservation(FilterObservation(env, ["observation"]))``
+            A Dict env is flattened first by :class:`~sb3_sc.common.envs.GoalObservation` (as
+            :func:`~sb3_sc.common.envs.make_env` does), whose physics are a goal env's achieved goals
         :param policy: ``"random"`` (uniform actions), ``"ou"`` (temporally correlated
             Ornstein-Uhlenbeck noise, theta 0.15, sigma 0.3, clipped to [-1, 1]), ``"rnd"`` (URLB's RND
             exploration agent, learning while it collects: ``sb3_sc.exploration.RNDExplorer`` at its CPU
@@ -273,9 +301,9 @@ class OfflineDataset:
         if n_steps < 1:
             raise ValueError(f"n_steps must be >= 1, got {n_steps}")
         if not isinstance(env.observation_space, gym.spaces.Box) or len(env.observation_space.shape) != 1:
-            raise ValueError(f"collect needs a flat Box observation space, got {env.observation_space}; flatten a "
-                             "Dict env first, goal keys left out: FlattenObservation(FilterObservation(env, "
-                             "['observation']))")
+            raise ValueError(f"collect needs a flat Box observation space, got {env.observation_space}; wrap a "
+                             "Dict env in GoalObservation (sb3_sc.make_env does), which also stores a goal env's "
+                             "achieved goals")
         domain = getattr(env.unwrapped, "domain", None)
         if reset is None and domain is not None and sc_envs.geometry(domain) is not None:
             reset = "urlb" if policy == "rnd" else "uniform"
@@ -305,7 +333,7 @@ class OfflineDataset:
                 for k in rows:
                     rows[k].append(np.stack(ep[k]))
                 lengths.append(len(ep["action"]) - 1)
-        return cls(
+        data = cls(
             observation_rows=np.concatenate(rows["observation"]),
             action_rows=np.concatenate(rows["action"]),
             discount_rows=np.concatenate(rows["discount"]),
@@ -314,6 +342,9 @@ class OfflineDataset:
             domain=domain,
             reward_rows=np.concatenate(rows["reward"]),
         )
+        if env.spec is not None:
+            data.env_id = env.spec.id
+        return data
 
     # --- ExORL files -------------------------------------------------------------------------
 
@@ -343,8 +374,8 @@ class OfflineDataset:
 
             with ThreadPoolExecutor(_io_threads()) as pool:
                 list(pool.map(write, range(self.n_episodes)))
-            write_json(tmp / META_FILE, {"format": "exorl", "domain": self.domain, "transitions": len(self),
-                                         "episodes": self.n_episodes})
+            write_json(tmp / META_FILE, {"format": "exorl", "domain": self.domain, "env_id": self.env_id,
+                                         "transitions": len(self), "episodes": self.n_episodes})
         self.path = Path(path).resolve()
         return Path(path)
 
@@ -361,6 +392,7 @@ class OfflineDataset:
         if not buffer.is_dir():
             raise DatasetError(f"{root}: no such dataset folder")
         meta_path = root / META_FILE
+        env_id = None
         if meta_path.exists():
             try:
                 meta = json.loads(meta_path.read_text())
@@ -369,6 +401,7 @@ class OfflineDataset:
             if domain is not None and meta.get("domain") not in (None, domain):
                 raise DatasetError(f"{meta_path}: dataset domain {meta['domain']!r} does not match {domain!r}")
             domain = domain or meta.get("domain")
+            env_id = meta.get("env_id")
         spec = sc_envs.DOMAINS[sc_envs.domain_of(domain)] if domain is not None else None
         files = sorted((_EpisodeFile.parse(p) for p in buffer.glob("*.npz")), key=_EpisodeFile.order)
         if not files:
@@ -396,6 +429,8 @@ class OfflineDataset:
         data = cls(out["observation"], out["action"], out["discount"], out["physics"],
                    np.array([f.length for f in files]), domain=domain, reward_rows=out["reward"])
         data.path = root.resolve()
+        if env_id is not None:
+            data.env_id = env_id
         return data
 
     @classmethod

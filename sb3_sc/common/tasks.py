@@ -41,6 +41,31 @@ def cluster_mean_task(counts: torch.Tensor, sums: torch.Tensor) -> torch.Tensor:
     return torch.where(seen, means, means[seen].mean())
 
 
+def optimistic_cluster_task(counts: torch.Tensor, sums: torch.Tensor, optimism: float) -> torch.Tensor:
+    """Eq. (10) with count-based optimism, for online inference from the env's own rewards:
+    w_i = m_i + optimism * spread / sqrt(1 + n_i), the bonus of MBIE-EB (Strehl and Littman, 2008).
+
+    m is :func:`cluster_mean_task` (a cluster never seen: the mean of the seen means); spread is the
+    range of the seen means (1 while they are all equal), so the bonus is in the reward's units. A
+    cluster seen rarely or never looks better than its mean, so the policy goes to look, and the
+    bonus fades as it is visited: as every count grows, w tends to the plain means. Before a sparse
+    reward is found, w after centring depends on the bonus alone, which sends the agent where it has
+    been least; once found, the rewarded cluster is worth ``spread`` more than the unrewarded ones it
+    has seen, an unseen one ``optimism * spread`` more than their mean.
+
+    :param counts: (d,) number of samples in each cluster
+    :param sums: (d,) sum of the rewards of those samples
+    :param optimism: the bonus of a cluster never seen, as a share of the spread (0: the plain means)
+    """
+    means = cluster_mean_task(counts, sums)
+    seen = counts > 0
+    if not bool(seen.any()):
+        return means + optimism
+    spread = means[seen].max() - means[seen].min()
+    spread = torch.where(spread > 0, spread, torch.ones_like(spread))
+    return means + optimism * spread / torch.sqrt(1.0 + counts.to(means.dtype))
+
+
 def sample_tasks(n: int, features: torch.Tensor, mix_ratio: float, center: bool, whiten: bool = True) -> torch.Tensor:
     """``n`` training tasks: Gaussian directions on the sphere, a ``mix_ratio`` share replaced by
     the tasks that best fit a random dataset state's features, phi(s) Cov(phi)^+ (as controllable_agent's SF).

@@ -13,6 +13,8 @@ from importlib.resources import files
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import gymnasium as gym
+import numpy as np
 import yaml
 
 if TYPE_CHECKING:
@@ -44,6 +46,13 @@ def presets(algo: str = "sctd3", config_dir: str | Path | None = None) -> list[s
     return ([DEFAULT_PRESET] if preset_file(algo, DEFAULT_PRESET, config_dir).is_file() else []) + names
 
 
+def has_preset(env_id: str, preset: str = DEFAULT_PRESET, algo: str = "sctd3",
+               config_dir: str | Path | None = None) -> bool:
+    """Whether ``algo``'s ``preset`` file has an entry for ``env_id``."""
+    path = preset_file(algo, preset, config_dir)
+    return path.is_file() and env_id in yaml.safe_load(path.read_text())
+
+
 def load_preset(env_id: str, preset: str = DEFAULT_PRESET, algo: str = "sctd3",
                 config_dir: str | Path | None = None) -> dict[str, Any]:
     """The ``preset`` arguments of ``algo`` for ``env_id``, as a fresh dict (without the zoo's ``policy``).
@@ -65,6 +74,34 @@ def load_preset(env_id: str, preset: str = DEFAULT_PRESET, algo: str = "sctd3",
     for key in ZOO_ONLY_KEYS:
         args.pop(key, None)
     return args
+
+
+AUTO_PRESET = "auto"
+AUTO_DATASET: dict[str, Any] = {"steps": 200_000, "policy": "random"}
+AUTO_BASE = "SC/point_mass_maze-v0"  # the entry whose cpu preset gives auto_preset what it does not derive
+
+
+def auto_preset(env: gym.Env, n_transitions: int | None = None) -> dict[str, Any]:
+    """SCTD3 arguments for an env that no preset names, derived by one rule (not tuned per env).
+
+    - discount: an effective horizon 1 / (1 - gamma) of a tenth of the episode (the env's
+      ``max_episode_steps``, 1000 without one), kept within [20, 100] steps: gamma 0.99 for 1000-step
+      episodes (as the maze preset), 0.95 for 50-step ones; the goal reacher uses the same
+    - clusters: one per 2,000 transitions, within [10, 100] (100 for 200k, as the presets)
+    - gradient steps: one per 8 transitions, within [5k, 50k] (25k for 200k)
+    - data, when it is collected: 200k transitions of uniform random actions from the env's own resets
+    - everything else is the ``cpu`` preset of the maze (networks, latent 50, batch 256, learning rate
+      3e-4, the default hindsight mix); the spaces set only the networks' input and output sizes
+
+    :param n_transitions: the dataset's size (default: that of the data the preset collects)
+    """
+    horizon = (env.spec.max_episode_steps if env.spec is not None else None) or 1000
+    n = int(n_transitions or AUTO_DATASET["steps"])
+    return {**load_preset(AUTO_BASE), "dataset": dict(AUTO_DATASET),
+            "n_timesteps": int(np.clip(n // 8, 5_000, 50_000)),
+            "n_clusters": int(np.clip(n // 2_000, 10, 100)),
+            "gamma": round(1.0 - 1.0 / float(np.clip(horizon / 10, 20, 100)), 6),
+            "goal_reacher_kwargs": {}}
 
 
 def with_overrides(preset: dict[str, Any], *overrides: dict[str, Any] | None) -> dict[str, Any]:
