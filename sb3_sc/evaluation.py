@@ -158,7 +158,7 @@ def _run_conditioned(model: ZeroShotModel, env_id: str, tasks: list[str], succes
 EnvFactory = Callable[[], gym.Env]
 
 
-def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | None, make_env: EnvFactory,
+def evaluate_on_env(agent: Any, make_env: EnvFactory,
                     reward_of: Callable[[np.ndarray], np.ndarray] | None = None, n_episodes: int = 10,
                     n_reward_samples: int = 10_000, online: bool | None = None, seed: int = 0,
                     progress_bar: bool = False) -> dict[str, Any]:
@@ -169,7 +169,9 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | None, make_env: EnvF
     env's own reward, as the dataset recorded it at collection (``online=True``: as the env returns
     it while the agent acts, with count-based optimism). Episode ``i`` resets with ``seed + i``.
 
-    :param agent: a zero-shot model or a :class:`~sb3_sc.planning.HierarchicalSC`; None: uniform random actions
+    :param agent: a zero-shot model or a :class:`~sb3_sc.planning.HierarchicalSC`; any other SB3-style policy
+        (``predict``) acts on the env's own observations (e.g. an oracle trained on the task); None: uniform
+        random actions
     :param make_env: makes the env (flat Box observations, e.g. :func:`~sb3_sc.common.envs.make_env`)
     :return: ``{"return", "returns", "success"}`` (success: the share of episodes in which the env's
         ``info["success"]`` or ``info["is_success"]`` was true at some step; None if it reports neither),
@@ -177,13 +179,13 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | None, make_env: EnvF
         positive reward and of the first success (None: never)
     """
     env = make_env()
-    if agent is not None:
-        model = agent.model if isinstance(agent, HierarchicalSC) else agent
+    if isinstance(agent, HierarchicalSC) or hasattr(agent, "infer_task"):
+        model = cast(ZeroShotModel, agent.model if isinstance(agent, HierarchicalSC) else agent)
         samples = None
         if reward_of is None and not online and not has_goals(env) and model.dataset is not None:
             samples = dataset_reward_samples(model.dataset, n_reward_samples, seed)
-        env = ZeroShotWrapper(env, agent, samples=samples, reward_of=reward_of, n_reward_samples=n_reward_samples,
-                              online=online, seed=seed)
+        env = ZeroShotWrapper(env, cast(ZeroShotModel | HierarchicalSC, agent), samples=samples, reward_of=reward_of,
+                              n_reward_samples=n_reward_samples, online=online, seed=seed)
     env.action_space.seed(seed)
     returns, successes, rewarded = [], [], []
     for episode in tqdm(range(n_episodes), desc="episodes", disable=not progress_bar):

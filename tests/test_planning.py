@@ -7,7 +7,7 @@ import pytest
 from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
 from sb3_sc.common.cells import nearest
 from sb3_sc.evaluation import evaluate_zero_shot
-from sb3_sc.planning import TransitionGraph, default_mode, value_iteration
+from sb3_sc.planning import TransitionGraph, task_mode, value_iteration
 
 MAZE = "SC/point_mass_maze-v0"
 TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
@@ -157,7 +157,7 @@ def test_switch_happens_exactly_when_the_best_cluster_is_entered(model, maze_dat
 
 
 def test_plan_replans_after_a_detour(model, maze_dataset):
-    agent = HierarchicalSC(model, n_cells=80, lookahead=2)
+    agent = HierarchicalSC(model, mode="plan", n_cells=80, lookahead=2)
     agent.set_reward(maze_dataset.next_observations, maze_dataset.relabel("goal_15"))
     a, b = maze_dataset.observations[0], maze_dataset.observations[-1]  # far apart: two episodes
     agent.predict(a)
@@ -228,10 +228,17 @@ def test_bad_use_gets_a_clear_error(model, maze_dataset):
         HierarchicalSC(unclustered)
 
 
-def test_default_mode_plans_on_mazes_and_acts_plainly_on_robots(model):
-    assert HierarchicalSC(model, n_cells=20).mode == "plan"  # the maze dataset's domain
-    assert [default_mode(d) for d in ("point_mass_maze", "pointmaze-large", None, "my_env")] == ["plan"] * 4
-    assert [default_mode(d) for d in ("walker", "cheetah", "quadruped")] == ["sc"] * 3
+def test_auto_mode_plans_for_places_and_acts_plainly_for_ways_of_moving(model):
+    agent = HierarchicalSC(model, n_cells=20)
+    assert agent.mode == "auto"
+    goal = np.zeros(model.task_dim)
+    goal[3] = 1.0
+    agent.set_task(goal)  # one cluster: a place to reach
+    assert agent.acting_mode == "plan" and task_mode(goal) == "plan"
+    moving = np.linspace(0.0, 1.0, 20)  # valued along a motion: 10 of 20 clusters in the top half
+    assert task_mode(moving) == "sc" and task_mode(np.ones(20)) == "sc"
+    assert task_mode(np.r_[np.zeros(18), 1.0, 0.9]) == "plan"  # 2 of 20 = the place share, 10%
+    assert HierarchicalSC(model, n_cells=20, mode="switch").acting_mode == "switch"
 
 
 @pytest.mark.parametrize("mode", ["plan", "switch", "sc"])

@@ -59,12 +59,14 @@ def load_model(model_path: Path, dataset_path: Path, train_steps: int | None, se
 
 
 def run_episodes(envs: list[ZeroShotWrapper], model: SCTD3, n_episodes: int, seed: int, reset: str,
-                 offline: np.ndarray) -> list[dict[str, Any]]:
+                 offline: np.ndarray, tasks: list[str]) -> list[dict[str, Any]]:
     """``n_episodes`` deterministic episodes in every env, in lockstep (one batched ``predict`` per step;
     episode ``i`` of every env has seed ``seed + i``). Per env: the returns and, per step, how its task
     compares with ``offline`` (one offline w per env)."""
     n, steps = len(envs), sc_envs.DOMAINS["point_mass_maze"].episode_steps
     returns = np.zeros((n, n_episodes))
+    reached = np.zeros((n, n_episodes), dtype=bool)
+    success = [sc_envs.success_fn("point_mass_maze", task) for task in tasks]
     cosine, rel_error = np.zeros((n, n_episodes * steps)), np.zeros((n, n_episodes * steps))
     same_argmax = np.zeros((n, n_episodes * steps), dtype=bool)
     first_reward = np.full(n, -1)
@@ -75,8 +77,9 @@ def run_episodes(envs: list[ZeroShotWrapper], model: SCTD3, n_episodes: int, see
             actions, _ = model.predict(obs, deterministic=True)
             k = episode * steps + t
             for i, env in enumerate(envs):
-                obs[i], reward, _, truncated, _ = env.step(actions[i])
+                obs[i], reward, _, truncated, info = env.step(actions[i])
                 returns[i, episode] += float(reward)
+                reached[i, episode] |= bool(success[i](info["physics"][None])[0])
                 if first_reward[i] < 0 and float(reward) >= REWARD_SEEN:
                     first_reward[i] = k + 1
                 w = env.task
@@ -89,7 +92,8 @@ def run_episodes(envs: list[ZeroShotWrapper], model: SCTD3, n_episodes: int, see
                 print(f"  {reset} episode {episode + 1}/{n_episodes}, step {t + 1}: CPU {time.process_time():.0f} s, "
                       f"{time.strftime('%H:%M:%S')}",
                       flush=True)
-    return [{"returns": returns[i].tolist(), "first_reward_step": None if first_reward[i] < 0 else int(first_reward[i]),
+    return [{"returns": returns[i].tolist(), "reached": reached[i].tolist(),
+             "first_reward_step": None if first_reward[i] < 0 else int(first_reward[i]),
              "cosine": cosine[i], "rel_error": rel_error[i], "same_argmax": same_argmax[i]} for i in range(n)]
 
 
@@ -107,15 +111,18 @@ def measure(model: SCTD3, data: OfflineDataset, args: argparse.Namespace, reset:
     fixed = [ZeroShotWrapper(gym.make(ENV_ID, task=task), model,
                              samples=reward_samples(data, task, args.n_reward_samples, args.seed))
              for task in args.tasks]
-    online = [ZeroShotWrapper(gym.make(ENV_ID, task=task), model) for task in args.tasks]
+    online = [ZeroShotWrapper(gym.make(ENV_ID, task=task), model, optimism=args.optimism) for task in args.tasks]
     offline = np.stack([env.task for env in fixed])
-    runs = run_episodes(fixed + online, model, n_episodes, args.seed, reset, np.concatenate([offline, offline]))
+    runs = run_episodes(fixed + online, model, n_episodes, args.seed, reset, np.concatenate([offline, offline]),
+                        [*args.tasks, *args.tasks])
     out = {}
     for i, task in enumerate(args.tasks):
         fixed_run, run, env = runs[i], runs[len(args.tasks) + i], online[i]
         out[task] = {
             "offline_returns": fixed_run["returns"],
             "online_returns": run["returns"],
+            "offline_reached": fixed_run["reached"],
+            "online_reached": run["reached"],
             "first_reward_step": run["first_reward_step"],
             "steps_to_argmax": first_step_from(run["same_argmax"]),
             **{f"steps_to_cosine_{c}": first_step_from(run["cosine"] >= c) for c in COSINES},
@@ -146,6 +153,8 @@ def summarize(per_task: dict[str, dict[str, Any]], n_steps: int) -> dict[str, An
         **{f"cosine_{c}": stat(f"steps_to_cosine_{c}") for c in COSINES},
         "median_final_cosine": float(np.median([r["final_cosine"] for r in per_task.values()])),
         "online_return_per_episode": online.mean(0).round(2).tolist(),
+        "online_success_per_episode": np.mean([r["online_reached"] for r in per_task.values()], 0).round(3).tolist(),
+        "offline_success_per_episode": np.mean([r["offline_reached"] for r in per_task.values()], 0).round(3).tolist(),
         "offline_return_per_episode": offline.mean(0).round(2).tolist(),
     }
 
@@ -157,14 +166,16 @@ def report(results: dict[str, Any], command: str) -> str:
         f"Model: `{results['model']}` (sha256 {results['model_sha256'][:12]}), SCTD3 {results['n_clusters']} "
         f"clusters, dataset `{results['dataset']}` ({results['dataset_transitions']} transitions). Offline w: "
         f"Eq. (10) on {results['n_reward_samples']} relabelled dataset transitions. Online w: the per-cluster "
-        f"reward means of every step so far, from w = 0, over episodes of 1000 steps (per start: "
+        f"reward means of every step so far with the count bonus optimism = {results.get('optimism', 0.0)} "
+        "(ZeroShotWrapper; 0: the plain means), over episodes of 1000 steps (per start: "
         f"{', '.join(f'{k} {v}' for k, v in results['episodes'].items())}), the agent acting on its current w. "
-        "A goal's reward is sparse (tolerance margin 0.03), so w stays 0 until the agent first comes near the "
+        "A goal's reward is sparse (tolerance margin 0.03): the plain means stay flat until the agent first comes "
+        "near the "
         "goal (first reward: the first step with reward >= 1e-3).", "",
         "| start | tasks with any reward (median first step) | same argmax cluster as offline (median steps, "
         "holding to the end) | cosine >= 0.9 | cosine >= 0.99 | median final cosine | return per episode online |"
-        " return per episode, offline w |",
-        "|---|---|---|---|---|---:|---|---|",
+        " return per episode, offline w | success per episode online | success per episode, offline w |",
+        "|---|---|---|---|---|---:|---|---|---|---|",
     ]
     def cell(stat: dict[str, Any], n_tasks: int) -> str:
         med = "-" if stat["median_steps"] is None else f"{stat['median_steps']:.0f}"
@@ -176,7 +187,9 @@ def report(results: dict[str, Any], command: str) -> str:
         lines.append(f"| {reset} | {cell(s['first_reward'], n)} | {cell(s['argmax'], n)} | "
                      f"{cell(s['cosine_0.9'], n)} | {cell(s['cosine_0.99'], n)} | {s['median_final_cosine']:.3f} | "
                      f"{', '.join(f'{v:.1f}' for v in s['online_return_per_episode'])} | "
-                     f"{', '.join(f'{v:.1f}' for v in s['offline_return_per_episode'])} |")
+                     f"{', '.join(f'{v:.1f}' for v in s['offline_return_per_episode'])} | "
+                     f"{', '.join(f'{100 * v:.0f}%' for v in s.get('online_success_per_episode', []))} | "
+                     f"{', '.join(f'{100 * v:.0f}%' for v in s.get('offline_success_per_episode', []))} |")
     lines += ["", f"Goals the offline w reaches (mean return > {SOLVED:.0f}) and, among them, those whose online w "
               "reaches them too in its last episode:", ""]
     for reset, per_task in results["per_task"].items():
@@ -236,6 +249,7 @@ def main() -> None:
                                                        if t.startswith("goal_")])
     parser.add_argument("--n-reward-samples", type=int, default=10_000)
     parser.add_argument("--curve-stride", type=int, default=50)
+    parser.add_argument("--optimism", type=float, default=0.5, help="ZeroShotWrapper's count bonus (0: plain means)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/online_inference"))
     parser.add_argument("--from-json", action="store_true", help="only rewrite the md and png from --out's json")
@@ -257,7 +271,7 @@ def main() -> None:
     results = {
         "model": str(args.model), "model_sha256": hashlib.sha256(args.model.read_bytes()).hexdigest(),
         "n_clusters": model.n_clusters, "dataset": str(args.dataset), "dataset_transitions": len(data),
-        "n_reward_samples": args.n_reward_samples, "episodes": episodes, "seed": args.seed,
+        "n_reward_samples": args.n_reward_samples, "episodes": episodes, "seed": args.seed, "optimism": args.optimism,
         "tasks": args.tasks, "curve_stride": args.curve_stride,
         "summary": {reset: summarize(per_task[reset], episodes[reset] * steps) for reset in args.resets},
         "per_task": per_task, "wall_s": time.time() - start, "python": platform.python_version(),

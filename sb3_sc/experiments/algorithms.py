@@ -197,13 +197,21 @@ def oracle_model(env_id: str, data: OfflineDataset, task: str, config: dict[str,
 
     :param config: :func:`oracle_kwargs` (its ``n_timesteps`` is not used here: :func:`fit_oracle` takes the steps)
     """
+    return offline_td3(gym.make(env_id, task=task), data, data.relabel(task), config, seed, out, device)
+
+
+def offline_td3(env: gym.Env, data: OfflineDataset, rewards: np.ndarray, config: dict[str, Any], seed: int,
+                out: str | os.PathLike, device: str = "auto") -> TD3:
+    """SB3's ``TD3``, untrained, on ``env``'s spaces, whose replay buffer is ``data`` with ``rewards``; it logs
+    to ``out/progress.csv`` (the oracle of any env, given its reward).
+
+    :param config: :func:`oracle_kwargs`
+    """
     _, kwargs = _without_steps(config)
     policy = ORACLE_POLICIES[kwargs.pop("policy", DEFAULT_ORACLE_POLICY)]
-    env = gym.make(env_id, task=task)
     spaces = cast(gym.spaces.Box, env.observation_space), cast(gym.spaces.Box, env.action_space)
     model = TD3(policy, env, buffer_size=1, learning_starts=0, seed=seed, device=device, verbose=0, **kwargs)
-    model.replay_buffer = data.to_replay_buffer(*spaces, rewards=data.relabel(task),
-                                                device=str(model.device))
+    model.replay_buffer = data.to_replay_buffer(*spaces, rewards=rewards, device=str(model.device))
     model.set_logger(configure(str(out), ["csv"]))
     return model
 

@@ -27,7 +27,6 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 
-import sc_envs
 from sb3_sc.common.cells import latent_cells, nearest, timed_graph
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import atomic_path
@@ -35,7 +34,8 @@ from sb3_sc.common.tasks import normalize_task
 from sb3_sc.common.transition_graph import Routes, TransitionGraph
 from sb3_sc.planning.cluster_mdp import ClusterPlan, value_iteration
 
-MODES = ("plan", "switch", "sc")
+MODES = ("auto", "plan", "switch", "sc")
+PLACE_SHARE = 0.1  # auto mode plans for a task whose best clusters are at most this share of all
 _ARRAYS = "graph.npz"
 _SETTINGS = "settings.json"
 
@@ -86,8 +86,8 @@ class HierarchicalSC:
     :param model: a trained :class:`~sb3_sc.SCTD3` with a goal reacher (``features="minpath"``)
         and clusters (``clustering`` not None)
     :param dataset: the data whose transitions draw the graphs (default: ``model.dataset``)
-    :param mode: ``"plan"``, ``"switch"`` or ``"sc"`` (see the module docstring); None: the default for the
-        dataset's domain (:func:`default_mode`: ``"sc"`` on the DMC robots, ``"plan"`` elsewhere)
+    :param mode: ``"plan"``, ``"switch"`` or ``"sc"`` (see the module docstring), or ``"auto"`` (None):
+        each task's own, by :func:`task_mode` (plan for a place to reach, the plain SC policy for a way of moving)
     :param n_cells: cells of the fine navigation graph, seeded by dataset states drawn at random (so
         cells are dense where the data is): every state belongs to the cell whose seed is nearest in the
         latent, and a cell's state (the goal reacher's waypoint) is the mean of its members
@@ -108,7 +108,7 @@ class HierarchicalSC:
         if data is None:
             raise ValueError("HierarchicalSC needs a dataset to draw its graphs: pass dataset= or give the model "
                              "one (or load a saved agent with HierarchicalSC.load)")
-        self.mode = _check_mode(default_mode(data.domain) if mode is None else mode)
+        self.mode = _check_mode(mode or "auto")
         self.lookahead, self.patience = _positive("lookahead", lookahead), _positive("patience", patience)
         self.n_cells, self.min_count = _positive("n_cells", n_cells), _positive("min_count", min_count)
         self._build(data, _positive("max_transitions", max_transitions), seed)
@@ -181,6 +181,7 @@ class HierarchicalSC:
         self._routes: dict[int, Routes] = {}
         self._state: AgentState | None = None
         self._last_plan: Plan | None = None
+        self._task_mode = "plan"
 
     # --- tasks -------------------------------------------------------------------------------
 
@@ -232,6 +233,7 @@ class HierarchicalSC:
 
     def _set(self, w: np.ndarray, targets: np.ndarray) -> None:
         self._task, self._targets = np.asarray(w, np.float32), targets
+        self._task_mode = task_mode(self._task)
         self._plan = value_iteration(self.cluster_graph, w, self.model.gamma)
         self._routes = {}
         self.reset()
@@ -240,6 +242,12 @@ class HierarchicalSC:
     def task(self) -> np.ndarray | None:
         """The current task vector w."""
         return self._task
+
+    @property
+    def acting_mode(self) -> str:
+        """The mode the agent acts in for its current task: :attr:`mode`, or in ``"auto"`` the task's
+        (:func:`task_mode`)."""
+        return self._task_mode if self.mode == "auto" else self.mode
 
     @property
     def plan(self) -> Plan | None:
@@ -270,12 +278,13 @@ class HierarchicalSC:
         latent = self._latent(obs)
         cluster = self.model.policy.clusterer.predict(latent).cpu().numpy()
         goals: list[np.ndarray | None] = [None] * len(obs)
-        if self.mode == "plan":
+        mode = self.acting_mode
+        if mode == "plan":
             cell = nearest(latent, self._cell_latent)
             goals = [self._waypoint(envs, i, int(cell[i]), int(cluster[i])) for i in range(len(obs))]
         else:  # the SC policy, in switch mode until the cluster that w values most is entered (C.6)
-            best = int(np.argmax(self._task)) if self.mode == "switch" else int(self._plan.destination[cluster[0]])
-            if self.mode == "switch":
+            best = int(np.argmax(self._task)) if mode == "switch" else int(self._plan.destination[cluster[0]])
+            if mode == "switch":
                 envs.switched[:] |= cluster == best
                 goals = [self._targets[best] if s else None for s in envs.switched]
             self._last_plan = Plan(self._plan.route(int(cluster[0])), [], np.zeros((0, obs.shape[1]), np.float32),
@@ -428,13 +437,21 @@ class HierarchicalSC:
         return agent
 
 
-def default_mode(domain: str | None) -> str:
-    """The mode for a domain: ``"sc"`` on the DMC robots, whose rewards are ways of moving rather than
-    places (on walker, plan and switch return far less than the plain SC policy:
-    ``results/dmc_planning_walker.md``); ``"plan"`` on the mazes and wherever the domain is unknown."""
-    if domain in sc_envs.DOMAINS and sc_envs.geometry(domain) is None:
-        return "sc"
-    return "plan"
+def task_mode(w: np.ndarray, place_share: float = PLACE_SHARE) -> str:
+    """The mode for the task ``w``: ``"plan"`` where the task is a place to reach, ``"sc"`` where it is a way of moving.
+
+    A place is valued by few clusters: those whose w is within half of w's range of its maximum are one,
+    or at most ``place_share`` of all (a goal or a target room: 1 to 5 of the maze's 100 clusters). A way of
+    moving is valued all along the motion (walker's stand, walk, run and flip: 14 to 18 of 50), where the
+    planner's drive to one best state and its wait there return far less than the plain SC policy
+    (results/planning_mode_rule.md, results/dmc_planning_walker.md).
+    """
+    w = np.asarray(w, np.float64).reshape(-1)
+    spread = float(w.max() - w.min())
+    if spread <= 0:
+        return "sc"  # no preference anywhere: nothing to plan for
+    best = int((w >= w.max() - 0.5 * spread).sum())
+    return "plan" if best <= max(1.0, place_share * len(w)) else "sc"
 
 
 def _check_mode(mode: str) -> str:

@@ -1,0 +1,264 @@
+"""Zero-shot on envs sb3_sc was not written for, as a new user would run it: the default data, ``--preset auto``.
+
+Rows: gymnasium-robotics ``PointMaze_Medium-v3`` and ``PointMaze_Large-v3`` (their own random goals
+and starts, their own sparse reward and ``info["success"]``), ``MountainCarContinuous-v0`` and
+MuJoCo ``Reacher-v5`` (their own reward, as the dataset recorded it), and ``HalfCheetah-v5`` run
+forward and run backward (reward: the torso's x velocity, observation 8, with the sign; one model
+for both). Per env and seed: 200,000 transitions of uniform random actions from the env's own
+resets (``auto_preset``'s data, what ``sb3-sc train`` collects), SCTD3 at ``--preset auto``, then
+zero-shot episodes (``evaluate_on_env``) of the plain SC policy and the planning agent
+(``HierarchicalSC``, auto mode), beside a random policy and, on the rows with one reward, the
+oracle: SB3's TD3 trained offline on the same data with the true reward for the same gradient steps.
+On the PointMaze rows, also online inference (no samples: only the rewards the env returns, with the
+count bonus): per goal, 5 episodes from the same reset (seed), statistics carried over.
+
+Score per row: the mean return; the success rate where the env reports one; and
+(zero-shot - random) / (oracle - random), the share of the oracle's gain, with 95% stratified
+bootstrap intervals over seeds (as the zero-shot grid). One json per (env, seed) in
+``results/foreign_envs/`` as each finishes (a rerun skips those done), then the table and plot.
+
+Run: ``OMP_NUM_THREADS=1 nohup nice -n 10 python benchmarks/studies/foreign_envs.py run --seeds 0 1 2 &``
+(about an hour per env and seed on one core); ``report`` rewrites the table and plot from the jsons.
+``--tiny``: a minute-long smoke run of the whole path (tiny data and networks, not the results).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_sc import SCTD3, HierarchicalSC, ZeroShotWrapper, make_env, pipeline
+from sb3_sc.common.io import write_json, write_text
+from sb3_sc.evaluation import evaluate_on_env
+from sb3_sc.experiments.algorithms import fit_oracle, offline_td3, oracle_kwargs
+from sb3_sc.experiments.grid import git_revision
+from sb3_sc.experiments.scores import aggregate_mean, stratified_bootstrap
+from sb3_sc.zoo import auto_preset
+
+ROOT = Path(__file__).resolve().parents[2]
+RESULTS = ROOT / "results" / "foreign_envs"
+RUNS = ROOT / "runs" / "foreign_envs"
+TINY: dict[str, Any] = {"steps": 3_000, "gradient_steps": 50, "episodes": 2, "online_goals": 2,
+        "policy_kwargs": {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}}
+
+
+def x_velocity(sign: float) -> Callable[[np.ndarray], np.ndarray]:
+    """HalfCheetah's run reward of next observations: the torso's x velocity (observation 8), times ``sign``."""
+    return lambda next_obs: sign * next_obs[:, 8]
+
+
+@dataclass(frozen=True)
+class Row:
+    """One row: an env, its task (None: the env's own reward or goals) and how to score it."""
+
+    env_id: str
+    reward: Callable[[np.ndarray], np.ndarray] | None = None
+    goals: bool = False  # a goal env: no single-reward oracle; online inference measured per goal
+    episodes: int = 10
+
+
+ROWS = {
+    "pointmaze_medium": Row("PointMaze_Medium-v3", goals=True, episodes=20),
+    "pointmaze_large": Row("PointMaze_Large-v3", goals=True, episodes=20),
+    "mountaincar": Row("MountainCarContinuous-v0"),
+    "reacher": Row("Reacher-v5", episodes=20),
+    "halfcheetah_forward": Row("HalfCheetah-v5", reward=x_velocity(1.0)),
+    "halfcheetah_backward": Row("HalfCheetah-v5", reward=x_velocity(-1.0)),
+}
+
+
+def trained(env_id: str, seed: int, tiny: bool) -> tuple[Any, Path]:
+    """The env's SCTD3 at ``--preset auto`` for ``seed`` (data and model in runs/, reused by the rows of one env)."""
+    run = RUNS / ("tiny" if tiny else "full") / f"{env_id}-seed{seed}"
+    preset = auto_preset(make_env(env_id))
+    if tiny:
+        preset["dataset"]["steps"] = TINY["steps"]
+    data = pipeline.dataset_for(env_id, preset, run / "dataset", seed)
+    if (run / "model.zip").is_file():
+        return SCTD3.load(run / "model.zip", dataset=data, device="cpu"), run
+    overrides = {"policy_kwargs": TINY["policy_kwargs"]} if tiny else {}
+    steps = TINY["gradient_steps"] if tiny else None
+    return pipeline.train(env_id, data, run, preset="auto", steps=steps, seed=seed, device="cpu", **overrides), run
+
+
+def oracle(row: Row, model: Any, run: Path, name: str, seed: int, tiny: bool) -> Any:
+    """SB3 TD3 trained offline on the model's data with the row's true reward, the same gradient steps."""
+    data = model.dataset
+    rewards = data.relabel(row.reward) if row.reward is not None else data.rewards
+    config = oracle_kwargs(pipeline.preset_args(row.env_id, "auto", make_env(row.env_id), len(data)))
+    steps = TINY["gradient_steps"] if tiny else config["n_timesteps"]
+    td3 = offline_td3(make_env(row.env_id), data, rewards, config, seed, run / f"oracle_{name}", device="cpu")
+    fit_oracle(td3, steps)
+    return td3
+
+
+def online_per_goal(model: Any, env_id: str, n_goals: int, seed: int, n_episodes: int = 5) -> dict[str, Any]:
+    """Online inference from the env's rewards only: per goal (one reset seed: the same goal and start),
+    ``n_episodes`` episodes with the statistics carried over; the 1-based episode of the first reward and
+    of the first success (None: never)."""
+    first_reward: list[int | None] = []
+    first_success: list[int | None] = []
+    for goal in range(n_goals):
+        env = ZeroShotWrapper(make_env(env_id), model, online=True)
+        rewarded = succeeded = None
+        for episode in range(1, n_episodes + 1):
+            obs, _ = env.reset(seed=10_000 + 1_000 * seed + goal)
+            done = False
+            while not done:
+                obs, reward, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
+                done = terminated or truncated
+                if float(reward) > 0 and rewarded is None:
+                    rewarded = episode
+                if info.get("success", info.get("is_success")) and succeeded is None:
+                    succeeded = episode
+        env.close()
+        first_reward.append(rewarded)
+        first_success.append(succeeded)
+    return {"first_reward_episode": first_reward, "first_success_episode": first_success,
+            "success_within_5": float(np.mean([e is not None for e in first_success]))}
+
+
+def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
+    start = time.time()
+    model, run = trained(row.env_id, seed, tiny)
+    n_episodes = TINY["episodes"] if tiny else row.episodes
+
+    def evaluate(agent: Any) -> dict[str, Any]:
+        return evaluate_on_env(agent, lambda: make_env(row.env_id), reward_of=row.reward, n_episodes=n_episodes,
+                               seed=1_000 * (seed + 1))
+
+    agents = {"sc": model, "planning": HierarchicalSC(model, seed=seed), "random": None}
+    if not row.goals:
+        agents["oracle"] = oracle(row, model, run, name, seed, tiny)
+    result = {"row": name, "env_id": row.env_id, "seed": seed, "tiny": tiny, "commit": git_revision(),
+              "transitions": len(model.dataset), "gradient_steps": int(model.num_timesteps),
+              "agents": {agent_name: evaluate(agent) for agent_name, agent in agents.items()}}
+    if row.goals:
+        result["online"] = online_per_goal(model, row.env_id, TINY["online_goals"] if tiny else 20, seed)
+    result["wall_s"] = round(time.time() - start, 1)
+    return result
+
+
+def results_folder(tiny: bool) -> Path:
+    """results/foreign_envs, or for a smoke run a folder under runs/ (outside git)."""
+    return RUNS / "tiny" / "results" if tiny else RESULTS
+
+
+def result_path(name: str, seed: int, tiny: bool) -> Path:
+    return results_folder(tiny) / f"{name}-seed{seed}.json"
+
+
+def gain_share(agents: dict[str, Any], zero_shot: str) -> float | None:
+    """(zero-shot - random) / (oracle - random), None without an oracle."""
+    if "oracle" not in agents:
+        return None
+    gap = agents["oracle"]["return"] - agents["random"]["return"]
+    return (agents[zero_shot]["return"] - agents["random"]["return"]) / gap if gap > 0 else float("nan")
+
+
+def report(tiny: bool) -> str:
+    folder = results_folder(tiny)
+    done = {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*-seed*.json"))}
+    lines = [f"# {__doc__.splitlines()[0]}", "", "`OMP_NUM_THREADS=1 python benchmarks/studies/foreign_envs.py run "
+             "--seeds 0 1 2`", "",
+             "Mean over seeds, 95% bootstrap interval over seeds in brackets (one seed: no interval). Success: the "
+             "env's own, share of episodes. Gain: (zero-shot - random) / (oracle - random).", "",
+             "| row | seeds | SC return | planning return | random return | oracle return | SC success | "
+             "planning success | SC gain | planning gain | online: goals solved within 5 episodes |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for name in ROWS:
+        runs = [r for key, r in done.items() if key.startswith(f"{name}-seed")]
+        if not runs:
+            continue
+
+        def cell(values: list[float | None], percent: bool = False) -> str:
+            xs = np.array([v for v in values if v is not None], dtype=float)
+            if len(xs) == 0:
+                return "-"
+            scale = 100 if percent else 1
+            text = f"{scale * xs.mean():.0f}{'%' if percent else ''}" if percent else f"{xs.mean():.1f}"
+            if len(xs) > 1:
+                est = stratified_bootstrap(aggregate_mean, xs[:, None])
+                text += f" [{scale * est.low:.{0 if percent else 1}f}, {scale * est.high:.{0 if percent else 1}f}]"
+            return text
+
+        def get(agent: str, key: str, runs: list[dict[str, Any]] = runs) -> list[Any]:
+            return [r["agents"][agent][key] if agent in r["agents"] else None for r in runs]
+
+        online = [r["online"]["success_within_5"] for r in runs if "online" in r]
+        lines.append(f"| {name} | {len(runs)} | {cell(get('sc', 'return'))} | {cell(get('planning', 'return'))} | "
+                     f"{cell(get('random', 'return'))} | {cell(get('oracle', 'return'))} | "
+                     f"{cell(get('sc', 'success'), True)} | {cell(get('planning', 'success'), True)} | "
+                     f"{cell([gain_share(r['agents'], 'sc') for r in runs])} | "
+                     f"{cell([gain_share(r['agents'], 'planning') for r in runs])} | {cell(online, True)} |")
+    text = "\n".join(lines) + "\n"
+    write_text(folder / "README.md", text)
+    _plot(done, folder / "foreign_envs.png")
+    return text
+
+
+def _plot(done: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [n for n in ROWS if any(k.startswith(f"{n}-seed") for k in done)]
+    if not names:
+        return
+    fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 3.5))
+    agents = ("sc", "planning", "oracle")
+    for j, agent in enumerate(agents):
+        shares = []
+        for name in names:
+            runs = [r for k, r in done.items() if k.startswith(f"{name}-seed")]
+            if ROWS[name].goals:
+                values = [r["agents"][agent]["success"] for r in runs if agent in r["agents"]]
+            else:
+                values = [1.0 if agent == "oracle" else gain_share(r["agents"], agent) for r in runs]
+            shares.append(float(np.nanmean(values)) if values else np.nan)
+        ax.bar(np.arange(len(names)) + 0.27 * (j - 1), shares, 0.27, label=agent)
+    ax.set_xticks(np.arange(len(names)), names, rotation=20, ha="right")
+    ax.set_ylabel("success (mazes) / share of the oracle's gain")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run the jobs not yet done, then write the report")
+    run.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
+    run.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    run.add_argument("--tiny", action="store_true", help="tiny data and networks: a smoke run of the path")
+    rep = sub.add_parser("report", help="rewrite the table and plot from the jsons")
+    rep.add_argument("--tiny", action="store_true")
+    args = parser.parse_args()
+    if args.command == "run":
+        for seed in args.seeds:
+            for name in args.rows:
+                path = result_path(name, seed, args.tiny)
+                if path.is_file():
+                    continue
+                result = run_job(name, ROWS[name], seed, args.tiny)
+                write_json(path, result)
+                print(f"{name} seed {seed}: " + ", ".join(
+                    f"{agent} {r['return']:.1f}" + ("" if r["success"] is None else f" ({100 * r['success']:.0f}%)")
+                    for agent, r in result["agents"].items()), flush=True)
+                report(args.tiny)
+    print(report(args.tiny))
+
+
+if __name__ == "__main__":
+    main()
