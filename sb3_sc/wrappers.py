@@ -110,7 +110,9 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     the env's Dict with a ``"task"`` entry; the model sees the non-goal keys (:func:`dict_observation`).
     A :class:`~sb3_sc.planning.HierarchicalSC` holds its task itself: its observations stay the env's
     (a flat Box), and its task is set at each reset (``set_reward`` on the goal's samples, ``set_task``
-    online), so ``evaluate_policy(agent, wrapped)`` evaluates the planning agent (one env per agent).
+    online, and again online whenever a cluster is first entered or the best cluster changes: it then plans
+    its way to the nearest place it has not seen), so ``evaluate_policy(agent, wrapped)`` evaluates the
+    planning agent (one env per agent).
 
     :param model: a trained zero-shot model (:class:`~sb3_sc.sctd3.SCTD3`, :class:`~sb3_sc.fb.FBTD3`,
         :class:`~sb3_sc.goal.GoalTD3`, whose condition is a goal) on this env's observations, or a
@@ -164,6 +166,7 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             assert samples is not None
             if len(samples) != 2:
                 raise ValueError("samples must be a pair (next_observations, rewards)")
+            self._samples = samples
             self._infer(*samples)
 
     @property
@@ -270,16 +273,23 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             compute_reward = self.env.unwrapped.compute_reward  # type: ignore[attr-defined]
             goal = self._episode_goal(obs, info)
             self._infer(*dataset.goal_reward_samples(compute_reward, goal, self.n_reward_samples, self.seed))
-        elif self.online and isinstance(self.agent, HierarchicalSC):
-            self.agent.set_task(self.task)  # the planning agent's task changes between episodes only
+        elif isinstance(self.agent, HierarchicalSC):  # it holds one task: ours again, were it shared
+            if self.online:
+                self.agent.set_task(self.task)
+            else:
+                self._infer(*self._samples)
         return self.observation(obs), info
 
     def step(self, action: np.ndarray) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.model_observation = self._model_observation(obs)
         if self.online:
+            seen, best = self.cluster_counts > 0, int(np.argmax(self.task))
             self._observe(self.model_observation, float(reward))
             self._update_task()
+            if isinstance(self.agent, HierarchicalSC) and (
+                    bool((self.cluster_counts > 0).sum() > seen.sum()) or int(np.argmax(self.task)) != best):
+                self.agent.set_task(self.task)  # a new plan when a cluster is first entered or the best one changes
         return self.observation(obs), reward, terminated, truncated, info
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:

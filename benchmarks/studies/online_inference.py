@@ -34,7 +34,7 @@ import gymnasium as gym
 import numpy as np
 
 import sc_envs
-from sb3_sc import SCTD3, OfflineDataset, ZeroShotWrapper
+from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset, ZeroShotWrapper
 from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import write_json, write_text
 
@@ -97,6 +97,36 @@ def run_episodes(envs: list[ZeroShotWrapper], model: SCTD3, n_episodes: int, see
              "cosine": cosine[i], "rel_error": rel_error[i], "same_argmax": same_argmax[i]} for i in range(n)]
 
 
+def run_planning_episodes(env: ZeroShotWrapper, agent: HierarchicalSC, n_episodes: int, seed: int, reset: str,
+                          offline: np.ndarray, task: str) -> dict[str, Any]:
+    """:func:`run_episodes` for one env driven by a planning agent (it holds one task: one env at a time)."""
+    steps = sc_envs.DOMAINS["point_mass_maze"].episode_steps
+    success = sc_envs.success_fn("point_mass_maze", task)
+    returns, reached = np.zeros(n_episodes), np.zeros(n_episodes, dtype=bool)
+    cosine, rel_error = np.zeros(n_episodes * steps), np.zeros(n_episodes * steps)
+    same_argmax = np.zeros(n_episodes * steps, dtype=bool)
+    first_reward, off_norm = -1, float(np.linalg.norm(offline))
+    for episode in range(n_episodes):
+        obs, _ = env.reset(seed=seed + episode, options={"reset": reset})
+        start = True
+        for t in range(steps):
+            action, _ = agent.predict(obs, episode_start=np.array([start]))
+            start = False
+            obs, reward, _, _, info = env.step(action)
+            k = episode * steps + t
+            returns[episode] += float(reward)
+            reached[episode] |= bool(success(info["physics"][None])[0])
+            if first_reward < 0 and float(reward) >= REWARD_SEEN:
+                first_reward = k + 1
+            w, norm = env.task, float(np.linalg.norm(env.task))
+            cosine[k] = float(w @ offline) / (norm * off_norm) if norm > 0 else 0.0
+            rel_error[k] = float(np.linalg.norm(w - offline) / off_norm)
+            same_argmax[k] = norm > 0 and int(np.argmax(w)) == int(np.argmax(offline))
+    return {"returns": returns.tolist(), "reached": reached.tolist(),
+            "first_reward_step": None if first_reward < 0 else first_reward,
+            "cosine": cosine, "rel_error": rel_error, "same_argmax": same_argmax}
+
+
 def first_step_from(flags: np.ndarray) -> int | None:
     """First step (1-based) from which ``flags`` holds until the end; None if it does not hold at the end."""
     if len(flags) == 0 or not flags[-1]:
@@ -108,13 +138,20 @@ def first_step_from(flags: np.ndarray) -> int | None:
 def measure(model: SCTD3, data: OfflineDataset, args: argparse.Namespace, reset: str,
             n_episodes: int) -> dict[str, dict[str, Any]]:
     """Offline and online inference for every goal task, from one reset mode: all envs in lockstep."""
-    fixed = [ZeroShotWrapper(gym.make(ENV_ID, task=task), model,
+    agent: SCTD3 | HierarchicalSC = model if args.agent == "sc" else HierarchicalSC(model, mode="plan",
+                                                                                     seed=args.seed)
+    fixed = [ZeroShotWrapper(gym.make(ENV_ID, task=task), agent,
                              samples=reward_samples(data, task, args.n_reward_samples, args.seed))
              for task in args.tasks]
-    online = [ZeroShotWrapper(gym.make(ENV_ID, task=task), model, optimism=args.optimism) for task in args.tasks]
     offline = np.stack([env.task for env in fixed])
-    runs = run_episodes(fixed + online, model, n_episodes, args.seed, reset, np.concatenate([offline, offline]),
-                        [*args.tasks, *args.tasks])
+    online = [ZeroShotWrapper(gym.make(ENV_ID, task=task), agent, optimism=args.optimism) for task in args.tasks]
+    if isinstance(agent, HierarchicalSC):  # one task at a time: fixed then online, per task
+        runs = [run_planning_episodes(env, agent, n_episodes, args.seed, reset, offline[i % len(args.tasks)],
+                                      args.tasks[i % len(args.tasks)])
+                for i, env in enumerate(fixed + online)]
+    else:
+        runs = run_episodes(fixed + online, model, n_episodes, args.seed, reset, np.concatenate([offline, offline]),
+                            [*args.tasks, *args.tasks])
     out = {}
     for i, task in enumerate(args.tasks):
         fixed_run, run, env = runs[i], runs[len(args.tasks) + i], online[i]
@@ -162,6 +199,8 @@ def summarize(per_task: dict[str, dict[str, Any]], n_steps: int) -> dict[str, An
 def report(results: dict[str, Any], command: str) -> str:
     lines = [
         "# Online task inference on the maze goals (ZeroShotWrapper without samples)", "",
+        "Agent: " + ("the planning agent (HierarchicalSC, plan mode)." if results.get("agent") == "planning"
+                     else "the plain SC policy."), "",
         f"`{command}`", "",
         f"Model: `{results['model']}` (sha256 {results['model_sha256'][:12]}), SCTD3 {results['n_clusters']} "
         f"clusters, dataset `{results['dataset']}` ({results['dataset_transitions']} transitions). Offline w: "
@@ -250,6 +289,8 @@ def main() -> None:
     parser.add_argument("--n-reward-samples", type=int, default=10_000)
     parser.add_argument("--curve-stride", type=int, default=50)
     parser.add_argument("--optimism", type=float, default=0.5, help="ZeroShotWrapper's count bonus (0: plain means)")
+    parser.add_argument("--agent", default="sc", choices=["sc", "planning"],
+                        help="the plain SC policy, or the planning agent (HierarchicalSC, plan mode)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/online_inference"))
     parser.add_argument("--from-json", action="store_true", help="only rewrite the md and png from --out's json")
@@ -272,6 +313,7 @@ def main() -> None:
         "model": str(args.model), "model_sha256": hashlib.sha256(args.model.read_bytes()).hexdigest(),
         "n_clusters": model.n_clusters, "dataset": str(args.dataset), "dataset_transitions": len(data),
         "n_reward_samples": args.n_reward_samples, "episodes": episodes, "seed": args.seed, "optimism": args.optimism,
+        "agent": args.agent,
         "tasks": args.tasks, "curve_stride": args.curve_stride,
         "summary": {reset: summarize(per_task[reset], episodes[reset] * steps) for reset in args.resets},
         "per_task": per_task, "wall_s": time.time() - start, "python": platform.python_version(),

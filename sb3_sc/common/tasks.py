@@ -42,28 +42,34 @@ def cluster_mean_task(counts: torch.Tensor, sums: torch.Tensor) -> torch.Tensor:
 
 
 def optimistic_cluster_task(counts: torch.Tensor, sums: torch.Tensor, optimism: float) -> torch.Tensor:
-    """Eq. (10) with count-based optimism, for online inference from the env's own rewards:
-    w_i = m_i + optimism * spread / sqrt(1 + n_i), the bonus of MBIE-EB (Strehl and Littman, 2008).
+    """Eq. (10) with optimism in the face of uncertainty, for online inference from the env's own rewards:
+    w_i = (m_i - min m) / spread + optimism / sqrt(1 + n_i), the count bonus of MBIE-EB (Strehl and
+    Littman, 2008) on the means scaled to [0, 1].
 
-    m is :func:`cluster_mean_task` (a cluster never seen: the mean of the seen means); spread is the
-    range of the seen means (1 while they are all equal), so the bonus is in the reward's units. A
-    cluster seen rarely or never looks better than its mean, so the policy goes to look, and the
-    bonus fades as it is visited: as every count grows, w tends to the plain means. Before a sparse
-    reward is found, w after centring depends on the bonus alone, which sends the agent where it has
-    been least; once found, the rewarded cluster is worth ``spread`` more than the unrewarded ones it
-    has seen, an unseen one ``optimism * spread`` more than their mean.
+    m_i is the mean reward seen in cluster i and, for a cluster never seen, the best seen mean (the
+    optimistic start of R-max); spread is the range of the seen means (1 while they are all equal).
+    Scaling by it puts the bonus in the reward's units and keeps the order of rewards too small for
+    :func:`normalize_task` to tell from 0 (a Gaussian tolerance's far tail). A cluster never seen is
+    then worth more than any seen one, and a rarely seen one more than its mean: the agent goes to look
+    until it has seen every cluster it can reach, and a sparse reward found on the way stays found,
+    since a cluster seen once and unrewarded is worth ``optimism / sqrt(2)``, less than the rewarded
+    one's 1. As every count grows the bonus fades, and w tends to the plain means.
 
     :param counts: (d,) number of samples in each cluster
     :param sums: (d,) sum of the rewards of those samples
-    :param optimism: the bonus of a cluster never seen, as a share of the spread (0: the plain means)
+    :param optimism: the bonus of a cluster never seen, as a share of the spread; 0: the plain means of
+        :func:`cluster_mean_task` (a cluster never seen neutral), as ``infer_task`` gives them
     """
-    means = cluster_mean_task(counts, sums)
+    if optimism == 0:
+        return cluster_mean_task(counts, sums)
     seen = counts > 0
+    means = sums / counts.clamp_min(1)
     if not bool(seen.any()):
-        return means + optimism
-    spread = means[seen].max() - means[seen].min()
-    spread = torch.where(spread > 0, spread, torch.ones_like(spread))
-    return means + optimism * spread / torch.sqrt(1.0 + counts.to(means.dtype))
+        return torch.full_like(means, float(optimism))
+    worst, best = means[seen].min(), means[seen].max()
+    spread = torch.where(best > worst, best - worst, torch.ones_like(best))
+    relative = (torch.where(seen, means, best) - worst) / spread  # in [0, 1]: tiny rewards keep their order
+    return relative + optimism / torch.sqrt(1.0 + counts.to(means.dtype))
 
 
 def sample_tasks(n: int, features: torch.Tensor, mix_ratio: float, center: bool, whiten: bool = True) -> torch.Tensor:
