@@ -64,6 +64,27 @@ def test_train_and_evaluate_commands(maze_dataset, tmp_path, capsys):
     assert "| goal_03 |" in (tmp_path / "eval" / "report.md").read_text()
 
 
+TINY_NETS = "policy_kwargs:{hidden_dim: 32, feature_dim: 16, encoder_hidden_dim: 32}"
+
+
+@pytest.mark.parametrize(("env", "reward"), [("PointMaze_UMaze-v3", None), ("HalfCheetah-v5", "run_backward")])
+def test_any_env_from_the_shell(tmp_path, monkeypatch, env, reward):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "cli_rewards.py").write_text("def run_backward(next_obs):\n    return -next_obs[:, 8]\n")
+    assert main(["collect", "--env", env, "--steps", "400", "--seed", "0", "--out", "data"]) == 0
+    assert main(["train", "--env", env, "--dataset", "data", "--out", "run", "--steps", "5", "--seed", "0",
+                 "--hyperparams", TINY_NETS]) == 0
+    chosen = (tmp_path / "run" / "preset.yml").read_text()  # --preset auto: the env's episode length sets gamma
+    gamma = "gamma: 0.966667" if env.startswith("PointMaze") else "gamma: 0.99"
+    assert "n_clusters: 10" in chosen and gamma in chosen
+    argv = ["evaluate", "--model", "run/model.zip", "--env", env, "--episodes", "1", "--out", "eval"]
+    assert main(argv + (["--reward", f"cli_rewards:{reward}"] if reward else [])) == 0
+    report = json.loads((tmp_path / "eval" / "report.json").read_text())
+    assert set(report["agents"]) == {"SC policy", "planning agent", "random"}
+    assert report["task"] == (f"cli_rewards:{reward}" if reward else "the env's goals (compute_reward)")
+    assert (report["agents"]["random"]["success"] is None) == (reward is not None)  # PointMaze reports success
+
+
 def test_demo_end_to_end(maze_dataset, tmp_path):
     """The demo's every stage on a tiny budget (its dataset collected beforehand, as a rerun finds it)."""
     out = tmp_path / "demo"
