@@ -57,6 +57,11 @@ def env_id(domain: str) -> str:
     return _check_domain(domain).env_id
 
 
+def env_ids() -> tuple[str, ...]:
+    """The ``SC/*`` ids of every domain."""
+    return tuple(spec.env_id for spec in DOMAINS.values())
+
+
 def domain_of(env_id_or_domain: str) -> str:
     """The domain of an ``SC/*`` id (a domain name is returned unchanged)."""
     if env_id_or_domain in DOMAINS:

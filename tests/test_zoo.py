@@ -256,6 +256,27 @@ def test_rl_zoo_optimize_sctd3_with_shared_storage(tmp_path):
     assert all(np.isfinite(t.value) and {"n_clusters", "net", "learning_rate"} <= set(t.params) for t in trials)
 
 
+def test_rl_zoo_trains_sctd3_on_an_env_no_preset_names(tmp_path, monkeypatch, capsys):
+    """A gymnasium-robotics goal env: registered without --gym-packages, sized by auto_preset, its Dict
+    observation flattened by GoalObservation, evaluated on its own goals."""
+    pytest.importorskip("rl_zoo3")
+    from sb3_sc.zoo.launcher import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["train", "--algo", "sctd3", "--env", "PointMaze_UMaze-v3", "-n", "10", "--seed", "0",
+                 "--eval-freq", "5", "--eval-episodes", "1", "-params", "dataset:dict(steps=600, policy='random')",
+                 *TINY]) == 0
+    out = capsys.readouterr().out
+    assert "PointMaze_UMaze-v3 has no entry in" in out and "mean zero-shot return on the env's own reward" in out
+    chosen = yaml.safe_load((tmp_path / "logs" / "auto_presets" / "PointMaze_UMaze-v3.yml").read_text())
+    assert chosen["PointMaze_UMaze-v3"]["env_wrapper"] == "sb3_sc.common.envs.GoalObservation"
+    assert chosen["PointMaze_UMaze-v3"]["gamma"] == pytest.approx(1 - 1 / 30)  # 300-step episodes
+    run = tmp_path / "logs" / "sctd3" / "PointMaze_UMaze-v3_1"
+    assert np.load(run / "evaluations.npz")["timesteps"].tolist() == [5, 10]
+    assert main(["train", "--algo", "sctd3", "--env", "PointMaze_UMaze-v9"]) == 2
+    assert "unknown env id 'PointMaze_UMaze-v9'" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("algo", ["fbtd3", "goaltd3"])
 def test_rl_zoo_trains_and_enjoys_fbtd3_and_goaltd3(algo, tmp_path, monkeypatch, capsys):
     """In this process (the subprocess tests above cover the command line): their default presets

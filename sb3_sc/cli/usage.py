@@ -65,7 +65,7 @@ def benchmark_id(name: str, domains: bool = False) -> str:
     """:func:`env_id`, refusing ids other than sb3-sc's own (commands that run named tasks)."""
     env = env_id(name, domains)
     if not is_benchmark(env):
-        known = ", ".join(spec.env_id for spec in sc_envs.DOMAINS.values())
+        known = ", ".join(sc_envs.env_ids())
         raise UsageError(f"{env}: experiments run the named tasks of sb3-sc's envs ({known}); for another env use "
                          "sb3-sc train and sb3-sc evaluate")
     return env
@@ -73,7 +73,7 @@ def benchmark_id(name: str, domains: bool = False) -> str:
 
 def is_benchmark(env: str) -> bool:
     """Whether ``env`` is one of sb3-sc's ``SC/*`` ids (named tasks, relabelled from physics)."""
-    return env in {spec.env_id for spec in sc_envs.DOMAINS.values()}
+    return env in sc_envs.env_ids()
 
 
 def add_env_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:

@@ -476,7 +476,8 @@ class OfflineDataset:
         import minari
 
         data = minari.load_dataset(dataset_id)
-        domain = sc_envs.domain_of(data.spec.env_spec.id) if data.spec.env_spec is not None else None
+        env_id = data.spec.env_spec.id if data.spec.env_spec is not None else None
+        domain = sc_envs.domain_of(env_id) if env_id in sc_envs.env_ids() else None
         rows: dict[str, list[np.ndarray]] = {k: [] for k in ("observation", "action", "reward", "discount", "physics")}
         lengths = []
         for ep in data.iterate_episodes():

@@ -64,9 +64,10 @@ def dataset_spec(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[st
 
 
 def dataset_folder(root: str | os.PathLike, env_id: str, spec: dict[str, Any]) -> Path:
-    """``<root>/<domain>_<policy>_<steps>-<hash of the spec>``: one folder per collection spec."""
+    """``<root>/<domain or env id>_<policy>_<steps>-<hash of the spec>``: one folder per collection spec."""
     digest = hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:8]
-    return Path(root) / f"{sc_envs.domain_of(env_id)}_{spec['policy']}_{spec['steps']}-{digest}"
+    name = sc_envs.domain_of(env_id) if env_id in sc_envs.env_ids() else env_id.replace("/", "-")
+    return Path(root) / f"{name}_{spec['policy']}_{spec['steps']}-{digest}"
 
 
 def eval_tasks(env_id: str, tasks: Sequence[str] | None) -> tuple[str, ...]:

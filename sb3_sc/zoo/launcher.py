@@ -31,6 +31,7 @@ import rl_zoo3.exp_manager
 import rl_zoo3.hyperparams_opt
 import rl_zoo3.train
 import rl_zoo3.utils
+import yaml
 from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import get_callback_list
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -39,14 +40,15 @@ from stable_baselines3.common.callbacks import BaseCallback
 import sc_envs
 from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.common.envs import GoalObservation, make_env, resolve_env_id
 from sb3_sc.common.io import atomic_path
 from sb3_sc.common.protocols import ZeroShotModel
-from sb3_sc.evaluation import evaluate_zero_shot, infer_from_dataset
+from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot, infer_from_dataset
 from sb3_sc.experiments.grid import DATASET_SEED, dataset_folder
 from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3
 from sb3_sc.sctd3 import SCTD3
-from sb3_sc.zoo import ORACLE_KEYS, hyperparams_opt, preset_file
+from sb3_sc.zoo import ORACLE_KEYS, auto_preset, hyperparams_opt, preset_file
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {"sctd3": SCTD3, "fbtd3": FBTD3, "goaltd3": GoalTD3}
 DATA_ROOT = Path("data/zero_shot")  # datasets collected from a spec: the experiment runner's folder, shared with it
@@ -84,21 +86,26 @@ class MeanZeroShotEvalCallback(BaseCallback):
     def _on_step(self) -> bool:
         if self.n_calls % self.eval_freq:
             return True
-        results = evaluate_zero_shot(cast(ZeroShotModel, self.model), self.env_id, self.tasks,
-                                     n_episodes=self.n_episodes, seed=self.seed)
-        returns = [results[task]["return"] for task in self.tasks]
+        if self.tasks:
+            results = evaluate_zero_shot(cast(ZeroShotModel, self.model), self.env_id, self.tasks,
+                                         n_episodes=self.n_episodes, seed=self.seed)
+            returns = [results[task]["return"] for task in self.tasks]
+        else:  # an env of its own reward (or its own goals)
+            returns = [evaluate_on_env(self.model, lambda: make_env(self.env_id), n_episodes=self.n_episodes,
+                                       seed=self.seed)["return"]]
         self.last_mean_return = float(np.mean(returns))
         self.timesteps.append(self.num_timesteps)
         self.results.append(returns)
         self.logger.record("eval/zero_shot_return", self.last_mean_return)
         self.logger.dump(self.num_timesteps)  # as SB3's EvalCallback: the evaluation is its own row
         if self.verbose:
-            print(f"Eval num_timesteps={self.num_timesteps}, mean zero-shot return over {len(self.tasks)} "
-                  f"task{'s' * (len(self.tasks) > 1)}: {self.last_mean_return:.2f}")
+            what = (f"over {len(self.tasks)} task{'s' * (len(self.tasks) > 1)}" if self.tasks
+                    else "on the env's own reward")
+            print(f"Eval num_timesteps={self.num_timesteps}, mean zero-shot return {what}: {self.last_mean_return:.2f}")
         if self.log_path is not None:
             with atomic_path(Path(self.log_path) / "evaluations.npz") as tmp:
                 np.savez(tmp, timesteps=np.array(self.timesteps), results=np.array(self.results),
-                         tasks=np.array(self.tasks))
+                         tasks=np.array(self.tasks or ["own reward"]))
         if self.last_mean_return > self.best_mean_return:
             self.best_mean_return = self.last_mean_return
             if self.best_model_save_path is not None:
@@ -121,6 +128,28 @@ class OfflineExperimentManager(ExperimentManager):
         self.offline = self.algo in ALGOS
         if self.offline and kwargs.get("config") is None:
             self.config = str(preset_file(self.algo))
+
+    def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """rl_zoo3's, but SCTD3 on an env that the config file does not name gets :func:`~sb3_sc.zoo.auto_preset`
+        (a Dict observation flattened by ``GoalObservation`` through rl_zoo3's ``env_wrapper``)."""
+        if self.algo != "sctd3" or not self.config.endswith((".yml", ".yaml")):
+            return super().read_hyperparameters()
+        config = yaml.safe_load(Path(self.config).read_text()) or {}
+        env_id = self.env_name.gym_id
+        if env_id in config or "default" in config:
+            return super().read_hyperparameters()
+        env = make_env(env_id)
+        auto = {"policy": "MlpPolicy", **auto_preset(env)}
+        if isinstance(env, GoalObservation):
+            auto["env_wrapper"] = "sb3_sc.common.envs.GoalObservation"
+        env.close()
+        print(f"{env_id} has no entry in {self.config}: SCTD3 at preset auto (sb3_sc.zoo.auto_preset)")
+        generated = Path(self.log_folder) / "auto_presets" / f"{env_id.replace('/', '-')}.yml"
+        generated.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(generated) as tmp:
+            tmp.write_text(yaml.safe_dump({**config, env_id: auto}, sort_keys=False))
+        self.config = str(generated)
+        return super().read_hyperparameters()
 
     def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> tuple[dict[str, Any], Any, Any, Any]:
         hyperparams, env_wrapper, callbacks, vec_env_wrapper = super()._preprocess_hyperparams(hyperparams)
@@ -147,8 +176,11 @@ class OfflineExperimentManager(ExperimentManager):
                          "random|ou|rnd}} or null (online)")
 
     def _eval_tasks(self) -> list[str]:
-        """The tasks of the zero-shot evaluations: ``--eval-env-kwargs task:`` (a name or a list), else the env's."""
+        """The tasks of the zero-shot evaluations: ``--eval-env-kwargs task:`` (a name or a list), else the env's
+        (none for an env that is not sb3-sc's: it is evaluated on its own reward)."""
         task = self.eval_env_kwargs.get("task")
+        if task is None and self.env_name.gym_id not in sc_envs.env_ids():
+            return []  # the env's own reward
         if task is None:
             return list(sc_envs.tasks(sc_envs.domain_of(self.env_name.gym_id)))
         return [task] if isinstance(task, str) else list(task)
@@ -256,6 +288,12 @@ def enjoy_task(argv: Sequence[str]) -> str | None:
     return task
 
 
+def _env_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--env")
+    return parser
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m sb3_sc.zoo train|enjoy [rl_zoo3 arguments]``: rl_zoo3's command with our algorithms registered."""
     args = list(sys.argv[1:] if argv is None else argv)
@@ -264,9 +302,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     command, rest = args[0], args[1:]
     try:
+        env_arg, _ = _env_parser().parse_known_args(rest)
+        if env_arg.env is not None:
+            resolve_env_id(env_arg.env)  # gymnasium-robotics ids register here; an unknown id fails in one line
         task = enjoy_task(rest) if command == "enjoy" else None
     except ValueError as error:
-        print(f"python -m sb3_sc.zoo enjoy: {error}", file=sys.stderr)
+        print(f"python -m sb3_sc.zoo {command}: {error}", file=sys.stderr)
         return 2
     register(task)
     saved, sys.argv = sys.argv, [f"python -m sb3_sc.zoo {command}", *rest]  # rl_zoo3 parses sys.argv
