@@ -161,13 +161,15 @@ EnvFactory = Callable[[], gym.Env]
 def evaluate_on_env(agent: Any, make_env: EnvFactory,
                     reward_of: Callable[[np.ndarray], np.ndarray] | None = None, n_episodes: int = 10,
                     n_reward_samples: int = 10_000, online: bool | None = None, seed: int = 0,
-                    progress_bar: bool = False) -> dict[str, Any]:
+                    reset_seeds: Sequence[int] | None = None, progress_bar: bool = False) -> dict[str, Any]:
     """Zero-shot episodes on any Gymnasium env, through :class:`~sb3_sc.wrappers.ZeroShotWrapper`.
 
     The task is ``reward_of`` (a reward function of next observations; the return is then summed from
     it, not from the env's reward) where given; else a goal env's own goal at every reset; else the
     env's own reward, as the dataset recorded it at collection (``online=True``: as the env returns
-    it while the agent acts, with count-based optimism). Episode ``i`` resets with ``seed + i``.
+    it while the agent acts, with count-based optimism). Episode ``i`` resets with ``seed + i``, or with
+    ``reset_seeds[i]`` (the same seed each time: the same goal and start, e.g. to watch online inference
+    learn one goal over episodes).
 
     :param agent: a zero-shot model or a :class:`~sb3_sc.planning.HierarchicalSC`; any other SB3-style policy
         (``predict``) acts on the env's own observations (e.g. an oracle trained on the task); None: uniform
@@ -175,8 +177,9 @@ def evaluate_on_env(agent: Any, make_env: EnvFactory,
     :param make_env: makes the env (flat Box observations, e.g. :func:`~sb3_sc.common.envs.make_env`)
     :return: ``{"return", "returns", "success"}`` (success: the share of episodes in which the env's
         ``info["success"]`` or ``info["is_success"]`` was true at some step; None if it reports neither),
-        and ``"first_reward_episode"`` / ``"first_success_episode"``: the 1-based episode of the first
-        positive reward and of the first success (None: never)
+        and ``"first_reward_episode"`` / ``"first_success_episode"``: the 1-based episode in which a
+        reward first rose above the smallest one before it (a sparse reward's first reward) and of the
+        first success (None: never)
     """
     env = make_env()
     if isinstance(agent, HierarchicalSC) or hasattr(agent, "infer_task"):
@@ -184,12 +187,20 @@ def evaluate_on_env(agent: Any, make_env: EnvFactory,
         samples = None
         if reward_of is None and not online and not has_goals(env) and model.dataset is not None:
             samples = dataset_reward_samples(model.dataset, n_reward_samples, seed)
+            if np.ptp(samples[1]) == 0:
+                raise ValueError(f"the dataset recorded the same reward ({samples[1][0]}) for every sampled "
+                                 "transition: nothing to infer the env's own reward from; pass a reward function "
+                                 "(reward_of=, --reward MODULE:FUNCTION) or infer it online")
         env = ZeroShotWrapper(env, cast(ZeroShotModel | HierarchicalSC, agent), samples=samples, reward_of=reward_of,
                               n_reward_samples=n_reward_samples, online=online, seed=seed)
     env.action_space.seed(seed)
+    seeds = list(reset_seeds) if reset_seeds is not None else [seed + i for i in range(n_episodes)]
+    if len(seeds) != n_episodes:
+        raise ValueError(f"{len(seeds)} reset seeds for {n_episodes} episodes")
     returns, successes, rewarded = [], [], []
+    lowest = np.inf  # the smallest reward so far, over all episodes
     for episode in tqdm(range(n_episodes), desc="episodes", disable=not progress_bar):
-        obs, _ = env.reset(seed=seed + episode)
+        obs, _ = env.reset(seed=seeds[episode])
         total, success, positive, done, start = 0.0, None, False, False, True
         while not done:
             if agent is None:
@@ -202,7 +213,8 @@ def evaluate_on_env(agent: Any, make_env: EnvFactory,
                 seen = env.model_observation if isinstance(env, ZeroShotWrapper) else np.asarray(obs, np.float32)
                 reward = float(np.asarray(reward_of(seen[None])).reshape(-1)[0])
             total += float(reward)
-            positive |= float(reward) > 0
+            positive |= lowest < float(reward)
+            lowest = min(lowest, float(reward))
             reported = info.get("success", info.get("is_success"))
             if reported is not None:
                 success = bool(success) or bool(reported)

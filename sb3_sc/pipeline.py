@@ -31,7 +31,13 @@ def preset_args(env_id: str, preset: str | None = None, env: gym.Env | None = No
         preset = DEFAULT_PRESET if has_preset(env_id) else AUTO_PRESET
     if preset != AUTO_PRESET:
         return load_preset(env_id, preset)
-    return auto_preset(env if env is not None else make_env(env_id), n_transitions)
+    if env is not None:
+        return auto_preset(env, n_transitions)
+    made = make_env(env_id)
+    try:
+        return auto_preset(made, n_transitions)
+    finally:
+        made.close()
 
 
 def dataset_for(env_id: str, preset: dict[str, Any], path: str | os.PathLike, seed: int,
@@ -57,7 +63,10 @@ def train(env_id: str, dataset: OfflineDataset, out: str | os.PathLike, preset: 
     env = make_env(env_id, env_kwargs, obs_keys)
     args = with_overrides(preset_args(env_id, preset, env, len(dataset)), overrides)
     n_steps = steps or args["n_timesteps"]
-    write_text(out / "preset.yml", yaml.safe_dump({env_id: {**args, "n_timesteps": n_steps}}, sort_keys=False))
+    used = {**args, "n_timesteps": n_steps, "dataset": str(dataset.path) if dataset.path else args["dataset"],
+            "dataset_transitions": len(dataset), **({"env_kwargs": env_kwargs} if env_kwargs else {}),
+            **({"obs_keys": list(obs_keys)} if obs_keys else {})}
+    write_text(out / "preset.yml", yaml.safe_dump({env_id: used}, sort_keys=False))
     for key in RUN_KEYS:
         args.pop(key, None)
     model = SCTD3("MlpPolicy", env, dataset=dataset, seed=seed, device=device, verbose=0, **args)

@@ -95,9 +95,10 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     - ``samples`` or ``reward_of``: inferred once by the model's ``infer_task`` (Eq. 10 for SC) and fixed.
     - a *goal env* (one with ``compute_reward`` and a ``desired_goal``, as a Dict observation or
-      through :class:`~sb3_sc.common.envs.GoalObservation`), by default: at every reset, from the
-      episode's own goal: the env's ``compute_reward`` of that goal on ``n_reward_samples`` of the
-      achieved goals that the model's dataset stores (data collected through ``GoalObservation``).
+      through :class:`~sb3_sc.common.envs.GoalObservation`), by default: at every reset (and whenever
+      a continuing task draws a new goal), from the episode's own goal: the env's ``compute_reward``
+      of that goal on ``n_reward_samples`` of the achieved goals that the model's dataset stores (data
+      collected through ``GoalObservation``).
     - otherwise (or with ``online=True``), online from the rewards the env returns: every step adds
       r(s') to the statistics of the cluster of s', and w is Eq. (10) with count-based optimism
       (:func:`~sb3_sc.common.tasks.optimistic_cluster_task`): a cluster seen rarely or never looks better
@@ -242,6 +243,15 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
                                     self.optimism)
         self.task = normalize_task(w, center=True).numpy().astype(np.float32)
 
+    def _set_goal(self, goal: np.ndarray) -> None:
+        """w from ``goal``: the env's ``compute_reward`` of it on the dataset's achieved goals."""
+        dataset = self.model.dataset
+        if dataset is None:
+            raise ValueError("zero-shot inference needs the model's dataset (pass dataset= to the model or load)")
+        compute_reward = self.env.unwrapped.compute_reward  # type: ignore[attr-defined]
+        self._goal = goal
+        self._infer(*dataset.goal_reward_samples(compute_reward, goal, self.n_reward_samples, self.seed))
+
     def _episode_goal(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
         goal = observation["desired_goal"] if isinstance(observation, Mapping) else info.get("desired_goal")
         if goal is None:
@@ -267,12 +277,7 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         obs, info = self.env.reset(**kwargs)
         self.model_observation = self._model_observation(obs)
         if self.mode == "goal":
-            dataset = self.model.dataset
-            if dataset is None:
-                raise ValueError("zero-shot inference needs the model's dataset (pass dataset= to the model or load)")
-            compute_reward = self.env.unwrapped.compute_reward  # type: ignore[attr-defined]
-            goal = self._episode_goal(obs, info)
-            self._infer(*dataset.goal_reward_samples(compute_reward, goal, self.n_reward_samples, self.seed))
+            self._set_goal(self._episode_goal(obs, info))
         elif isinstance(self.agent, HierarchicalSC):  # it holds one task: ours again, were it shared
             if self.online:
                 self.agent.set_task(self.task)
@@ -283,6 +288,8 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def step(self, action: np.ndarray) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.model_observation = self._model_observation(obs)
+        if self.mode == "goal" and not np.array_equal(goal := self._episode_goal(obs, info), self._goal):
+            self._set_goal(goal)  # a continuing task drew a new goal
         if self.online:
             seen, best = self.cluster_counts > 0, int(np.argmax(self.task))
             self._observe(self.model_observation, float(reward))

@@ -3,17 +3,20 @@ ZeroShotWrapper (w from each episode's goal), count-based optimism online, and e
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_sc import SCTD3, OfflineDataset, ZeroShotWrapper
-from sb3_sc.common.envs import EnvError, GoalObservation, make_env
+from sb3_sc.common.envs import EnvError, GoalObservation, has_goals, make_env
 from sb3_sc.common.tasks import cluster_mean_task, normalize_task, optimistic_cluster_task
 from sb3_sc.evaluation import evaluate_on_env
 from sb3_sc.planning import HierarchicalSC
@@ -76,6 +79,16 @@ def test_the_goal_wrapper_infers_w_from_each_episodes_goal(goal_model: SCTD3, go
         env.reset_task()
 
 
+def test_the_goal_wrapper_passes_the_checkers(goal_model: SCTD3) -> None:
+    flat = ZeroShotWrapper(make_env(GOAL_POINT), goal_model, n_reward_samples=300)
+    on_dict = ZeroShotWrapper(gym.make(GOAL_POINT), goal_model, n_reward_samples=300)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gym_check_env(flat, skip_render_check=True)  # SB3's checker wants a goal env's observations to be its Dict
+        gym_check_env(on_dict, skip_render_check=True)
+        sb3_check_env(on_dict)
+
+
 def test_the_planning_agent_runs_through_the_wrapper(goal_model: SCTD3) -> None:
     agent = HierarchicalSC(goal_model, n_cells=30, seed=0)
     env = ZeroShotWrapper(make_env(GOAL_POINT), agent, n_reward_samples=500)
@@ -135,9 +148,10 @@ def test_evaluate_on_env_reports_return_success_and_first_episodes(goal_model: S
     assert (result["first_success_episode"] is None) == (result["success"] == 0)
     random = evaluate_on_env(None, lambda: make_env(GOAL_POINT), n_episodes=3)
     assert random["return"] == pytest.approx(np.mean(random["returns"]))
-    custom = evaluate_on_env(goal_model, lambda: make_env(GOAL_POINT), reward_of=lambda s: -np.abs(s[:, 0]),
-                             n_episodes=1)
-    assert custom["return"] < 0 and custom["first_reward_episode"] is None  # summed from reward_of, never positive
+    step_cost = evaluate_on_env(goal_model, lambda: make_env(GOAL_POINT), reward_of=lambda s: -np.ones(len(s)),
+                                n_episodes=2)
+    assert step_cost["returns"] == [-20.0, -20.0]  # summed from reward_of, not the env's
+    assert step_cost["first_reward_episode"] is None  # never above the smallest reward before it
 
 
 def test_env_errors_say_what_is_wrong() -> None:
@@ -150,3 +164,38 @@ def test_env_errors_say_what_is_wrong() -> None:
     with pytest.raises(EnvError, match=r"Pendulum-v1: .*check --env-kwargs"):
         make_env("Pendulum-v1", env_kwargs={"no_such_arg": 1})
     assert make_env("PointMaze_UMaze-v3").observation_space.shape == (4,)  # gymnasium-robotics without --import
+
+
+def test_goals_a_wrapper_filtered_out_leave_the_wrapper_online(goal_model: SCTD3) -> None:
+    from gymnasium.wrappers import FilterObservation, FlattenObservation
+
+    hidden = FlattenObservation(FilterObservation(gym.make(GOAL_POINT), ["observation"]))
+    assert not has_goals(hidden) and has_goals(make_env(GOAL_POINT)) and has_goals(gym.make(GOAL_POINT))
+    assert ZeroShotWrapper(hidden, goal_model).mode == "online"
+
+
+def test_a_continuing_task_that_moves_its_goal_moves_w(goal_model: SCTD3) -> None:
+    env = ZeroShotWrapper(make_env(GOAL_POINT), goal_model, n_reward_samples=300)
+    env.reset(seed=0)
+    before = env.task.copy()
+    env.unwrapped.goal = env.unwrapped.goal + 0.3  # as PointMaze's continuing task draws a new goal
+    env.step(env.action_space.sample())
+    assert np.abs(env.task - before).max() > 0.1
+    np.testing.assert_array_equal(env._goal, env.unwrapped.goal)
+
+
+def test_data_of_one_entry_point_serves_its_other_ids() -> None:
+    from sb3_sc.cli.usage import same_dynamics
+
+    assert same_dynamics("PointMaze_UMaze-v3", "PointMaze_UMazeDense-v3")  # only the reward differs
+    assert not same_dynamics("PointMaze_UMaze-v3", "HalfCheetah-v5")
+    assert not same_dynamics("SC/point_mass_maze-v0", "SC/pointmaze-u-v0")  # sb3-sc's own: the id itself
+
+
+def test_the_env_s_recorded_reward_must_vary(goal_model: SCTD3) -> None:
+    flat = OfflineDataset.collect(gym.make("Pendulum-v1"), 300, seed=0, progress_bar=False)
+    flat.reward_rows[:] = 0.0  # an ExORL file without rewards loads as zeros
+    model = SCTD3("MlpPolicy", gym.make("Pendulum-v1"), dataset=flat, n_clusters=4, latent_dim=4, batch_size=32,
+                  policy_kwargs=TINY)
+    with pytest.raises(ValueError, match=r"recorded the same reward .* pass a reward function"):
+        evaluate_on_env(model, lambda: gym.make("Pendulum-v1"), n_episodes=1)

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_sc import SCTD3, HierarchicalSC, ZeroShotWrapper, make_env, pipeline
+from sb3_sc import SCTD3, HierarchicalSC, make_env, pipeline
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.evaluation import evaluate_on_env
 from sb3_sc.experiments.algorithms import fit_oracle, offline_td3, oracle_kwargs
@@ -99,29 +99,14 @@ def oracle(row: Row, model: Any, run: Path, name: str, seed: int, tiny: bool) ->
     return td3
 
 
-def online_per_goal(model: Any, env_id: str, n_goals: int, seed: int, n_episodes: int = 5) -> dict[str, Any]:
+def online_per_goal(agent: Any, env_id: str, n_goals: int, seed: int, n_episodes: int = 5) -> dict[str, Any]:
     """Online inference from the env's rewards only: per goal (one reset seed: the same goal and start),
-    ``n_episodes`` episodes with the statistics carried over; the 1-based episode of the first reward and
-    of the first success (None: never)."""
-    first_reward: list[int | None] = []
-    first_success: list[int | None] = []
-    for goal in range(n_goals):
-        env = ZeroShotWrapper(make_env(env_id), model, online=True)
-        rewarded = succeeded = None
-        for episode in range(1, n_episodes + 1):
-            obs, _ = env.reset(seed=10_000 + 1_000 * seed + goal)
-            done = False
-            while not done:
-                obs, reward, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
-                done = terminated or truncated
-                if float(reward) > 0 and rewarded is None:
-                    rewarded = episode
-                if info.get("success", info.get("is_success")) and succeeded is None:
-                    succeeded = episode
-        env.close()
-        first_reward.append(rewarded)
-        first_success.append(succeeded)
-    return {"first_reward_episode": first_reward, "first_success_episode": first_success,
+    ``n_episodes`` episodes with the statistics carried over; the episode of the first reward and of the
+    first success (None: never)."""
+    runs = [evaluate_on_env(agent, lambda: make_env(env_id), online=True, n_episodes=n_episodes,
+                            reset_seeds=[10_000 + 1_000 * seed + goal] * n_episodes) for goal in range(n_goals)]
+    first_success = [r["first_success_episode"] for r in runs]
+    return {"first_reward_episode": [r["first_reward_episode"] for r in runs], "first_success_episode": first_success,
             "success_within_5": float(np.mean([e is not None for e in first_success]))}
 
 

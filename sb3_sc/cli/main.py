@@ -68,6 +68,7 @@ def _train(args: argparse.Namespace) -> Any:
     with usage.input_errors():
         data = pipeline.dataset_for(env_id, preset, args.dataset, args.seed, **options)
     usage.dataset_matches(data, env_id, made)
+    made.close()
     model = pipeline.train(env_id, data, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
                            device=args.device, **options, **overrides)
     print(f"wrote {args.out / 'model.zip'} (arguments: {args.out / 'preset.yml'})")
@@ -83,6 +84,7 @@ def _evaluate(args: argparse.Namespace) -> None:
     made = usage.make(env_id, **options)
     data = OfflineDataset.load(args.dataset) if args.dataset else None
     model = usage.load_model(args.model, env_id, dataset=data, device=args.device, made=made)
+    made.close()
     _report(model, env_id, args, options)
 
 

@@ -129,8 +129,8 @@ def reward_function(spec: str) -> Callable[[np.ndarray], np.ndarray]:
         sys.path.insert(0, os.getcwd())
     try:
         module = importlib.import_module(module_name)
-    except ImportError as e:
-        raise UsageError(f"--reward {spec}: cannot import module {module_name!r} ({e})") from None
+    except Exception as e:  # not found, or broken: a syntax error, an import inside it
+        raise UsageError(f"--reward {spec}: cannot import module {module_name!r} ({type(e).__name__}: {e})") from None
     fn = getattr(module, name, None)
     if not callable(fn):
         raise UsageError(f"--reward {spec}: module {module_name!r} ({module.__file__}) has no function {name!r}")
@@ -139,7 +139,7 @@ def reward_function(spec: str) -> Callable[[np.ndarray], np.ndarray]:
 
 def dataset_matches(data: OfflineDataset, env: str, made: gym.Env | None = None) -> None:
     """``data`` was collected on ``env`` (its recorded env id when it has one, and its shapes)."""
-    if data.env_id is not None and data.env_id != env:
+    if data.env_id is not None and not same_dynamics(data.env_id, env):
         raise UsageError(f"{data.path or 'the dataset'}: collected on {data.env_id}, not {env}")
     if made is not None:
         dims = (_dim(made.observation_space), _dim(made.action_space))
@@ -150,6 +150,17 @@ def dataset_matches(data: OfflineDataset, env: str, made: gym.Env | None = None)
     if shapes != dims:
         raise UsageError(f"{data.path or 'the dataset'}: observations of dim {shapes[0]} and actions of dim "
                          f"{shapes[1]}; {env} has {dims[0]} and {dims[1]}")
+
+
+def same_dynamics(collected_on: str, env: str) -> bool:
+    """Whether data of ``collected_on`` may train or serve ``env``: the same id, or ids of one Gymnasium entry
+    point (``PointMaze_UMaze-v3`` data for ``PointMaze_UMazeDense-v3``: only the reward differs; shapes are
+    checked apart)."""
+    if collected_on == env:
+        return True
+    if collected_on in sc_envs.env_ids() or env in sc_envs.env_ids() or collected_on not in gym.registry:
+        return False
+    return bool(gym.spec(collected_on).entry_point == gym.spec(env).entry_point)
 
 
 def _dim(space: gym.Space) -> int:
@@ -177,7 +188,7 @@ def load_model(path: str | os.PathLike, env: str | None = None, dataset: Offline
         raise UsageError(f"{path}: not a saved SCTD3 model ({type(e).__name__}: {e})") from e
     if env is not None:
         trained = _trained_on(data.get("dataset_path"), obs_shape, action_shape, env, made)  # type: ignore[union-attr]
-        if env not in trained:
+        if not any(same_dynamics(t, env) for t in trained):
             raise UsageError(f"{path}: this model was trained on {' or '.join(trained)}, not {env}")
         if dataset is not None:
             dataset_matches(dataset, env, made)

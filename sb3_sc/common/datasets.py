@@ -491,8 +491,10 @@ class OfflineDataset:
             rows["physics"].append(np.asarray(ep.infos["physics"]))
             lengths.append(t)
         cat = {k: np.concatenate(v) for k, v in rows.items()}
-        return cls(cat["observation"], cat["action"], cat["discount"], cat["physics"], np.array(lengths),
+        data = cls(cat["observation"], cat["action"], cat["discount"], cat["physics"], np.array(lengths),
                    domain=domain, reward_rows=cat["reward"])
+        data.env_id = env_id
+        return data
 
     # --- Stable-Baselines3 -------------------------------------------------------------------
 

@@ -69,8 +69,19 @@ def is_goal_env(space: gym.Space) -> bool:
 
 
 def has_goals(env: gym.Env) -> bool:
-    """Whether ``env`` is a goal env: its base env has ``compute_reward`` and goal keys in its observations."""
-    return hasattr(env.unwrapped, "compute_reward") and is_goal_env(env.unwrapped.observation_space)
+    """Whether ``env`` shows a goal env's goals: its base env has ``compute_reward``, and its observations
+    hold the goal keys or it reports them through a :class:`GoalObservation` (a wrapper that filters them
+    out, such as ``FilterObservation``, hides them)."""
+    if not hasattr(env.unwrapped, "compute_reward"):
+        return False
+    layer: gym.Env = env
+    while not is_goal_env(layer.observation_space):
+        if isinstance(layer, GoalObservation):
+            return layer.goal_env
+        if not isinstance(layer, gym.Wrapper) or layer.observation_space != layer.env.observation_space:
+            return False  # the base env, or a wrapper that changed the observations and left the goals out
+        layer = layer.env
+    return True
 
 
 def make_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None, obs_keys: Sequence[str] | None = None,
@@ -82,7 +93,7 @@ def make_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None, obs_keys:
     """
     try:
         env = gym.make(resolve_env_id(env_id), **{**(env_kwargs or {}), **kwargs})
-    except TypeError as e:
+    except (TypeError, gym.error.Error) as e:  # a keyword the env does not take, a missing dependency
         raise EnvError(f"{env_id}: {e} (check --env-kwargs)") from e
     if isinstance(env.observation_space, gym.spaces.Dict):
         return GoalObservation(env, obs_keys)
@@ -97,8 +108,9 @@ class GoalObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     The goal keys stay out of the observation (the reward, not the observation, carries the task).
     Where the env has them, each ``info`` gains ``"physics"`` (the achieved goal: what relabels a
-    dataset's rewards for any goal) and ``"desired_goal"`` (the episode's goal), and
-    :meth:`compute_reward` is the env's own.
+    dataset's rewards for any goal) and ``"desired_goal"`` (the episode's goal); the base env's
+    ``compute_reward`` relabels them. Its observations being flat, it has no ``compute_reward`` of its
+    own (SB3 takes an env with one for a Dict goal env).
 
     :param keys: the Dict keys the model sees (default: all but the goal keys), each a Box
     """
@@ -138,9 +150,3 @@ class GoalObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         return self._flat(obs, info), reward, terminated, truncated, info
-
-    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        """The env's own reward of ``achieved_goal`` for ``desired_goal`` (vectorised, as goal envs are)."""
-        if not self.goal_env:
-            raise EnvError("this env has no goal keys: it has no compute_reward")
-        return self.env.unwrapped.compute_reward(achieved_goal, desired_goal, info)  # type: ignore[attr-defined]
