@@ -111,9 +111,9 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     the env's Dict with a ``"task"`` entry; the model sees the non-goal keys (:func:`dict_observation`).
     A :class:`~sb3_sc.planning.HierarchicalSC` holds its task itself: its observations stay the env's
     (a flat Box), and its task is set at each reset (``set_reward`` on the goal's samples, ``set_task``
-    online, and again online whenever a cluster is first entered or the best cluster changes: it then plans
-    its way to the nearest place it has not seen), so ``evaluate_policy(agent, wrapped)`` evaluates the
-    planning agent (one env per agent).
+    online, and again online whenever a cluster is first entered or the best cluster changes: in auto
+    mode, while some cluster is unseen, it plans its way there as to a place), so
+    ``evaluate_policy(agent, wrapped)`` evaluates the planning agent (one env per agent).
 
     :param model: a trained zero-shot model (:class:`~sb3_sc.sctd3.SCTD3`, :class:`~sb3_sc.fb.FBTD3`,
         :class:`~sb3_sc.goal.GoalTD3`, whose condition is a goal) on this env's observations, or a
@@ -252,6 +252,11 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._goal = goal
         self._infer(*dataset.goal_reward_samples(compute_reward, goal, self.n_reward_samples, self.seed))
 
+    def _plan_online(self) -> None:
+        """The planning agent on the online w: while clusters are unseen, exploring, whose targets are places."""
+        assert isinstance(self.agent, HierarchicalSC)
+        self.agent.set_task(self.task, kind="place" if bool((self.cluster_counts == 0).any()) else None)
+
     def _episode_goal(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
         goal = observation["desired_goal"] if isinstance(observation, Mapping) else info.get("desired_goal")
         if goal is None:
@@ -280,7 +285,7 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self._set_goal(self._episode_goal(obs, info))
         elif isinstance(self.agent, HierarchicalSC):  # it holds one task: ours again, were it shared
             if self.online:
-                self.agent.set_task(self.task)
+                self._plan_online()
             else:
                 self._infer(*self._samples)
         return self.observation(obs), info
@@ -296,7 +301,7 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self._update_task()
             if isinstance(self.agent, HierarchicalSC) and (
                     bool((self.cluster_counts > 0).sum() > seen.sum()) or int(np.argmax(self.task)) != best):
-                self.agent.set_task(self.task)  # a new plan when a cluster is first entered or the best one changes
+                self._plan_online()  # re-plan: a cluster first entered, or a new best
         return self.observation(obs), reward, terminated, truncated, info
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:

@@ -199,3 +199,11 @@ def test_the_env_s_recorded_reward_must_vary(goal_model: SCTD3) -> None:
                   policy_kwargs=TINY)
     with pytest.raises(ValueError, match=r"recorded the same reward .* pass a reward function"):
         evaluate_on_env(model, lambda: gym.make("Pendulum-v1"), n_episodes=1)
+
+
+def test_online_the_planning_agent_plans_its_way_to_unseen_clusters(goal_model: SCTD3) -> None:
+    agent = HierarchicalSC(goal_model, n_cells=30, seed=0)
+    env = ZeroShotWrapper(make_env(GOAL_POINT), agent, online=True)
+    env.reset(seed=0)
+    assert agent.mode == "auto" and agent.acting_mode == "plan"  # exploring: every unseen cluster is a place
+    np.testing.assert_array_equal(agent.task, env.task)

@@ -51,9 +51,10 @@ def optimistic_cluster_task(counts: torch.Tensor, sums: torch.Tensor, optimism: 
     Scaling by it puts the bonus in the reward's units and keeps the order of rewards too small for
     :func:`normalize_task` to tell from 0 (a Gaussian tolerance's far tail). A cluster never seen is
     then worth more than any seen one, and a rarely seen one more than its mean: the agent goes to look
-    until it has seen every cluster it can reach, and a sparse reward found on the way stays found,
-    since a cluster seen once and unrewarded is worth ``optimism / sqrt(2)``, less than the rewarded
-    one's 1. As every count grows the bonus fades, and w tends to the plain means.
+    until it has seen every cluster it can reach (as R-max, it explores before it settles), and a
+    sparse reward found on the way stays found, since a cluster seen once and unrewarded is worth
+    ``optimism / sqrt(2)``, less than the rewarded one's 1. As every count grows the bonus fades, and w
+    tends to the plain means.
 
     :param counts: (d,) number of samples in each cluster
     :param sums: (d,) sum of the rewards of those samples

@@ -209,12 +209,18 @@ class HierarchicalSC:
         self._set(w, targets)
         return w
 
-    def set_task(self, w: np.ndarray) -> None:
-        """Use the task vector ``w`` directly; each cluster's target is its representative state."""
+    def set_task(self, w: np.ndarray, kind: str | None = None) -> None:
+        """Use the task vector ``w`` directly; each cluster's target is its representative state.
+
+        :param kind: ``"place"``: in auto mode, plan for it whatever :func:`task_mode` says (the
+            places an explorer has not seen: many tie for best, yet each is a place to reach)
+        """
         w = np.asarray(w, np.float32).reshape(-1)
         if w.shape != (self.model.task_dim,):
             raise ValueError(f"task must have shape ({self.model.task_dim},), got {w.shape}")
-        self._set(w, self.cluster_states.copy())
+        if kind not in (None, "place"):
+            raise ValueError(f"kind must be None or 'place', got {kind!r}")
+        self._set(w, self.cluster_states.copy(), "plan" if kind == "place" else None)
 
     def set_goal(self, goal: np.ndarray) -> np.ndarray:
         """Head for the state ``goal``: the task of its cluster (w = its indicator, on the sphere), whose
@@ -231,9 +237,9 @@ class HierarchicalSC:
         self._set(w, np.repeat(goal[None], self.model.task_dim, axis=0))
         return w
 
-    def _set(self, w: np.ndarray, targets: np.ndarray) -> None:
+    def _set(self, w: np.ndarray, targets: np.ndarray, mode: str | None = None) -> None:
         self._task, self._targets = np.asarray(w, np.float32), targets
-        self._task_mode = task_mode(self._task)
+        self._task_mode = mode or task_mode(self._task)
         self._plan = value_iteration(self.cluster_graph, w, self.model.gamma)
         self._routes = {}
         self.reset()
