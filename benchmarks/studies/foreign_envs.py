@@ -111,7 +111,7 @@ def online_per_goal(agent: Any, env_id: str, n_goals: int, seed: int, n_episodes
 
 
 def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
-    start = time.time()
+    start, commit = time.time(), git_revision()  # the code that runs: the tree at the start
     model, run = trained(row.env_id, seed, tiny)
     n_episodes = TINY["episodes"] if tiny else row.episodes
 
@@ -122,7 +122,7 @@ def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
     agents = {"sc": model, "planning": HierarchicalSC(model, seed=seed), "random": None}
     if not row.goals:
         agents["oracle"] = oracle(row, model, run, name, seed, tiny)
-    result = {"row": name, "env_id": row.env_id, "seed": seed, "tiny": tiny, "commit": git_revision(),
+    result = {"row": name, "env_id": row.env_id, "seed": seed, "tiny": tiny, "commit": commit,
               "transitions": len(model.dataset), "gradient_steps": int(model.num_timesteps),
               "agents": {agent_name: evaluate(agent) for agent_name, agent in agents.items()}}
     if row.goals:
@@ -198,7 +198,7 @@ def _plot(done: dict[str, Any], path: Path) -> None:
     names = [n for n in ROWS if any(k.startswith(f"{n}-seed") for k in done)]
     if not names:
         return
-    fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2, 3.5))
+    fig, ax = plt.subplots(figsize=(max(4.5, 1.6 * len(names) + 2), 3.5))
     agents = ("sc", "planning", "oracle")
     for j, agent in enumerate(agents):
         shares = []
@@ -211,7 +211,7 @@ def _plot(done: dict[str, Any], path: Path) -> None:
             shares.append(float(np.nanmean(values)) if values else np.nan)
         ax.bar(np.arange(len(names)) + 0.27 * (j - 1), shares, 0.27, label=agent)
     ax.set_xticks(np.arange(len(names)), names, rotation=20, ha="right")
-    ax.set_ylabel("success (mazes) / share of the oracle's gain")
+    ax.set_ylabel("success (mazes)\nshare of the oracle's gain (others)", fontsize=8)
     ax.axhline(0, color="k", lw=0.5)
     ax.legend()
     fig.tight_layout()
