@@ -293,3 +293,20 @@ def test_rl_zoo_trains_and_enjoys_fbtd3_and_goaltd3(algo, tmp_path, monkeypatch,
     assert main(["enjoy", "--algo", algo, "--env", MAZE, "-f", "logs", "--no-render", "--env-kwargs",
                  "task:'goal_19'"]) == 0
     assert "Zero-shot on task 'goal_19', inferred from 1000 transitions" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("env_id", "gamma"), [("Reacher-v5", 0.95), ("PointMaze_Medium-v3", 1 - 1 / 60),
+                                               ("HalfCheetah-v5", 0.99)])
+def test_auto_preset_derives_its_sizes_from_the_episode_and_the_data(env_id, gamma):
+    from sb3_sc import make_env
+    from sb3_sc.zoo import auto_preset, load_preset
+
+    env = make_env(env_id)
+    small, large = auto_preset(env, 1_000), auto_preset(env, 2_000_000)
+    assert small["gamma"] == large["gamma"] == pytest.approx(gamma, abs=1e-6)  # 1 - 1/clip(T/10, 20, 100)
+    assert (small["n_clusters"], small["n_timesteps"]) == (10, 5_000)  # the floors
+    assert (large["n_clusters"], large["n_timesteps"]) == (100, 50_000)  # the caps
+    assert auto_preset(env)["n_clusters"] == 100 and auto_preset(env)["n_timesteps"] == 25_000  # 200k transitions
+    maze = load_preset("SC/point_mass_maze-v0")
+    assert {k: small[k] for k in ("latent_dim", "batch_size", "learning_rate", "policy_kwargs")} == \
+        {k: maze[k] for k in ("latent_dim", "batch_size", "learning_rate", "policy_kwargs")}
