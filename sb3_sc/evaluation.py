@@ -15,7 +15,7 @@ from tqdm.auto import tqdm
 
 import sc_envs
 from sb3_sc.common.conditioned import ConditionedTD3
-from sb3_sc.common.datasets import reward_sample_indices, reward_samples
+from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.envs import has_goals
 from sb3_sc.common.protocols import ZeroShotModel
 from sb3_sc.planning import HierarchicalSC
@@ -186,7 +186,7 @@ def evaluate_on_env(agent: Any, make_env: EnvFactory,
         model = cast(ZeroShotModel, agent.model if isinstance(agent, HierarchicalSC) else agent)
         samples = None
         if reward_of is None and not online and not has_goals(env) and model.dataset is not None:
-            samples = dataset_reward_samples(model.dataset, n_reward_samples, seed)
+            samples = reward_samples(model.dataset, None, n_reward_samples, seed)
             if np.ptp(samples[1]) == 0:
                 raise ValueError(f"the dataset recorded the same reward ({samples[1][0]}) for every sampled "
                                  "transition: nothing to infer the env's own reward from; pass a reward function "
@@ -226,13 +226,6 @@ def evaluate_on_env(agent: Any, make_env: EnvFactory,
     return {"return": float(np.mean(returns)), "returns": returns,
             "success": float(np.mean(reported)) if reported else None,
             "first_reward_episode": _first(rewarded), "first_success_episode": _first(successes)}
-
-
-def dataset_reward_samples(dataset: Any, n_reward_samples: int = 10_000,
-                           seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Reward samples of the env's own reward, as the dataset recorded it at collection."""
-    idx = reward_sample_indices(len(dataset), n_reward_samples, seed)
-    return dataset.next_observations[idx], dataset.rewards[idx]
 
 
 def _first(flags: Sequence[bool | None]) -> int | None:

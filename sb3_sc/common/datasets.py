@@ -225,20 +225,23 @@ class OfflineDataset:
 
     # --- rewards -----------------------------------------------------------------------------
 
-    def reward_samples(self, task: str | RewardFn, n_reward_samples: int = 10_000,
+    def reward_samples(self, task: str | RewardFn | None, n_reward_samples: int = 10_000,
                        seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """``n_reward_samples`` random transitions (without replacement): their next observations and ``task``'s
         relabelled rewards, the reward samples of Eq. (10) that ``model.infer_task`` takes."""
         idx = reward_sample_indices(len(self), n_reward_samples, seed)
         return self.next_observations[idx], self.relabel(task)[idx]
 
-    def relabel(self, task: str | RewardFn) -> np.ndarray:
+    def relabel(self, task: str | RewardFn | None) -> np.ndarray:
         """Reward of every transition for ``task``: a task name of the dataset's domain, relabelled from
-        the stored post-step physics (ExORL relabelling), or a reward function of the next observations
-        (N, obs_dim) -> (N,) (for data of an env that is not ours, which stores no physics).
+        the stored post-step physics (ExORL relabelling), a reward function of the next observations
+        (N, obs_dim) -> (N,) (for data of an env that is not ours, which stores no physics), or None:
+        the env's own reward, as it was recorded at collection (:attr:`rewards`).
 
         :return: (N,) float32
         """
+        if task is None:
+            return self.rewards
         if callable(task):
             rewards = np.asarray(task(self.next_observations), np.float32)
             if rewards.shape != (len(self),):
@@ -660,7 +663,7 @@ def _read_episode(f: _EpisodeFile, spec: sc_envs.DomainSpec | None, dims: dict[s
     return arrays
 
 
-def reward_samples(dataset: Any, task: str | RewardFn, n_reward_samples: int = 10_000,
+def reward_samples(dataset: Any, task: str | RewardFn | None, n_reward_samples: int = 10_000,
                    seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """``n_reward_samples`` random transitions of ``dataset``: their next observations and ``task``'s
     relabelled rewards (the reward samples of Eq. 10; ``task`` may be a reward function of next
