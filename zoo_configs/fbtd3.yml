@@ -35,7 +35,7 @@ SC/walker-v0: &dmc
   target_noise_clip: 0.3
   policy_kwargs: {hidden_dim: 256, feature_dim: 128, backward_hidden_dim: 256, backward_lr_coef: 1.0}
 
-# 200k RND transitions leave the cheetah's oracle below a random policy on every task (results/oracle_sizing.md);
+# 200k RND transitions leave the cheetah's oracle below a random policy on every task (results/oracle_sizing/oracle_sizing.md);
 # 1M lift it far above (walk 484 against random's 17, 20k gradient steps)
 SC/cheetah-v0:
   <<: *dmc

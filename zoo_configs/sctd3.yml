@@ -42,14 +42,14 @@ SC/walker-v0: &dmc
   target_noise_clip: 0.3
   policy_kwargs: {hidden_dim: 256, feature_dim: 128, encoder_hidden_dim: 256}
 
-# 200k RND transitions leave the cheetah's oracle below a random policy on every task (results/oracle_sizing.md);
+# 200k RND transitions leave the cheetah's oracle below a random policy on every task (results/oracle_sizing/oracle_sizing.md);
 # 1M lift it far above (walk 484 against random's 17, 20k gradient steps)
 SC/cheetah-v0:
   <<: *dmc
   dataset: {steps: 1000000, policy: rnd}
 
 # quadruped: a random policy already stands (404), and SB3's ReLU oracle fell below it on walk (33 against
-# 157) at 1M / 20k; URLB's networks and 40k steps give 2x random on every task (results/oracle_sizing.md)
+# 157) at 1M / 20k; URLB's networks and 40k steps give 2x random on every task (results/oracle_sizing/oracle_sizing.md)
 SC/quadruped-v0:
   <<: *dmc
   n_timesteps: 40000

@@ -1,6 +1,7 @@
 """Data throughput: collection steps/s per env, relabel transitions/s per domain, 1M-maze load time.
 
-Writes ``results/data_throughput.{json,md}``. Run: ``python benchmarks/speed/data_throughput.py --seed 0``.
+Writes ``results/data_throughput/data_throughput.{json,md}``. Run:
+``python benchmarks/speed/data_throughput.py --seed 0``.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import sc_envs
 from sb3_sc import OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 
-RESULTS = Path(__file__).resolve().parents[2] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "data_throughput"
 
 
 def timed(fn):

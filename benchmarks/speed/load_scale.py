@@ -6,7 +6,7 @@ RSS of each, beside the size of the dataset's arrays (physics states included: t
 relabelling reads them).
 
 The first three phases run in one fresh process, so each peak is that of everything up to it; the
-model load runs in another. Writes ``results/load_scale.{json,md}``. Run:
+model load runs in another. Writes ``results/load_scale/load_scale.{json,md}``. Run:
 ``OMP_NUM_THREADS=1 python benchmarks/speed/load_scale.py --seed 0`` (the generated folder, ~8 GB on disk,
 is kept under ``data/bench/`` and reused).
 """
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-RESULTS = Path(__file__).resolve().parents[2] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "load_scale"
 DOMAIN = "quadruped"
 ENV = "SC/quadruped-v0"
 STEPS = 1_000

@@ -5,7 +5,7 @@ same run); where the library's step spends its time (per part, matmul vs other o
 how to use the cores: one process with 1 or all threads, or one 1-thread process per core (seeds or
 runs side by side).
 
-Writes ``results/update_speed.{json,md}``. Run: ``python benchmarks/speed/update_speed.py --seed 0``.
+Writes ``results/update_speed/update_speed.{json,md}``. Run: ``python benchmarks/speed/update_speed.py --seed 0``.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from sb3_sc.zoo import RUN_KEYS, goal_td3_kwargs, load_preset
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference_step import ReferenceSCTD3
 
-RESULTS = Path(__file__).resolve().parents[2] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "update_speed"
 ENV = "SC/point_mass_maze-v0"
 MATMULS = ("aten::addmm", "aten::mm", "aten::bmm", "aten::baddbmm")
 

@@ -1,20 +1,21 @@
 """What RND data buys over random and OU play, in returns: the oracle trained on each, at the presets' sizes.
 
-``results/dataset_coverage.md`` measures what each collection policy visits; this measures what an agent can
-learn from it. Per DMC domain and collection policy (``random``, ``ou``, ``rnd``), the grid's ``oracle`` (SB3 TD3
-trained offline on the task's true reward, one per task, cpu preset: same size, gradient steps and networks as the
-grid's) on a dataset of the preset's size collected by that policy (dataset seed 0), per training seed, beside a
-uniformly random policy.
+``results/dataset_coverage/dataset_coverage.md`` measures what each collection policy visits; this measures what
+an agent can learn from it. Per DMC domain and collection policy (``random``, ``ou``, ``rnd``), the grid's
+``oracle`` (SB3 TD3 trained offline on the task's true reward, one per task, cpu preset: same size, gradient steps
+and networks as the grid's) on a dataset of the preset's size collected by that policy (dataset seed 0), per
+training seed, beside a uniformly random policy.
 
 The ``rnd`` column is the grid's own oracle (the preset's data is RND): read from ``results/zero_shot``,
 not retrained. The other policies' job results live under ``results/data_policy_oracle/<policy>/`` (committed,
 so the benchmark resumes on a fresh checkout: the runner skips finished jobs, and a (task, seed) that
-``results/data_policy_oracle.json`` already holds from before per-job results were kept is not rerun), their
-models under ``runs/data_policy_oracle/<policy>/``, their datasets under ``data/zero_shot`` beside the grid's.
+``results/data_policy_oracle/data_policy_oracle.json`` already holds from before per-job results were kept is not
+rerun), their models under ``runs/data_policy_oracle/<policy>/``, their datasets under ``data/zero_shot`` beside
+the grid's.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/data_policy_oracle.py --envs walker cheetah quadruped --seeds 0 1 2``
 (per task ~4 min of one idle thread on walker and cheetah, ~9 on quadruped). Writes
-``results/data_policy_oracle.{json,md}`` after each domain.
+``results/data_policy_oracle/data_policy_oracle.{json,md}`` after each domain.
 """
 
 from __future__ import annotations
@@ -110,7 +111,7 @@ def markdown(result: dict[str, dict[str, Any]], command: str) -> str:
              "return in parentheses; `random policy`: uniform actions, no training. `rnd` is the grid's oracle "
              "(results/zero_shot); blank: not run yet. Each job's file (results/data_policy_oracle/<policy>/jobs, "
              "results/zero_shot/jobs for rnd) records the digest of the dataset it trained on. What each dataset "
-             "visits: results/dataset_coverage.md.", ""]
+             "visits: results/dataset_coverage/dataset_coverage.md.", ""]
     for domain, entry in result.items():
         policies = list(entry["oracle"])
         lines += [f"## {domain} ({entry['data_steps']:,} transitions per dataset)", "",
@@ -136,7 +137,7 @@ def main() -> None:
         if sc_envs.geometry(sc_envs.domain_of(env)) is not None:
             parser.error(f"{env}: a maze; its datasets start anywhere in the free space (dataset_coverage.md "
                          "compares the policies from the URLB start)")
-    path = RESULTS / "data_policy_oracle.json"
+    path = JOBS / "data_policy_oracle.json"
     result: dict[str, dict[str, Any]] = json.loads(path.read_text()) if path.exists() else {}
     command = ("OMP_NUM_THREADS=1 python benchmarks/studies/data_policy_oracle.py --envs " + " ".join(args.envs)
                + " --seeds " + " ".join(map(str, args.seeds)))
@@ -146,8 +147,8 @@ def main() -> None:
                                     result.get(domain))
         result = {d: result[d] for d in sc_envs.DOMAINS if d in result}  # benchmark order
         write_json(path, result)
-        write_text(RESULTS / "data_policy_oracle.md", markdown(result, command))
-    print((RESULTS / "data_policy_oracle.md").read_text())
+        write_text(JOBS / "data_policy_oracle.md", markdown(result, command))
+    print((JOBS / "data_policy_oracle.md").read_text())
 
 
 if __name__ == "__main__":

@@ -15,8 +15,9 @@ the machine is shared, so wall time is reported too but says little), the RND ag
 after its uniform seed steps, and its extrapolation to 1M transitions.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/dataset_coverage.py --seed 0 --steps 20000 --domains
-point_mass_maze walker``. Domains merge into ``results/dataset_coverage.json`` (a rerun replaces
-its domains); ``results/dataset_coverage.md`` is rewritten from it, with one PNG per domain.
+point_mass_maze walker``. Domains merge into ``results/dataset_coverage/dataset_coverage.json`` (a rerun replaces
+its domains); ``dataset_coverage.md`` beside it is rewritten from it, with one PNG per domain
+(``<domain>.png``).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ from sb3_sc.exploration import CPU_SIZES, RNDExplorer
 from sb3_sc.viz.figures import pyplot, save_png
 from sc_envs import dmc
 
-RESULTS = Path(__file__).resolve().parents[2] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "dataset_coverage"
 POLICIES = ("random", "ou", "rnd")
 ROOMS = ("top-left", "top-right", "bottom-left", "bottom-right")  # the URLB goals' room order
 # (column of physics_quantities, label, threshold reported as a share) per robot domain
@@ -174,7 +175,7 @@ def run_domain(domain: str, steps: int, seed: int, policies: tuple[str, ...]) ->
             coverage, series[policy] = robot_coverage(domain, data)
         datasets[policy] = data
         result[policy] = {**coverage, "speed": speed}
-    figure = plot(domain, datasets, series, RESULTS / f"dataset_coverage_{domain}.png")
+    figure = plot(domain, datasets, series, RESULTS / f"{domain}.png")
     return {"steps": steps, "seed": seed, "policies": result, "figure": figure.name}
 
 
@@ -227,7 +228,7 @@ def main() -> None:
     path = RESULTS / "dataset_coverage.json"
     result = json.loads(path.read_text()) if path.exists() else {"domains": {}}
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=RESULTS.parent).stdout.strip()
+                            cwd=RESULTS.parents[1]).stdout.strip()
     command = "OMP_NUM_THREADS=1 python " + " ".join(["benchmarks/studies/dataset_coverage.py", *sys.argv[1:]])
     for domain in args.domains:
         load = os.getloadavg()[0]

@@ -4,7 +4,8 @@ rooms, or a PointMaze), over all pairs and over cross-room pairs, of a model's m
 the clusters are made of; SCTD3 only) and of plain Euclidean distance. Cross-room pairs: in different
 rooms of the four-room maze; on a PointMaze, pairs whose straight segment crosses a wall.
 
-Writes ``results/distance_quality.{json,md,png}`` (the png: model distance against geodesic distance). Run:
+Writes ``results/distance_quality/<out>.{json,md,png}`` (``--out``, default ``distance_quality``; the png: model
+distance against geodesic distance). Run:
 ``python benchmarks/studies/distance_quality.py --model runs/demo/model.zip --seed 0``.
 """
 
@@ -23,7 +24,7 @@ from sb3_sc import SCTD3, GoalTD3, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.viz.figures import pyplot, save_png
 
-RESULTS = Path(__file__).resolve().parents[2] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "distance_quality"
 
 
 def room(xy: np.ndarray) -> np.ndarray:
@@ -111,7 +112,7 @@ def main() -> None:
     parser.add_argument("--dataset", type=Path, default=None, help="default: the model's own dataset")
     parser.add_argument("--pairs", type=int, default=4000)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="distance_quality")
+    parser.add_argument("--out", default="distance_quality", help="results/distance_quality/<out>.{json,md,png}")
     args = parser.parse_args()
     rows = {}
     for path in args.model:

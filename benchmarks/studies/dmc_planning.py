@@ -9,7 +9,7 @@ finished there or its model is gone, so this benchmark also fills the grid), who
 by HierarchicalSC in each other mode (its default settings). Paired over seeds: each mode's return
 minus sc's, per task and in the mean over tasks, with 95% bootstrap intervals over seeds
 (:func:`~sb3_sc.experiments.scores.stratified_bootstrap`).
-Writes ``results/<out>.{json,md}`` after each seed.
+Writes ``results/dmc_planning/<out>.{json,md}`` (default ``<domain>``) after each seed.
 
 Run: ``python benchmarks/studies/dmc_planning.py --env SC/walker-v0 --seeds 0 1 2`` (about an hour per seed on
 one core: 20,000 gradient steps, then 3 modes x 4 tasks x 10 episodes of 1,000 steps).
@@ -33,7 +33,7 @@ from sb3_sc.experiments.job import Job
 from sb3_sc.experiments.scores import aggregate_mean, stratified_bootstrap
 from sb3_sc.experiments.worker import execute
 
-RESULTS = Path(__file__).resolve().parents[2] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "dmc_planning"
 MODES = ("sc", "switch", "plan")
 
 
@@ -93,12 +93,12 @@ def main() -> None:
     parser.add_argument("--grid-out", type=Path, default=Path("results/zero_shot"), help="the grid's --out")
     parser.add_argument("--grid-runs", type=Path, default=Path("runs/zero_shot"), help="the grid's --runs")
     parser.add_argument("--grid-data", type=Path, default=Path("data/zero_shot"), help="the grid's --data")
-    parser.add_argument("--out", default=None, help="results/<out>.{json,md} (default: dmc_planning_<domain>)")
+    parser.add_argument("--out", default=None, help="results/dmc_planning/<out>.{json,md} (default: <domain>)")
     args = parser.parse_args()
     domain = sc_envs.domain_of(args.env)
     tasks = list(sc_envs.tasks(domain))
     command = f"python benchmarks/studies/dmc_planning.py --env {args.env} --seeds {' '.join(map(str, args.seeds))}"
-    name = args.out or f"dmc_planning_{domain}"
+    name = args.out or domain
     rows: dict[int, dict[str, dict[str, float]]] = {}
     jobs = {job.seed: job for job in make_jobs([args.env], ["sc"], args.seeds, episodes=args.episodes)}
     data = None  # the grid's dataset, shared by the seeds' jobs: loaded once, when a seed first needs it

@@ -15,7 +15,7 @@ Per seed of the zero-shot grid's ``fb`` job (its saved model; the grid must have
   reward adds the same constant to every action's Q).
 
 The centred z is a diagnostic, not the reference's FB: the grid keeps ``standard``. Writes
-``results/fb_task_inference_<domain>.{json,md}`` after each seed.
+``results/fb_task_inference/<domain>.{json,md}`` after each seed.
 
 Run: ``python benchmarks/studies/fb_task_inference.py --env SC/walker-v0 --seeds 0`` (evaluation only: 2 x 4 tasks x 10
 episodes of 1,000 steps, a few minutes a seed on one core).
@@ -37,7 +37,7 @@ from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
 from sb3_sc.fb import FBTD3
 
-RESULTS = Path(__file__).resolve().parents[2] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "fb_task_inference"
 N_SAMPLES = 10_000  # the grid's reward samples per task
 N_MASS_STATES = 1_000  # of the reward samples' states, where the mass is measured
 N_ACTIONS = 16  # uniform actions per state for the mass's spread
@@ -121,10 +121,10 @@ def main() -> None:
         model = FBTD3.load(args.grid_runs / job.name / "model.zip", dataset=data)
         rows[job.seed] = seed_row(model, args.env, tasks, args.episodes, job.seed)
         gamma = float(model.gamma)
-        write_json(RESULTS / f"fb_task_inference_{domain}.json",
+        write_json(RESULTS / f"{domain}.json",
                    {"command": command, "env_id": args.env, "commit": git_revision(), "seeds": rows})
-        write_text(RESULTS / f"fb_task_inference_{domain}.md", report(args.env, rows, tasks, gamma, command))
-    print((RESULTS / f"fb_task_inference_{domain}.md").read_text())
+        write_text(RESULTS / f"{domain}.md", report(args.env, rows, tasks, gamma, command))
+    print((RESULTS / f"{domain}.md").read_text())
 
 
 if __name__ == "__main__":

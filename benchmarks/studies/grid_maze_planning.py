@@ -9,7 +9,7 @@ evaluates it with the grid's protocol (``evaluate_job``: the job's tasks, episod
 beside the plain policy's committed result. No training: a few minutes per seed.
 
 Run: ``python benchmarks/studies/grid_maze_planning.py --seeds 0 1 2`` (after the grid's maze ``sc`` jobs).
-Writes ``results/grid_maze_planning.{json,md}``.
+Writes ``results/grid_maze_planning/grid_maze_planning.{json,md}``.
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ def main() -> None:
     parser.add_argument("--grid-runs", type=Path, default=ROOT / "runs" / "zero_shot", help="the grid's --runs")
     parser.add_argument("--grid-data", type=Path, default=ROOT / "data" / "zero_shot", help="the grid's --data")
     args = parser.parse_args()
-    path = RESULTS / "grid_maze_planning.json"
+    path = RESULTS / "grid_maze_planning" / "grid_maze_planning.json"
     rows: dict[str, dict[str, Any]] = json.loads(path.read_text()) if path.exists() else {}
     jobs = make_jobs([ENV], ["sc"], args.seeds, tasks=TASKS)
     (data,) = prepare_datasets(jobs[:1], args.grid_data).values()  # one dataset serves every seed
@@ -87,8 +87,8 @@ def main() -> None:
         raise SystemExit("no finished grid sc job on the maze yet")
     command = "python benchmarks/studies/grid_maze_planning.py --seeds " + " ".join(sorted(rows, key=int))
     write_json(path, rows)
-    write_text(RESULTS / "grid_maze_planning.md", markdown(rows, command))
-    print((RESULTS / "grid_maze_planning.md").read_text())
+    write_text(RESULTS / "grid_maze_planning" / "grid_maze_planning.md", markdown(rows, command))
+    print((RESULTS / "grid_maze_planning" / "grid_maze_planning.md").read_text())
 
 
 if __name__ == "__main__":

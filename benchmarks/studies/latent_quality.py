@@ -6,7 +6,7 @@ Per seed: the goal reacher of a trained SC model (``--models``, one per seed, e.
 ``zero_shot_maze.py``) or one trained here alone (``--reacher-steps`` gradient steps of SCTD3's
 sequential schedule, the cpu preset's sizes); then, for each ``--features`` learner, a fresh encoder
 trained for ``--encoder-steps`` on that same, frozen goal reacher. No USFA is trained. Writes
-``results/<out>.{json,md}``.
+``results/latent_quality/<out>.{json,md}``.
 
 Run: ``python benchmarks/studies/latent_quality.py --env SC/point_mass_maze-v0 --seeds 1 2 3
 --models runs/zero_shot_maze/sc_seed{1,2,3}/model.zip --datasets data/maze_cpu_seed{1,2,3}``.
@@ -29,7 +29,7 @@ from levers import LeverSCTD3
 from sb3_sc import SCTD3, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 
-RESULTS = Path(__file__).resolve().parents[2] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "latent_quality"
 # the cpu preset's SCTD3 arguments for the mazes (zoo_configs/sctd3.yml), the schedule aside
 CPU = {"n_clusters": 100, "latent_dim": 50, "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.99, "tau": 0.01,
        "goal_reacher_kwargs": {"goal_mix": (0.2, 0.5, 0.3)}, "policy_kwargs": {"hidden_dim": 256, "feature_dim": 128,
@@ -83,7 +83,7 @@ def main() -> None:
                         help="TemporalEncoder goal_dims: the coordinates its latent reads (mazes: 0 1, the place)")
     parser.add_argument("--pairs", type=int, default=4000)
     parser.add_argument("--seed", type=int, default=0, help="seeds the evaluation pairs")
-    parser.add_argument("--out", default="latent_quality")
+    parser.add_argument("--out", default="latent_quality", help="results/latent_quality/<out>.{json,md}")
     parser.add_argument("--save-models", type=Path, default=None, metavar="DIR",
                         help="save each learner's model as DIR/<features>_seed<N>.zip (for reward-mse --model)")
     args = parser.parse_args()

@@ -28,7 +28,7 @@ from sb3_sc.common.io import write_json, write_text
 from sb3_sc.evaluation import rollout
 from sc_envs import point_mass_maze
 
-RESULTS = Path(__file__).resolve().parents[2] / "results" / "maze_rewards"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "maze_rewards" / "maze_rewards"
 START = np.array(point_mass_maze.REACH_TARGETS["reach_top_left"])  # the URLB start room's centre
 MODES = ("sc", "switch", "plan")
 Reward = Callable[[np.ndarray], np.ndarray]

@@ -15,7 +15,7 @@ goal), so online w stays 0 until an episode first comes near the goal.
 
 Run: ``OMP_NUM_THREADS=1 nice -n 5 python benchmarks/studies/online_inference.py --seed 0``. Without
 ``--model`` on disk it first trains one at the cpu preset (``--train-steps``, dataset collected as
-the preset says). Writes ``results/online_inference.{json,md,png}``.
+the preset says). Writes ``results/online_inference/online_inference.{json,md,png}`` (``--out``).
 """
 
 from __future__ import annotations
@@ -292,7 +292,8 @@ def main() -> None:
     parser.add_argument("--agent", default="sc", choices=["sc", "planning"],
                         help="the plain SC policy, or the planning agent (HierarchicalSC, plan mode)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("results/online_inference"))
+    parser.add_argument("--out", type=Path, default=Path("results/online_inference/online_inference"),
+                        help="writes <out>.{json,md,png}")
     parser.add_argument("--from-json", action="store_true", help="only rewrite the md and png from --out's json")
     args = parser.parse_args()
     if args.from_json:

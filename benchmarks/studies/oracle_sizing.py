@@ -9,7 +9,8 @@ tabulates the oracle / random ratio per task.
 Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/oracle_sizing.py --envs walker cheetah quadruped
 --data-steps 200000 --grad-steps 20000 --seed 0``. Resumable: each budget's jobs live under
 ``runs/oracle_sizing/d<steps>_g<grad>/`` (the runner skips finished ones); the table merges every
-budget found there into ``results/oracle_sizing.{json,md}``, keeping the committed budgets that are not.
+budget found there into ``results/oracle_sizing/oracle_sizing.{json,md}``, keeping the committed budgets that
+are not.
 
 ``--oracle-policy`` picks the oracle's networks (a name in ``sb3_sc.experiments.ORACLE_POLICIES``; default SB3's
 ``MlpPolicy``, whatever the preset says, so that every row says which it measured); other than the default, it
@@ -39,7 +40,7 @@ RUNS = Path("runs/oracle_sizing")
 CURVES = RUNS / "curves"
 RANDOM = RUNS / "random"
 DATA = Path("data/zero_shot")
-RESULTS = Path("results")
+RESULTS = Path("results/oracle_sizing")
 TARGET = 2.0  # the oracle's return over the random policy's, on every task
 
 
@@ -176,7 +177,7 @@ def markdown(budgets: dict[str, dict[str, Any]]) -> str:
              f"10 episodes each, seed 0. Target: oracle >= {TARGET:g}x random on every task. Data: RND "
              "(`OfflineDataset.collect(policy=\"rnd\")` at `sb3_sc.exploration.CPU_SIZES`), collected once per "
              "size with seed 0. The mazes are not sized here (their oracle is a goal reacher's job; see "
-             "results/zero_shot_maze.md).", ""]
+             "results/zero_shot_maze/zero_shot_maze.md).", ""]
     for budget in budgets.values():
         how = " (one training per task, evaluated on the way)" if budget.get("curve") else ""
         network = budget.get("policy", DEFAULT_ORACLE_POLICY)

@@ -20,7 +20,7 @@ from maze_planning import free_goals, named_tasks, success_on_free_goals
 from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 
-RESULTS = Path(__file__).resolve().parents[2] / "results" / "planner_sweep"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "planner_sweep" / "planner_sweep"
 
 
 def main() -> None:

@@ -4,12 +4,12 @@
 maximum) are at most 10% of all, and acts with the plain SC policy otherwise. This script shows that
 share for every task of the given trained models (w inferred from 10,000 relabelled dataset
 transitions, as zero-shot evaluation does), beside the mode the rule picks, so the threshold can be
-checked against where planning was measured to help (the maze: results/grid_maze_planning.md) and
-to hurt (walker: results/dmc_planning_walker.md).
+checked against where planning was measured to help (the maze: results/grid_maze_planning/grid_maze_planning.md)
+and to hurt (walker: results/dmc_planning/walker.md).
 
 Run: ``python benchmarks/studies/planning_mode_rule.py --model runs/maze/model.zip --dataset data/maze
 --model runs/walker/model.zip --dataset data/walker`` (seconds per model). Writes
-``results/planning_mode_rule.{json,md}``.
+``results/planning_mode_rule/planning_mode_rule.{json,md}``.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.planning import task_mode
 
-RESULTS = Path(__file__).resolve().parents[2] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "planning_mode_rule"
 
 
 def main() -> None:

@@ -16,7 +16,7 @@ observation with the SC models' number of clusters (a clustering that knows noth
 ``obs-linear``, a linear fit of the raw observation plus a constant. The report also gives, for the clustered
 models, how many clusters hold 90% of the dataset's states.
 
-Writes ``results/reward_fit_dmc.{json,md}`` after each domain. Evaluation only: a few minutes per domain.
+Writes ``results/reward_fit_dmc/reward_fit_dmc.{json,md}`` after each domain. Evaluation only: a few minutes per domain.
 
 Run: ``python benchmarks/studies/reward_fit_dmc.py --envs walker cheetah quadruped --seeds 0 1 2``
 """
@@ -36,7 +36,7 @@ from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
 from sb3_sc.experiments.reward_mse import assign, kmeans
 from sb3_sc.sctd3 import SCTD3
 
-RESULTS = Path(__file__).resolve().parents[2] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "reward_fit_dmc"
 ALGOS = ("sc", "sc-lap", "sf-minpath", "sf-lap")
 REFERENCES = ("obs-kmeans", "obs-linear")
 N_SAMPLES = 10_000  # the grid's reward samples per task, and the held-out set's size

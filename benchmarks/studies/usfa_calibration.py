@@ -17,8 +17,8 @@ gamma^tail of the infinite one):
   that follow, normalised the same way (0: psi predicts the clusters the policy visits; 1: disjoint);
 - the episode ``return`` of the task (the grid's number, fewer episodes).
 
-Writes ``results/<--name>.{json,md}`` (default ``usfa_calibration``) after each model. Evaluation only: about a
-minute per model.
+Writes ``results/usfa_calibration/<--name>.{json,md}`` (default ``usfa_calibration``) after each model. Evaluation
+only: about a minute per model.
 
 Run: ``python benchmarks/studies/usfa_calibration.py --envs walker cheetah quadruped --seeds 0 1``
 """
@@ -37,7 +37,7 @@ from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
 from sb3_sc.sctd3 import SCTD3
 
-RESULTS = Path(__file__).resolve().parents[2] / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "usfa_calibration"
 ALGOS = ("sc", "sf-lap")
 
 
@@ -118,7 +118,7 @@ def main() -> None:
     parser.add_argument("--tail", type=int, default=250, help="final steps of an episode not used as starts")
     parser.add_argument("--grid-runs", type=Path, default=Path("runs/zero_shot"), help="the grid's --runs")
     parser.add_argument("--grid-data", type=Path, default=Path("data/zero_shot"), help="the grid's --data")
-    parser.add_argument("--name", default="usfa_calibration", help="results/<name>.{json,md}")
+    parser.add_argument("--name", default="usfa_calibration", help="results/usfa_calibration/<name>.{json,md}")
     args = parser.parse_args()
     command = (f"python benchmarks/studies/usfa_calibration.py --name {args.name} --envs {' '.join(args.envs)} "
                f"--algos {' '.join(args.algos)} "

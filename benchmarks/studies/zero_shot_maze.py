@@ -9,7 +9,7 @@ default settings, chosen by ``planner_sweep.py`` on seed 0) runs in its ``switch
 straight to it and through the planner's graph. Everything acts from the standard URLB start.
 Reports success on the 20 evaluation goals and on 20 goals drawn uniformly in the free space, the
 return on the 4 reach tasks, and the planning agent's acting speed. Writes
-``results/zero_shot_maze.{json,md}``.
+``results/zero_shot_maze/zero_shot_maze.{json,md}`` (``--results``).
 
 Run: ``python benchmarks/studies/zero_shot_maze.py --seeds 0 1 2`` (about 35 min per seed on 2 cores).
 """
@@ -167,7 +167,7 @@ def main() -> None:
                         help="override cpu preset values (SCTD3's; GoalTD3 follows goal_reacher_kwargs)")
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--runs", type=Path, default=Path("runs/zero_shot_maze"))
-    parser.add_argument("--results", type=Path, default=RESULTS / "zero_shot_maze",
+    parser.add_argument("--results", type=Path, default=RESULTS / "zero_shot_maze" / "zero_shot_maze",
                         help="where the summary goes: <results>.json and <results>.md")
     parser.add_argument("--no-goal-td3", action="store_true",
                         help="skip the stand-alone GoalTD3 reference (the SC model's own goal reacher stays)")

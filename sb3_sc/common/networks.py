@@ -211,7 +211,7 @@ def optimizer_factory(optimizer_class: type[torch.optim.Optimizer] = torch.optim
     """SB3's ``optimizer_class`` and ``optimizer_kwargs`` as a function of (parameters, learning rate).
 
     Adam is fused unless ``optimizer_kwargs`` sets ``fused``: one op for all parameters (about 2x faster
-    than the per-tensor loop on CPU at these sizes, see results/update_speed.md; torch >= 2.4 on CPU).
+    than the per-tensor loop on CPU at these sizes, see results/update_speed/update_speed.md; torch >= 2.4 on CPU).
     """
     kwargs = dict(optimizer_kwargs or {})
     if optimizer_class is torch.optim.Adam:

@@ -40,7 +40,7 @@ ORACLE_LOG_INTERVAL = 1_000  # gradient steps between the oracle's progress.csv 
 # the oracle's networks by the name a preset's ``oracle_policy`` gives: SB3's ReLU MLP (the default), URLB's DDPG nets
 DEFAULT_ORACLE_POLICY = "MlpPolicy"
 ORACLE_POLICIES: dict[str, str | type[TD3Policy]] = {DEFAULT_ORACLE_POLICY: "MlpPolicy", "URLBTD3Policy": URLBTD3Policy}
-# the temporal latent's horizon and target rate that rank the four-room maze's distances (results/latent_quality_*)
+# the temporal latent's horizon and target rate that rank the four-room maze's distances (results/latent_quality/)
 TEMPORAL_KWARGS = {"gamma": 0.999, "tau": 0.05}
 # a variant's options that drop the preset's goal reacher (a latent learned without one) or its clustering (SF)
 NO_GOAL_REACHER: dict[str, Any] = {"goal_reacher_kwargs": None}

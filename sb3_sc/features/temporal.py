@@ -30,7 +30,7 @@ class TemporalEncoder(FeatureLearner):
     :param gamma: discount of the temporal distance (SCTD3 passes the model's unless ``features_kwargs``
         sets it); its horizon 1 / (1 - gamma) must cover the distances to rank. On the four-room maze
         (100-400 steps across rooms) 0.99 saturates and the latent folds (cross-room Spearman rho with
-        the geodesic below 0), 0.999 ranks them (0.907 over 3 seeds, ``results/latent_quality_maze_temporal.md``)
+        the geodesic below 0), 0.999 ranks them (0.907 over 3 seeds, ``results/latent_quality/maze_temporal.md``)
     :param expectile: tau of the expectile loss, in (0, 1): 0.5 is the data's own (mean) hitting time,
         higher leans to the shortest one (HILP: 0.5 for its features, 0.9 for goal reaching)
     :param random_goal_ratio: fraction of goals drawn among random dataset states (HILP: 0.375)
@@ -42,7 +42,7 @@ class TemporalEncoder(FeatureLearner):
         when they match. None: the whole observation (the time to reach a state, speed included).
         Measure before choosing: the place alone ranks PointMaze large's cross-wall pairs better (Spearman
         0.953 against 0.891, seed 0) and the four-room maze's cross-room pairs far worse (0.380 against
-        0.907, 3 seeds; ``results/latent_quality_*_temporal_place.md``)
+        0.907, 3 seeds; ``results/latent_quality/*_temporal_place.md``)
     """
 
     needs_dataset = True  # its goals are future states of the dataset's trajectories

@@ -450,7 +450,7 @@ def task_mode(w: np.ndarray, place_share: float = PLACE_SHARE) -> str:
     or at most ``place_share`` of all (a goal or a target room: 1 to 5 of the maze's 100 clusters). A way of
     moving is valued all along the motion (walker's stand, walk, run and flip: 14 to 18 of 50), where the
     planner's drive to one best state and its wait there return far less than the plain SC policy
-    (results/planning_mode_rule.md, results/dmc_planning_walker.md).
+    (results/planning_mode_rule/planning_mode_rule.md, results/dmc_planning/walker.md).
     """
     w = np.asarray(w, np.float64).reshape(-1)
     spread = float(w.max() - w.min())
