@@ -29,7 +29,7 @@ def main() -> None:
     preset = auto_preset(env, len(data))  # the sizes `sb3-sc train --preset auto` picks; see preset.yml there
     steps, _ = preset.pop("n_timesteps"), preset.pop("dataset")
     if args.tiny:
-        steps, preset["policy_kwargs"] = 50, {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+        steps, preset["policy_kwargs"] = 50, {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
     model = SCTD3("MlpPolicy", env, dataset=data, seed=args.seed, **preset)
     model.learn(steps, progress_bar=not args.tiny)
 

@@ -14,7 +14,7 @@ from sb3_sc import SCTD3, OfflineDataset
 from sb3_sc.common.buffers import OfflineReplayBuffer
 
 MAZE = "SC/point_mass_maze-v0"
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 
 
 def tiny_sc(dataset: OfflineDataset | None, **kwargs) -> SCTD3:

@@ -64,7 +64,7 @@ def test_train_and_evaluate_commands(maze_dataset, tmp_path, capsys):
     assert "| goal_03 |" in (tmp_path / "eval" / "report.md").read_text()
 
 
-TINY_NETS = "policy_kwargs:{hidden_dim: 32, feature_dim: 16, encoder_hidden_dim: 32}"
+TINY_NETS = "policy_kwargs:{hidden_dim: 32, branch_dim: 16, encoder_hidden_dim: 32}"
 
 
 @pytest.mark.parametrize(("env", "reward"), [("PointMaze_UMaze-v3", None), ("HalfCheetah-v5", "run_backward")])
@@ -103,7 +103,7 @@ def test_demo_end_to_end(maze_dataset, tmp_path):
 def tiny_model(data: Path, out: Path) -> None:
     """Save an SCTD3 trained for two steps on the dataset folder ``data`` as ``out``."""
     SCTD3("MlpPolicy", MAZE, dataset=OfflineDataset.load(data), n_clusters=8, latent_dim=4, batch_size=32, seed=0,
-          policy_kwargs={"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}).learn(2).save(out)
+          policy_kwargs={"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}).learn(2).save(out)
 
 
 @pytest.fixture(scope="module")

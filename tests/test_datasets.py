@@ -41,6 +41,17 @@ def test_collect_is_reproducible_and_policies_differ():
         OfflineDataset.collect(env, 10, policy="curiosity")
 
 
+def test_collect_takes_its_old_argument_name_with_a_warning():
+    env = gym.make("SC/point_mass_maze-v0")
+    with pytest.warns(FutureWarning, match=r"collect\(n_steps=...\) is deprecated: pass n_transitions=..."):
+        old = OfflineDataset.collect(env, n_steps=50, seed=1, progress_bar=False)
+    assert old.digest() == OfflineDataset.collect(env, n_transitions=50, seed=1, progress_bar=False).digest()
+    with pytest.raises(ValueError, match="n_steps and n_transitions both given"):
+        OfflineDataset.collect(env, 50, n_steps=50)
+    with pytest.raises(TypeError, match="missing the argument 'n_transitions'"):
+        OfflineDataset.collect(env)
+
+
 def test_collect_uniform_reset_default_for_mazes():
     env = gym.make("SC/point_mass_maze-v0")
     d = OfflineDataset.collect(env, 5_000, seed=0, progress_bar=False)

@@ -112,7 +112,7 @@ def test_bootstrap_rejects_bad_shapes():
 
 MAZE = "SC/point_mass_maze-v0"
 TINY = ["n_timesteps:20", "batch_size:32", "dataset:{steps: 1500, policy: ou}", "n_clusters:4", "latent_dim:4",
-        "policy_kwargs:{hidden_dim: 16, feature_dim: 8, encoder_hidden_dim: 16}"]
+        "policy_kwargs:{hidden_dim: 16, branch_dim: 8, encoder_hidden_dim: 16}"]
 
 
 def _grid(tmp_path, **kwargs):

@@ -12,7 +12,7 @@ from sb3_sc import FBTD3
 from sb3_sc.fb import fb_loss, orthonormality_loss
 from sb3_sc.zoo import RUN_KEYS, load_preset
 
-TINY = {"hidden_dim": 32, "feature_dim": 16, "backward_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "backward_hidden_dim": 32}
 MAZE = "SC/point_mass_maze-v0"
 D = 6
 
@@ -202,7 +202,7 @@ def test_presets(env_id):
     assert paper["mix_ratio"] == 0.5 and paper["ortho_coef"] == 1.0 and paper["n_timesteps"] == 1_000_000
     assert paper["z_dim"] == (100 if "maze" in env_id else 50)
     assert paper["gamma"] == (0.99 if "maze" in env_id else 0.98)
-    assert paper["policy_kwargs"] == {"hidden_dim": 1024, "feature_dim": 512, "backward_hidden_dim": 512,
+    assert paper["policy_kwargs"] == {"hidden_dim": 1024, "branch_dim": 512, "backward_hidden_dim": 512,
                                       "backward_lr_coef": 1.0}
     args = {k: v for k, v in cpu.items() if k not in RUN_KEYS}
     model = FBTD3("MlpPolicy", gym.make(env_id), **args)  # every preset key is an FBTD3 argument

@@ -12,7 +12,7 @@ from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.features import FEATURE_LEARNERS, FeatureContext, FeatureLearner, register_feature_learner
 
 MAZE = "SC/point_mass_maze-v0"
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 
 
 class NextStateLatent(FeatureLearner):

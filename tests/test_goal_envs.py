@@ -22,7 +22,7 @@ from sb3_sc.evaluation import evaluate_on_env
 from sb3_sc.planning import HierarchicalSC
 
 GOAL_POINT = "SCTest/GoalPoint-v0"  # registered by conftest.py
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from sb3_sc.features import FeatureContext, GraphEncoder, MinpathEncoder, Tempor
 from sb3_sc.planning import TransitionGraph
 
 SPACING = 0.05  # one step between neighbouring corridor points
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 MAZE = "SC/point_mass_maze-v0"
 
 

@@ -16,10 +16,10 @@ import learning_curves as lc
 from sb3_sc import OfflineDataset
 
 MAZE = "SC/point_mass_maze-v0"
-TINY_NETS = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY_NETS = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 OVERRIDES = {
     "sc": {"n_clusters": 6, "latent_dim": 4, "batch_size": 32, "policy_kwargs": TINY_NETS},
-    "fb": {"z_dim": 8, "batch_size": 32, "policy_kwargs": {"hidden_dim": 32, "feature_dim": 16,
+    "fb": {"z_dim": 8, "batch_size": 32, "policy_kwargs": {"hidden_dim": 32, "branch_dim": 16,
                                                             "backward_hidden_dim": 32}},
     "oracle": {"batch_size": 32, "policy_kwargs": TINY_NETS},
 }

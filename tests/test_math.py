@@ -28,7 +28,7 @@ from levers import BehaviourCloningUSFA, LeverSCTD3
 
 S = 5  # ring states
 GAMMA = 0.8
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 16}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 16}
 STATES = torch.eye(S)
 
 
@@ -176,7 +176,7 @@ def test_usfa_target_and_actor_loss_take_the_lower_twin(monkeypatch: pytest.Monk
 def test_goal_reacher_target_and_actor_loss_take_the_lower_twin() -> None:
     """The goal reacher's TD3 target -1 + gamma Q'(s', pi(s'; g); g) and actor loss -mean Q(s, pi(s; g); g)
     both take the twin with the lower Q (on fixed networks, s' reaching g or terminal ending the episode)."""
-    reacher = GoalReacher(S, 1, hidden_dim=8, feature_dim=4, gamma=GAMMA, target_policy_noise=0.0,
+    reacher = GoalReacher(S, 1, hidden_dim=8, branch_dim=4, gamma=GAMMA, target_policy_noise=0.0,
                           target_noise_clip=0.0)
     reacher.critic, reacher.critic_target, reacher.actor = known_networks(1, seed=0)
     batch = ring_batch([0, 1, 2, 3, 3, 1], [[1], [2], [3], [4], [4], [2]], [[1.0]] * 5 + [[0.0]], [[True]] * 6)
@@ -268,7 +268,7 @@ def test_td3_bc_actor_loss_is_the_normalised_q_plus_behaviour_cloning(tmp_path: 
     batch = TransitionBatch(states, data_actions, states, torch.ones(8), states)
 
     def usfa(alpha: float) -> BehaviourCloningUSFA:
-        return BehaviourCloningUSFA(obs_dim=8, task_dim=2, action_dim=2, hidden_dim=8, feature_dim=4, bc_alpha=alpha)
+        return BehaviourCloningUSFA(obs_dim=8, task_dim=2, action_dim=2, hidden_dim=8, branch_dim=4, bc_alpha=alpha)
 
     def loss_of(alpha: float) -> torch.Tensor:
         mu, q = policy_q(actor, critic, states, lambda actions: critic(actions).T, (0.0, 0.0))

@@ -10,7 +10,7 @@ from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.planning import TransitionGraph, task_mode, value_iteration
 
 MAZE = "SC/point_mass_maze-v0"
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 
 
 def two_rooms() -> tuple[np.ndarray, np.ndarray]:

@@ -18,7 +18,7 @@ DOC_PAGES = sorted(p for p in DOCS.rglob("*.md") if "_build" not in p.parts and 
 # README text -> its tiny stand-in. Plain substitution (the README stays as a reader would write it); each
 # must occur in the README, so a rewritten example cannot silently run at full size.
 SIZES = {
-    "n_steps=200_000": "n_steps=2_500",
+    "n_transitions=200_000": "n_transitions=2_500",
     "total_timesteps=30_000": "total_timesteps=10",
     "n_eval_episodes=10": "n_eval_episodes=1",
 }

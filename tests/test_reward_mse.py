@@ -93,7 +93,7 @@ def test_reward_mse_command_on_a_tiny_model(maze_dataset, tmp_path, capsys):
     maze_dataset.save(tmp_path / "data")
     data = OfflineDataset.load(tmp_path / "data")
     model = SCTD3("MlpPolicy", gym.make("SC/point_mass_maze-v0"), dataset=data, latent_dim=4, batch_size=32, seed=0,
-                  n_clusters=4, policy_kwargs={"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32})
+                  n_clusters=4, policy_kwargs={"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32})
     model.learn(20)
     model.save(tmp_path / "model.zip")
     out = tmp_path / "results"

@@ -10,7 +10,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from sb3_sc import SCTD3, ClusterRewardWrapper, GoalTD3, OfflineDataset, TaskConditionedObservation
 from sb3_sc.evaluation import ZeroShotEvalCallback, evaluate_zero_shot, infer_from_dataset
 
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 MAZE = "SC/point_mass_maze-v0"
 
 
@@ -64,7 +64,7 @@ def test_online_reward_free_learning():
 def test_goal_td3_learns_and_acts(maze_dataset):
     env = gym.make(MAZE)
     model = GoalTD3("MlpPolicy", env, dataset=maze_dataset, batch_size=32, seed=0,
-                    policy_kwargs={"hidden_dim": 32, "feature_dim": 16})
+                    policy_kwargs={"hidden_dim": 32, "branch_dim": 16})
     model.learn(30)
     goal = maze_dataset.next_observations[100]
     action, _ = model.predict(maze_dataset.observations[:3], goal=goal)
@@ -169,7 +169,7 @@ def test_bf16_step_agrees_with_fp32(maze_dataset, algo):
         if algo == "goaltd3":
             return GoalTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, batch_size=32, seed=0,
                            goal_mix=(0.5, 0.0, 0.5), precision=precision,
-                           policy_kwargs={"hidden_dim": 32, "feature_dim": 16})
+                           policy_kwargs={"hidden_dim": 32, "branch_dim": 16})
         return tiny(gym.make(MAZE), maze_dataset, features="laplacian", clustering=None, precision=precision)
 
     models = {p: make(p) for p in ("fp32", "bf16")}

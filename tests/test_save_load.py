@@ -7,7 +7,7 @@ import torch
 
 from sb3_sc import SCTD3, GoalTD3
 
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 MAZE = "SC/point_mass_maze-v0"
 
 
@@ -43,7 +43,7 @@ def test_save_load_exact(maze_dataset, tmp_path, features):
 def test_goal_td3_save_load(maze_dataset, tmp_path):
     env = gym.make(MAZE)
     model = GoalTD3("MlpPolicy", env, dataset=maze_dataset, batch_size=32, seed=0,
-                    policy_kwargs={"hidden_dim": 32, "feature_dim": 16})
+                    policy_kwargs={"hidden_dim": 32, "branch_dim": 16})
     model.learn(20)
     model.save(tmp_path / "goal.zip")
     loaded = GoalTD3.load(tmp_path / "goal.zip", env=env, dataset=maze_dataset)

@@ -15,7 +15,7 @@ from sb3_sc import FBTD3, SCTD3, GoalTD3
 from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.sctd3.sctd3 import SC_CHANGES
 
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 MAZE = "SC/point_mass_maze-v0"
 
 
@@ -74,10 +74,10 @@ def test_policy_delay(maze_dataset, algo):
             model = tiny(maze_dataset, policy_delay=2)
         elif algo == "goaltd3":
             model = GoalTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, batch_size=32, seed=0, policy_delay=2,
-                            policy_kwargs={"hidden_dim": 32, "feature_dim": 16})
+                            policy_kwargs={"hidden_dim": 32, "branch_dim": 16})
         else:
             model = FBTD3("MlpPolicy", gym.make(MAZE), dataset=maze_dataset, z_dim=4, batch_size=32, seed=0,
-                          policy_delay=2, policy_kwargs={"hidden_dim": 32, "feature_dim": 16,
+                          policy_delay=2, policy_kwargs={"hidden_dim": 32, "branch_dim": 16,
                                                          "backward_hidden_dim": 32})
     target_before = [p.clone() for p in model.policy.parameters() if not p.requires_grad]
     steps = EveryStep()
@@ -209,6 +209,33 @@ def test_moved_options_warn_and_keep_working(maze_dataset):
         SCTD3("MlpPolicy", MAZE, n_clusters=6, latent_dim=4, batch_size=32, learning_starts=5, policy_kwargs=TINY)
     with pytest.raises(ValueError, match=r"kmeans_alpha and clustering_kwargs\['alpha'\] both given"):
         tiny(maze_dataset, kmeans_alpha=0.2, clustering_kwargs={"alpha": 0.3})
+
+
+def test_renamed_policy_kwargs_warn_keep_working_and_load_silently(maze_dataset, tmp_path):
+    """``feature_dim`` is ``branch_dim`` for all three agents: a warning naming the new key, the same networks;
+    a model saved under the old name loads without one; both names at once are an error."""
+    nets = {"hidden_dim": 32, "branch_dim": 16}
+    agents = {SCTD3: (lambda kw: tiny(maze_dataset, policy_kwargs=kw), TINY),
+              FBTD3: (lambda kw: FBTD3("MlpPolicy", MAZE, dataset=maze_dataset, z_dim=4, batch_size=32, seed=0,
+                                       policy_kwargs=kw), nets),
+              GoalTD3: (lambda kw: GoalTD3("MlpPolicy", MAZE, dataset=maze_dataset, batch_size=32, seed=0,
+                                           policy_kwargs=kw), nets)}
+    for cls, (make, kwargs) in agents.items():
+        old = {("feature_dim" if k == "branch_dim" else k): v for k, v in kwargs.items()}
+        with pytest.warns(FutureWarning, match=r"policy_kwargs\['feature_dim'\] is deprecated: pass "
+                                               r"policy_kwargs\['branch_dim'\] instead") as caught:
+            model = make(old)
+        assert len(caught) == 1 and model.policy_kwargs.get("branch_dim") == 16, cls.__name__
+        for a, b in zip(model.policy.parameters(), make(kwargs).policy.parameters(), strict=True):
+            assert a.shape == b.shape
+        model.policy_kwargs = old  # as a model saved by the previous release holds them
+        model.save(tmp_path / cls.__name__)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", FutureWarning)
+            loaded = cls.load(tmp_path / cls.__name__, dataset=maze_dataset)
+        assert loaded.policy_kwargs["branch_dim"] == 16 and "feature_dim" not in loaded.policy_kwargs
+    with pytest.raises(ValueError, match="policy_kwargs has both 'feature_dim' and 'branch_dim'"):
+        tiny(maze_dataset, policy_kwargs={**TINY, "feature_dim": 16})
 
 
 def test_every_option_lives_in_one_place_and_is_checked_before_any_data():

@@ -14,7 +14,7 @@ from sb3_sc.common.tasks import normalize_task, sample_tasks
 from sb3_sc.features import KCenters, OnlineKMeans
 from sb3_sc.goal import GoalReacher
 
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 
 
 def test_ensemble_linear_equals_separate_layers():
@@ -33,7 +33,7 @@ def test_ensemble_linear_equals_separate_layers():
 
 
 def test_critic_shape():
-    critic = ConditionedCritic(obs_dim=4, cond_dim=6, action_dim=2, out_dim=6, hidden_dim=16, feature_dim=8)
+    critic = ConditionedCritic(obs_dim=4, cond_dim=6, action_dim=2, out_dim=6, hidden_dim=16, branch_dim=8)
     assert critic(torch.randn(3, 10), torch.randn(3, 2)).shape == (2, 3, 6)
 
 
@@ -145,7 +145,7 @@ def test_sampler_n_step_later_states(maze_dataset):
 def test_n_step_td_target():
     """Stops at the goal (exact return), at a terminal (no bootstrap), at the episode's end or after n."""
     gamma = 0.9
-    reacher = GoalReacher(1, 1, hidden_dim=8, feature_dim=4, gamma=gamma, target_policy_noise=0.0,
+    reacher = GoalReacher(1, 1, hidden_dim=8, branch_dim=4, gamma=gamma, target_policy_noise=0.0,
                           target_noise_clip=0.0,
                           n_step=4)
     later = torch.tensor([[1.0, 1, 1, 1], [2, 2, 2, 2], [3, 3, 3, 3], [4, 4, 4, 4]]).unsqueeze(-1)  # (n=4, B=4, 1)
@@ -243,7 +243,7 @@ class Corridor(gym.Env):
 def test_goal_reacher_distances_grow_with_true_distance():
     data = corridor_dataset()
     model = GoalTD3("MlpPolicy", Corridor(), dataset=data, batch_size=128, learning_rate=1e-3, gamma=0.9,
-                    goal_mix=(0.3, 0.4, 0.3), seed=0, policy_kwargs={"hidden_dim": 64, "feature_dim": 32})
+                    goal_mix=(0.3, 0.4, 0.3), seed=0, policy_kwargs={"hidden_dim": 64, "branch_dim": 32})
     model.learn(1500)
     start = np.full((10, 1), 0.5, np.float32)
     goals = np.array([[0.5 + 0.1 * k] for k in range(10)], np.float32)

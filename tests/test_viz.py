@@ -33,7 +33,7 @@ from sb3_sc.viz.values import plot_value_map  # noqa: E402
 from sb3_sc.viz.waypoints import plot_planner  # noqa: E402
 
 MAZE = "SC/point_mass_maze-v0"
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 STEPS = 12  # zero-shot episodes are cut after this many steps
 TASK = "goal_07"
 

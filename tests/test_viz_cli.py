@@ -4,7 +4,7 @@ from sb3_sc import SCTD3
 from sb3_sc.cli import main
 
 MAZE = "SC/point_mass_maze-v0"
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 
 
 def test_viz_command(maze_dataset, tmp_path, capsys):

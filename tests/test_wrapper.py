@@ -27,7 +27,7 @@ from sb3_sc import (
     ZeroShotWrapper,
 )
 
-TINY = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 MAZE = "SC/point_mass_maze-v0"
 GOAL_POINT = "SCTest/GoalPoint-v0"  # registered by conftest.py
 ROOT = Path(__file__).resolve().parents[1]
@@ -181,8 +181,8 @@ def test_bad_inputs_get_clear_errors(model: SCTD3, maze_dataset: OfflineDataset)
 @pytest.mark.parametrize("make", [
     lambda env, data: SCTD3("MlpPolicy", env, dataset=data, clustering=None, latent_dim=4, policy_kwargs=TINY),
     lambda env, data: FBTD3("MlpPolicy", env, dataset=data, z_dim=4,
-                            policy_kwargs={"hidden_dim": 32, "feature_dim": 16, "backward_hidden_dim": 32}),
-    lambda env, data: GoalTD3("MlpPolicy", env, dataset=data, policy_kwargs={"hidden_dim": 32, "feature_dim": 16}),
+                            policy_kwargs={"hidden_dim": 32, "branch_dim": 16, "backward_hidden_dim": 32}),
+    lambda env, data: GoalTD3("MlpPolicy", env, dataset=data, policy_kwargs={"hidden_dim": 32, "branch_dim": 16}),
 ], ids=["sf", "fb", "goal"])
 def test_online_inference_is_refused_where_it_is_no_per_cluster_mean(maze_dataset: OfflineDataset, make: Any) -> None:
     env = gym.make(MAZE)

@@ -26,24 +26,24 @@ PINNED = {
         "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.99, "tau": 0.01, "mix_ratio": 0.5,
         "goal_reacher_kwargs": {"goal_mix": [0.2, 0.5, 0.3]}, "clustering_kwargs": {"alpha": 0.1},
         "target_policy_noise": 0.2, "target_noise_clip": 0.3,
-        "policy_kwargs": {"hidden_dim": 256, "feature_dim": 128, "encoder_hidden_dim": 256}},
+        "policy_kwargs": {"hidden_dim": 256, "branch_dim": 128, "encoder_hidden_dim": 256}},
     ("sctd3", "SC/quadruped-v0", "paper"): {
         "n_timesteps": 1000000, "dataset": {"steps": 5000000, "policy": "random"}, "n_clusters": 50,
         "latent_dim": 50, "batch_size": 1024, "learning_rate": 1e-4, "gamma": 0.98, "tau": 0.01, "mix_ratio": 0.5,
         "goal_reacher_kwargs": {"goal_mix": [0.5, 0.0, 0.5]}, "clustering_kwargs": {"alpha": 0.1},
         "target_policy_noise": 0.2, "target_noise_clip": 0.3,
-        "policy_kwargs": {"hidden_dim": 1024, "feature_dim": 512, "encoder_hidden_dim": 512}},
+        "policy_kwargs": {"hidden_dim": 1024, "branch_dim": 512, "encoder_hidden_dim": 512}},
     ("sctd3", "SC/pointmaze-u-v0", "cpu"): {
         "n_timesteps": 20000, "dataset": {"steps": 200000, "policy": "ou"}, "n_clusters": 50, "latent_dim": 50,
         "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.99, "tau": 0.01, "mix_ratio": 0.5,
         "goal_reacher_kwargs": {"goal_mix": [0.2, 0.5, 0.3]}, "clustering_kwargs": {"alpha": 0.1},
         "target_policy_noise": 0.2, "target_noise_clip": 0.3,
-        "policy_kwargs": {"hidden_dim": 256, "feature_dim": 128, "encoder_hidden_dim": 256}},
+        "policy_kwargs": {"hidden_dim": 256, "branch_dim": 128, "encoder_hidden_dim": 256}},
     ("fbtd3", "SC/walker-v0", "paper"): {
         "n_timesteps": 1000000, "dataset": {"steps": 5000000, "policy": "random"}, "z_dim": 50, "batch_size": 1024,
         "learning_rate": 1e-4, "gamma": 0.98, "tau": 0.01, "mix_ratio": 0.5, "ortho_coef": 1.0,
         "target_policy_noise": 0.2, "target_noise_clip": 0.3,
-        "policy_kwargs": {"hidden_dim": 1024, "feature_dim": 512, "backward_hidden_dim": 512, "backward_lr_coef": 1.0}},
+        "policy_kwargs": {"hidden_dim": 1024, "branch_dim": 512, "backward_hidden_dim": 512, "backward_lr_coef": 1.0}},
 }
 
 
@@ -121,7 +121,7 @@ def test_goal_td3_matches_the_presets_goal_reacher():
 
 # --- rl_zoo3: python -m sb3_sc.zoo train|enjoy, -optimize -------------------------------------
 
-TINY_NETS = {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}
+TINY_NETS = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
 TINY = [f"policy_kwargs:{TINY_NETS!r}", "n_clusters:8", "latent_dim:8", "batch_size:32"]  # rl_zoo3 evaluates values
 ONE_TASK = ["--eval-episodes", "1", "--eval-env-kwargs", "task:'goal_07'"]  # one 1000-step episode per evaluation
 
@@ -192,7 +192,7 @@ def test_sctd3_sampler_gives_sctd3_arguments():
               "kmeans_alpha": 0.05, "tau": 0.005, "net": "medium"}
     sampled = sample_sctd3_params(optuna.trial.FixedTrial(params), 2, 1, {})
     assert sampled == convert_sctd3_params(params)
-    assert sampled["policy_kwargs"] == {"hidden_dim": 512, "feature_dim": 256, "encoder_hidden_dim": 512}
+    assert sampled["policy_kwargs"] == {"hidden_dim": 512, "branch_dim": 256, "encoder_hidden_dim": 512}
     arguments = {*inspect.signature(SCTD3.__init__).parameters, *inspect.signature(ConditionedTD3.__init__).parameters}
     assert set(sampled) <= arguments
 

@@ -18,7 +18,7 @@ SC/point_mass_maze-v0:
   ortho_coef: 1.0
   target_policy_noise: 0.2
   target_noise_clip: 0.3
-  policy_kwargs: {hidden_dim: 256, feature_dim: 128, backward_hidden_dim: 256, backward_lr_coef: 1.0}
+  policy_kwargs: {hidden_dim: 256, branch_dim: 128, backward_hidden_dim: 256, backward_lr_coef: 1.0}
 
 SC/walker-v0: &dmc
   policy: MlpPolicy
@@ -33,7 +33,7 @@ SC/walker-v0: &dmc
   ortho_coef: 1.0
   target_policy_noise: 0.2
   target_noise_clip: 0.3
-  policy_kwargs: {hidden_dim: 256, feature_dim: 128, backward_hidden_dim: 256, backward_lr_coef: 1.0}
+  policy_kwargs: {hidden_dim: 256, branch_dim: 128, backward_hidden_dim: 256, backward_lr_coef: 1.0}
 
 # 200k RND transitions leave the cheetah's oracle below a random policy on every task (results/oracle_sizing/oracle_sizing.md);
 # 1M lift it far above (walk 484 against random's 17, 20k gradient steps)

@@ -16,7 +16,7 @@ SC/point_mass_maze-v0: &maze
   ortho_coef: 1.0
   target_policy_noise: 0.2
   target_noise_clip: 0.3
-  policy_kwargs: {hidden_dim: 1024, feature_dim: 512, backward_hidden_dim: 512, backward_lr_coef: 1.0}
+  policy_kwargs: {hidden_dim: 1024, branch_dim: 512, backward_hidden_dim: 512, backward_lr_coef: 1.0}
 
 SC/walker-v0: &dmc
   <<: *maze

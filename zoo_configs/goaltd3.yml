@@ -15,7 +15,7 @@ SC/point_mass_maze-v0: &maze
   gamma: 0.99
   n_step: 1
   goal_mix: [0.2, 0.5, 0.3]
-  policy_kwargs: {hidden_dim: 256, feature_dim: 128}
+  policy_kwargs: {hidden_dim: 256, branch_dim: 128}
 
 SC/pointmaze-four_rooms-v0: &pointmaze
   <<: *maze

@@ -11,7 +11,7 @@ SC/point_mass_maze-v0: &maze
   gamma: 0.99
   n_step: 1
   goal_mix: [0.5, 0.0, 0.5]
-  policy_kwargs: {hidden_dim: 1024, feature_dim: 512}
+  policy_kwargs: {hidden_dim: 1024, branch_dim: 512}
 
 SC/pointmaze-four_rooms-v0: &pointmaze
   <<: *maze

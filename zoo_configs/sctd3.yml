@@ -23,7 +23,7 @@ SC/point_mass_maze-v0: &maze
   clustering_kwargs: {alpha: 0.1}
   target_policy_noise: 0.2
   target_noise_clip: 0.3
-  policy_kwargs: {hidden_dim: 256, feature_dim: 128, encoder_hidden_dim: 256}
+  policy_kwargs: {hidden_dim: 256, branch_dim: 128, encoder_hidden_dim: 256}
 
 SC/walker-v0: &dmc
   policy: MlpPolicy
@@ -40,7 +40,7 @@ SC/walker-v0: &dmc
   clustering_kwargs: {alpha: 0.1}
   target_policy_noise: 0.2
   target_noise_clip: 0.3
-  policy_kwargs: {hidden_dim: 256, feature_dim: 128, encoder_hidden_dim: 256}
+  policy_kwargs: {hidden_dim: 256, branch_dim: 128, encoder_hidden_dim: 256}
 
 # 200k RND transitions leave the cheetah's oracle below a random policy on every task (results/oracle_sizing/oracle_sizing.md);
 # 1M lift it far above (walk 484 against random's 17, 20k gradient steps)

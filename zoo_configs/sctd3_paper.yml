@@ -18,7 +18,7 @@ SC/point_mass_maze-v0: &maze
   clustering_kwargs: {alpha: 0.1}
   target_policy_noise: 0.2
   target_noise_clip: 0.3
-  policy_kwargs: {hidden_dim: 1024, feature_dim: 512, encoder_hidden_dim: 512}
+  policy_kwargs: {hidden_dim: 1024, branch_dim: 512, encoder_hidden_dim: 512}
 
 SC/walker-v0: &dmc
   <<: *maze

@@ -81,7 +81,7 @@ def library(cls: type, size: str, data: OfflineDataset, seed: int, precision: st
 def reference(size: str, data: OfflineDataset, seed: int) -> ReferenceSCTD3:
     args = preset(size)
     net = args["policy_kwargs"]
-    return ReferenceSCTD3(data, args["n_clusters"], args["latent_dim"], net["hidden_dim"], net["feature_dim"],
+    return ReferenceSCTD3(data, args["n_clusters"], args["latent_dim"], net["hidden_dim"], net["branch_dim"],
                           net["encoder_hidden_dim"], args["learning_rate"], args["batch_size"], seed=seed)
 
 

@@ -46,7 +46,7 @@ ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "foreign_envs"
 RUNS = ROOT / "runs" / "foreign_envs"
 TINY: dict[str, Any] = {"steps": 3_000, "gradient_steps": 50, "episodes": 2, "online_goals": 2,
-        "policy_kwargs": {"hidden_dim": 32, "feature_dim": 16, "encoder_hidden_dim": 32}}
+        "policy_kwargs": {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}}
 
 
 def x_velocity(sign: float) -> Callable[[np.ndarray], np.ndarray]:

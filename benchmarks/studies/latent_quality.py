@@ -32,7 +32,7 @@ from sb3_sc.common.io import write_json, write_text
 RESULTS = Path(__file__).resolve().parents[2] / "results" / "latent_quality"
 # the cpu preset's SCTD3 arguments for the mazes (zoo_configs/sctd3.yml), the schedule aside
 CPU = {"n_clusters": 100, "latent_dim": 50, "batch_size": 256, "learning_rate": 3e-4, "gamma": 0.99, "tau": 0.01,
-       "goal_reacher_kwargs": {"goal_mix": (0.2, 0.5, 0.3)}, "policy_kwargs": {"hidden_dim": 256, "feature_dim": 128,
+       "goal_reacher_kwargs": {"goal_mix": (0.2, 0.5, 0.3)}, "policy_kwargs": {"hidden_dim": 256, "branch_dim": 128,
                                                         "encoder_hidden_dim": 256}}
 MEASURES = ("latent_cross_room", "latent_all", "model_cross_room", "euclidean_cross_room", "euclidean_all")
 

@@ -28,7 +28,7 @@ from sb3_sc.common.buffers import OfflineReplayBuffer
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.networks import ConditionedActor
 from sb3_sc.common.observations import dict_observation
-from sb3_sc.common.options import Change, Deprecated, Moved, check_keys, upgrade
+from sb3_sc.common.options import Change, Deprecated, Moved, check_keys, rename_policy_kwargs, upgrade
 from sb3_sc.common.policies import ConditionedPolicy
 from sb3_sc.common.sampler import TransitionBatch, TransitionSampler
 
@@ -110,8 +110,8 @@ class ConditionedTD3(TD3):
             gradient_steps=online["gradient_steps"], action_noise=online["action_noise"],
             policy_delay=options.get("policy_delay", 1), target_policy_noise=target_policy_noise,
             target_noise_clip=target_noise_clip, stats_window_size=online["stats_window_size"],
-            tensorboard_log=tensorboard_log, policy_kwargs=policy_kwargs, verbose=verbose, seed=seed, device=device,
-            _init_setup_model=False,
+            tensorboard_log=tensorboard_log, policy_kwargs=rename_policy_kwargs(type(self).__name__, policy_kwargs),
+            verbose=verbose, seed=seed, device=device, _init_setup_model=False,
         )
         self.dataset_path: str | None = None  # set by _setup_model from the dataset's folder
         self.dataset = dataset
@@ -215,6 +215,7 @@ class ConditionedTD3(TD3):
         now (see ``changed_options``); the class's own options only, SB3's keep their attributes."""
 
     def _setup_model(self) -> None:
+        self.policy_kwargs = rename_policy_kwargs(type(self).__name__, self.policy_kwargs, warn=False) or {}
         self._upgrade_saved_options()
         clash = sorted(set(self.policy_kwargs) & set(self._policy_kwargs()))
         if clash:

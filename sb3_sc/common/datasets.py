@@ -27,11 +27,13 @@ from tqdm.auto import tqdm
 import sc_envs
 from sb3_sc.common.buffers import OfflineReplayBuffer
 from sb3_sc.common.io import atomic_directory, write_json
+from sb3_sc.common.options import Moved, upgrade
 
 META_FILE = "meta.json"
 REQUIRED_KEYS = ("observation", "action", "discount", "physics")
 Policy = Callable[[np.ndarray], np.ndarray]
 RewardFn = Callable[[np.ndarray], np.ndarray]
+COLLECT_CHANGES = {"n_steps": Moved("n_transitions")}  # collect's renamed arguments
 GoalRewardFn = Callable[[np.ndarray, np.ndarray, Any], Any]  # a goal env's compute_reward(achieved, desired, info)
 NO_PHYSICS = np.zeros(0)  # the physics row of an env that reports none (a foreign env)
 
@@ -278,13 +280,14 @@ class OfflineDataset:
     def collect(
         cls,
         env: gym.Env,
-        n_steps: int,
+        n_transitions: int | None = None,
         policy: str | Policy | CollectionPolicy = "random",
         seed: int = 0,
         reset: str | None = None,
         progress_bar: bool = True,
+        **deprecated: Any,
     ) -> OfflineDataset:
-        """Roll out ``policy`` in ``env`` for ``n_steps`` transitions (the last episode may be cut short).
+        """Roll out ``policy`` in ``env`` for ``n_transitions`` transitions (the last episode may be cut short).
 
         :param env: an env with a Box observation space. Where its ``info`` holds ``"physics"`` (every
             ``SC/*`` env does), the dataset is relabelled by task name; other envs store physics rows of
@@ -300,9 +303,16 @@ class OfflineDataset:
             ``"uniform"`` (starts anywhere in the free space: from the URLB start random play never
             leaves the first room) and, for ``"rnd"``, to ``"urlb"`` (ExORL's maze data came from RND
             from the standard start); other envs use their own reset
+        :param deprecated: ``n_steps``, the old name of ``n_transitions``
         """
-        if n_steps < 1:
-            raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+        if "n_steps" in deprecated and n_transitions is not None:
+            raise ValueError("OfflineDataset.collect: n_steps and n_transitions both given: pass only n_transitions")
+        n_transitions = upgrade("OfflineDataset.collect", deprecated, COLLECT_CHANGES,
+                                {"n_transitions": n_transitions})["n_transitions"]
+        if n_transitions is None:
+            raise TypeError("OfflineDataset.collect() missing the argument 'n_transitions'")
+        if n_transitions < 1:
+            raise ValueError(f"n_transitions must be >= 1, got {n_transitions}")
         if not isinstance(env.observation_space, gym.spaces.Box) or len(env.observation_space.shape) != 1:
             raise ValueError(f"collect needs a flat Box observation space, got {env.observation_space}; wrap a "
                              "Dict env in GoalObservation (sb3_sc.make_env does), which also stores a goal env's "
@@ -311,20 +321,20 @@ class OfflineDataset:
         if reset is None and domain is not None and sc_envs.geometry(domain) is not None:
             reset = "urlb" if policy == "rnd" else "uniform"
         options = None if reset is None else {"reset": reset}
-        act = _make_policy(policy, env, n_steps, seed)
+        act = _make_policy(policy, env, n_transitions, seed)
         act_dim = int(np.prod(cast(gym.spaces.Box, env.action_space).shape))
 
         rows: dict[str, list[np.ndarray]] = {k: [] for k in ("observation", "action", "reward", "discount", "physics")}
         lengths: list[int] = []
         collected = 0
-        with tqdm(total=n_steps, desc="collect", disable=not progress_bar, unit="step") as bar:
-            while collected < n_steps:
+        with tqdm(total=n_transitions, desc="collect", disable=not progress_bar, unit="step") as bar:
+            while collected < n_transitions:
                 obs, info = env.reset(seed=seed if not lengths else None, options=options)
                 ep: dict[str, list] = {k: [] for k in rows}
                 _append_row(ep, obs, np.zeros(act_dim, np.float32), 0.0, 1.0, info.get("physics", NO_PHYSICS))
                 act.reset()
                 done = False
-                while not done and collected < n_steps:
+                while not done and collected < n_transitions:
                     action = np.asarray(act(obs), dtype=np.float32).reshape(env.action_space.shape)
                     next_obs, reward, terminated, truncated, info = env.step(action)
                     act.observe(obs, action, next_obs, terminated, truncated)
@@ -597,10 +607,11 @@ class _CallablePolicy(_FixedPolicy):
         return self.fn(obs)
 
 
-def _make_policy(policy: str | Policy | CollectionPolicy, env: gym.Env, n_steps: int, seed: int) -> CollectionPolicy:
+def _make_policy(policy: str | Policy | CollectionPolicy, env: gym.Env, n_transitions: int,
+                 seed: int) -> CollectionPolicy:
     """The collection policy named by ``policy`` (or ``policy`` itself), seeded by ``seed``.
 
-    :param n_steps: the collection size (the RND agent's replay capacity, at most 1M as in URLB)
+    :param n_transitions: the collection size (the RND agent's replay capacity, at most 1M as in URLB)
     """
     if isinstance(policy, CollectionPolicy):
         return policy
@@ -612,19 +623,19 @@ def _make_policy(policy: str | Policy | CollectionPolicy, env: gym.Env, n_steps:
     if policy == "ou":
         return _OUPolicy(act_dim, np.random.default_rng(seed))
     if policy in COLLECTORS:
-        return COLLECTORS[policy](env, n_steps, seed)
+        return COLLECTORS[policy](env, n_transitions, seed)
     raise ValueError(f"Unknown collection policy {policy!r}: expected 'random', 'ou', "
                      f"{''.join(repr(name) + ', ' for name in COLLECTORS)}or a callable")
 
 
 Collector = Callable[[gym.Env, int, int], CollectionPolicy]
 COLLECTORS: dict[str, Collector] = {}
-"""Learning collection policies by name, (env, n_steps, seed) -> the policy: ``"rnd"``, registered by
+"""Learning collection policies by name, (env, n_transitions, seed) -> the policy: ``"rnd"``, registered by
 :mod:`sb3_sc.exploration` (above this layer)."""
 
 
 def register_collector(name: str, collector: Collector) -> None:
-    """Make ``OfflineDataset.collect(..., policy=name)`` collect with ``collector(env, n_steps, seed)``."""
+    """Make ``OfflineDataset.collect(..., policy=name)`` collect with ``collector(env, n_transitions, seed)``."""
     COLLECTORS[name] = collector
 
 

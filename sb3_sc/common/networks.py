@@ -1,7 +1,7 @@
 """Networks of Touati et al. (2023) as the paper uses them (Appendix C.1), with batched twin heads.
 
 A conditioned critic pre-processes ``[s, a]`` and ``[s, c]`` (c = task w or goal g) separately
-into ``feature_dim`` units each, concatenates them and applies ``n_heads`` twin heads. The twin
+into ``branch_dim`` units each, concatenates them and applies ``n_heads`` twin heads. The twin
 heads are one ensemble (stacked weights, one batched matmul), not separate modules.
 """
 
@@ -84,13 +84,13 @@ class ConditionedCritic(nn.Module):
     optimizer: torch.optim.Optimizer  # set by the network's owner (target copies have none)
 
     def __init__(self, obs_dim: int, cond_dim: int, action_dim: int, out_dim: int, hidden_dim: int,
-                 feature_dim: int, n_heads: int = 2, net_arch: Sequence[int] | None = None) -> None:
+                 branch_dim: int, n_heads: int = 2, net_arch: Sequence[int] | None = None) -> None:
         super().__init__()
         widths = _widths(net_arch, hidden_dim)
         self.obs_dim, self.cond_dim = obs_dim, cond_dim
-        self.pre_sa = preprocessor(obs_dim + action_dim, hidden_dim, feature_dim)
-        self.pre_sc = preprocessor(obs_dim + cond_dim, hidden_dim, feature_dim)
-        self.hidden = EnsembleLinear(n_heads, 2 * feature_dim, widths[0])
+        self.pre_sa = preprocessor(obs_dim + action_dim, hidden_dim, branch_dim)
+        self.pre_sc = preprocessor(obs_dim + cond_dim, hidden_dim, branch_dim)
+        self.hidden = EnsembleLinear(n_heads, 2 * branch_dim, widths[0])
         self.deeper = nn.ModuleList(EnsembleLinear(n_heads, a, b) for a, b in itertools.pairwise(widths))
         self.out = EnsembleLinear(n_heads, widths[-1], out_dim)
         self.apply(orthogonal_init)
@@ -111,13 +111,13 @@ class ConditionedActor(nn.Module):
 
     optimizer: torch.optim.Optimizer  # set by the network's owner (target copies have none)
 
-    def __init__(self, obs_dim: int, cond_dim: int, action_dim: int, hidden_dim: int, feature_dim: int,
+    def __init__(self, obs_dim: int, cond_dim: int, action_dim: int, hidden_dim: int, branch_dim: int,
                  net_arch: Sequence[int] | None = None) -> None:
         super().__init__()
-        widths = [2 * feature_dim, *_widths(net_arch, hidden_dim)]
+        widths = [2 * branch_dim, *_widths(net_arch, hidden_dim)]
         self.obs_dim, self.cond_dim = obs_dim, cond_dim
-        self.pre_s = preprocessor(obs_dim, hidden_dim, feature_dim)
-        self.pre_sc = preprocessor(obs_dim + cond_dim, hidden_dim, feature_dim)
+        self.pre_s = preprocessor(obs_dim, hidden_dim, branch_dim)
+        self.pre_sc = preprocessor(obs_dim + cond_dim, hidden_dim, branch_dim)
         layers: list[nn.Module] = []
         for a, b in itertools.pairwise(widths):
             layers += [nn.Linear(a, b), nn.ReLU()]
@@ -164,7 +164,7 @@ def policy_q(actor: nn.Module, critic: nn.Module, actor_input: torch.Tensor,
         return mu, q_of(smoothed_action(mu, *smoothing))
 
 
-def td3_networks(*, obs_dim: int, cond_dim: int, action_dim: int, out_dim: int, hidden_dim: int, feature_dim: int,
+def td3_networks(*, obs_dim: int, cond_dim: int, action_dim: int, out_dim: int, hidden_dim: int, branch_dim: int,
                  learning_rate: float, actor_arch: Sequence[int] | None = None,
                  critic_arch: Sequence[int] | None = None,
                  optimizer: OptimizerFactory | None = None) -> tuple[ConditionedCritic, ConditionedCritic,
@@ -173,9 +173,9 @@ def td3_networks(*, obs_dim: int, cond_dim: int, action_dim: int, out_dim: int, 
     goal reacher's and the USFA's), each online network with its optimiser (``optimizer``, default fused Adam)
     as ``.optimizer``; built in this order, so that a seed gives the same weights as before."""
     make_optimizer = optimizer or adam
-    critic = ConditionedCritic(obs_dim, cond_dim, action_dim, out_dim, hidden_dim, feature_dim, net_arch=critic_arch)
+    critic = ConditionedCritic(obs_dim, cond_dim, action_dim, out_dim, hidden_dim, branch_dim, net_arch=critic_arch)
     critic_target = copy.deepcopy(critic).requires_grad_(False)
-    actor = ConditionedActor(obs_dim, cond_dim, action_dim, hidden_dim, feature_dim, net_arch=actor_arch)
+    actor = ConditionedActor(obs_dim, cond_dim, action_dim, hidden_dim, branch_dim, net_arch=actor_arch)
     critic.optimizer = make_optimizer(critic.parameters(), learning_rate)
     actor.optimizer = make_optimizer(actor.parameters(), learning_rate)
     return critic, critic_target, actor

@@ -102,3 +102,30 @@ def check_keys(owner: str, option: str, given: Mapping[str, Any] | None, allowed
         keys = ", ".join(allowed) if allowed else "none"
         raise ValueError(f"{owner}: {option} has no key {unknown[0]!r}{context}; its keys: {keys}")
     return {**allowed, **given}
+
+
+RENAMED_POLICY_KWARGS = {"feature_dim": "branch_dim"}
+"""``policy_kwargs`` keys under their old names (old -> new), accepted for one release."""
+
+
+def rename_policy_kwargs(owner: str, policy_kwargs: Mapping[str, Any] | None,
+                         warn: bool = True) -> dict[str, Any] | None:
+    """``policy_kwargs`` with the keys of :data:`RENAMED_POLICY_KWARGS` under their new names.
+
+    :param warn: a ``FutureWarning`` per old name (False for a model saved by an earlier release: it loads
+        as it trained)
+    :raises ValueError: a key given under both names
+    """
+    if policy_kwargs is None:
+        return None
+    renamed = dict(policy_kwargs)
+    for old, new in RENAMED_POLICY_KWARGS.items():
+        if old not in renamed:
+            continue
+        if new in renamed:
+            raise ValueError(f"{owner}: policy_kwargs has both {old!r} and {new!r}: pass only {new!r}")
+        renamed[new] = renamed.pop(old)
+        if warn:
+            warnings.warn(f"{owner}: policy_kwargs['{old}'] is deprecated: pass policy_kwargs['{new}'] instead",
+                          FutureWarning, stacklevel=4)
+    return renamed

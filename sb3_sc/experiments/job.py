@@ -12,6 +12,11 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import sc_envs
+from sb3_sc.common.options import RENAMED_POLICY_KWARGS
+
+KEY_SPELLINGS = {new: old for old, new in RENAMED_POLICY_KWARGS.items()}
+"""``policy_kwargs`` keys that a job's key hashes under their old names: a rename keeps the keys of jobs already
+run (and their results) valid."""
 
 
 @dataclass(frozen=True)
@@ -40,7 +45,11 @@ class Job:
     @property
     def key(self) -> str:
         """Hash of every field: a job with any other setting (a changed preset value too) is another job."""
-        return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:12]
+        fields = asdict(self)
+        policy_kwargs = fields["config"].get("policy_kwargs")
+        if policy_kwargs:
+            fields["config"]["policy_kwargs"] = {KEY_SPELLINGS.get(k, k): v for k, v in policy_kwargs.items()}
+        return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:12]
 
     @property
     def name(self) -> str:

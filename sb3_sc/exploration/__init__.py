@@ -6,7 +6,8 @@ from sb3_sc.exploration.policies import URLBTD3Policy
 from sb3_sc.exploration.rnd import RND, RNDReplayBuffer, RunningMeanStd
 
 # OfflineDataset.collect(policy="rnd"): URLB's RND agent at the CPU sizes, its replay as large as the collection
-register_collector("rnd", lambda env, n_steps, seed: RNDExplorer(env, buffer_size=min(n_steps, 1_000_000), seed=seed))
+register_collector("rnd", lambda env, n_transitions, seed: RNDExplorer(env, buffer_size=min(n_transitions, 1_000_000),
+                                                                     seed=seed))
 
 __all__ = ["CPU_SIZES", "RND", "URLB_SIZES", "RNDExplorer", "RNDReplayBuffer", "RNDSizes", "RunningMeanStd",
            "URLBTD3Policy"]

@@ -24,7 +24,7 @@ def _off_diagonal_mean(x: torch.Tensor) -> torch.Tensor:
 
 
 def fb_loss(forward: torch.Tensor, backward: torch.Tensor, target_m: torch.Tensor,
-            discounts: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            bootstrap_weights: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """The FB loss of Touati et al. (2023) on a batch, as its (off-diagonal, diagonal) parts.
 
     With M_k = F_k B^T (n x n for a batch of n) for each twin k, row i a transition (s_i, a_i, s'_i, z_i) and column j a
@@ -38,10 +38,10 @@ def fb_loss(forward: torch.Tensor, backward: torch.Tensor, target_m: torch.Tenso
     :param forward: (n_twins, n, d) online F_k(s_i, a_i, z_i)
     :param backward: (n, d) online B(s'_j)
     :param target_m: (n, n) min over twins of Fbar_k(s'_i, pi(s'_i, z_i), z_i)^T Bbar(s'_j), without gradient
-    :param discounts: (n,) gamma times the discount of s'_i (0 after a terminal)
+    :param bootstrap_weights: (n,) gamma_i: gamma times the discount of s'_i (0 after a terminal)
     """
     m = forward @ backward.T
-    off_diagonal = 0.5 * _off_diagonal_mean((m - discounts[:, None] * target_m).pow(2)).sum()
+    off_diagonal = 0.5 * _off_diagonal_mean((m - bootstrap_weights[:, None] * target_m).pow(2)).sum()
     diagonal = -m.diagonal(dim1=-2, dim2=-1).mean(-1).sum()
     return off_diagonal, diagonal
 

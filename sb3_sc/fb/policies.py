@@ -47,7 +47,7 @@ class FBTD3Policy(ConditionedPolicy):
     :param obs_dim: dimension of s (the observation space is ``[s, z]``)
     :param z_dim: d, the dimension of z, F and B
     :param hidden_dim: hidden units of F and the actor (paper: 1024)
-    :param feature_dim: units of each preprocessing branch of F and the actor (paper: 512)
+    :param branch_dim: units of each preprocessing branch of F and the actor (paper: 512)
     :param backward_hidden_dim: hidden units of B (512, as HILP; controllable_agent's 526 is a typo)
     :param backward_lr_coef: B learns at this multiple of the learning rate (1 in controllable_agent)
     :param net_arch: SB3's: hidden widths of the heads of the actor and of F, one list for both or
@@ -57,7 +57,7 @@ class FBTD3Policy(ConditionedPolicy):
     """
 
     def __init__(self, observation_space: gym.spaces.Box, action_space: gym.spaces.Box, lr_schedule: Schedule,
-                 obs_dim: int, z_dim: int = 50, hidden_dim: int = 256, feature_dim: int = 128,
+                 obs_dim: int, z_dim: int = 50, hidden_dim: int = 256, branch_dim: int = 128,
                  backward_hidden_dim: int = 256, backward_lr_coef: float = 1.0,
                  net_arch: list[int] | dict[str, list[int]] | None = None,
                  optimizer_class: type[torch.optim.Optimizer] = torch.optim.Adam,
@@ -67,7 +67,7 @@ class FBTD3Policy(ConditionedPolicy):
         if observation_space.shape != (obs_dim + z_dim,):
             raise ValueError(f"policy observation space must be (obs_dim + z_dim,) = ({obs_dim + z_dim},), "
                              f"got {observation_space.shape}")
-        self.obs_dim, self.z_dim, self.hidden_dim, self.feature_dim = obs_dim, z_dim, hidden_dim, feature_dim
+        self.obs_dim, self.z_dim, self.hidden_dim, self.branch_dim = obs_dim, z_dim, hidden_dim, branch_dim
         self.backward_hidden_dim, self.backward_lr_coef = backward_hidden_dim, backward_lr_coef
         self.net_arch = net_arch
         self._build(lr_schedule)
@@ -78,11 +78,11 @@ class FBTD3Policy(ConditionedPolicy):
         pi_arch, qf_arch = split_net_arch(self.net_arch)
         make_optimizer = optimizer_factory(self.optimizer_class, self.optimizer_kwargs)
         self.critic = ConditionedCritic(self.obs_dim, self.z_dim, act_dim, self.z_dim, self.hidden_dim,
-                                        self.feature_dim, net_arch=qf_arch)
+                                        self.branch_dim, net_arch=qf_arch)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.backward_net = BackwardRepresentation(self.obs_dim, self.z_dim, self.backward_hidden_dim)
         self.backward_target = copy.deepcopy(self.backward_net).requires_grad_(False)
-        self.actor = ConditionedActor(self.obs_dim, self.z_dim, act_dim, self.hidden_dim, self.feature_dim,
+        self.actor = ConditionedActor(self.obs_dim, self.z_dim, act_dim, self.hidden_dim, self.branch_dim,
                                       net_arch=pi_arch)
         self.critic.optimizer = make_optimizer(self.critic.parameters(), lr)
         self.backward_net.optimizer = make_optimizer(self.backward_net.parameters(), lr * self.backward_lr_coef)
@@ -96,7 +96,7 @@ class FBTD3Policy(ConditionedPolicy):
     def _get_constructor_parameters(self) -> dict[str, Any]:
         return {"observation_space": self.observation_space, "action_space": self.action_space,
                 "obs_dim": self.obs_dim, "z_dim": self.z_dim, "hidden_dim": self.hidden_dim,
-                "feature_dim": self.feature_dim, "backward_hidden_dim": self.backward_hidden_dim,
+                "branch_dim": self.branch_dim, "backward_hidden_dim": self.backward_hidden_dim,
                 "backward_lr_coef": self.backward_lr_coef, "net_arch": self.net_arch,
                 "optimizer_class": self.optimizer_class, "optimizer_kwargs": self.optimizer_kwargs,
                 "lr_schedule": self._dummy_schedule}

@@ -31,7 +31,7 @@ class TemporalEncoder(FeatureLearner):
         sets it); its horizon 1 / (1 - gamma) must cover the distances to rank. On the four-room maze
         (100-400 steps across rooms) 0.99 saturates and the latent folds (cross-room Spearman rho with
         the geodesic below 0), 0.999 ranks them (0.907 over 3 seeds, ``results/latent_quality/maze_temporal.md``)
-    :param expectile: tau of the expectile loss, in (0, 1): 0.5 is the data's own (mean) hitting time,
+    :param expectile: the expectile of the regression, in (0, 1): 0.5 is the data's own (mean) hitting time,
         higher leans to the shortest one (HILP: 0.5 for its features, 0.9 for goal reaching)
     :param random_goal_ratio: fraction of goals drawn among random dataset states (HILP: 0.375)
     :param tau: Polyak rate of the target networks (HILP: 0.005, over 1M steps; the maze measurement

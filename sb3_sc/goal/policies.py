@@ -24,7 +24,7 @@ class GoalTD3Policy(ConditionedPolicy):
     """
 
     def __init__(self, observation_space: gym.spaces.Box, action_space: gym.spaces.Box, lr_schedule: Schedule,
-                 obs_dim: int, hidden_dim: int = 256, feature_dim: int = 128,
+                 obs_dim: int, hidden_dim: int = 256, branch_dim: int = 128,
                  goal_kwargs: dict[str, Any] | None = None, net_arch: list[int] | dict[str, list[int]] | None = None,
                  optimizer_class: type[torch.optim.Optimizer] = torch.optim.Adam,
                  optimizer_kwargs: dict[str, Any] | None = None) -> None:
@@ -33,11 +33,11 @@ class GoalTD3Policy(ConditionedPolicy):
         if observation_space.shape != (2 * obs_dim,):
             raise ValueError(f"policy observation space must be (2 * obs_dim,) = ({2 * obs_dim},), "
                              f"got {observation_space.shape}")
-        self.obs_dim, self.hidden_dim, self.feature_dim = obs_dim, hidden_dim, feature_dim
+        self.obs_dim, self.hidden_dim, self.branch_dim = obs_dim, hidden_dim, branch_dim
         self.goal_kwargs = dict(goal_kwargs or {})
         self.net_arch = net_arch
         pi_arch, qf_arch = split_net_arch(net_arch)
-        self.goal_reacher = GoalReacher(obs_dim, int(action_space.shape[0]), hidden_dim, feature_dim,
+        self.goal_reacher = GoalReacher(obs_dim, int(action_space.shape[0]), hidden_dim, branch_dim,
                                         learning_rate=lr_schedule(1), actor_arch=pi_arch, critic_arch=qf_arch,
                                         optimizer=optimizer_factory(optimizer_class, optimizer_kwargs),
                                         **self.goal_kwargs)
@@ -48,6 +48,6 @@ class GoalTD3Policy(ConditionedPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         return {"observation_space": self.observation_space, "action_space": self.action_space,
-                "obs_dim": self.obs_dim, "hidden_dim": self.hidden_dim, "feature_dim": self.feature_dim,
+                "obs_dim": self.obs_dim, "hidden_dim": self.hidden_dim, "branch_dim": self.branch_dim,
                 "goal_kwargs": self.goal_kwargs, "net_arch": self.net_arch, "optimizer_class": self.optimizer_class,
                 "optimizer_kwargs": self.optimizer_kwargs, "lr_schedule": self._dummy_schedule}

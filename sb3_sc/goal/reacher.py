@@ -51,7 +51,7 @@ class GoalReacher(nn.Module):
     :param optimizer: makes each network's optimiser from (parameters, learning rate)
     """
 
-    def __init__(self, obs_dim: int, action_dim: int, hidden_dim: int = 256, feature_dim: int = 128,
+    def __init__(self, obs_dim: int, action_dim: int, hidden_dim: int = 256, branch_dim: int = 128,
                  gamma: float = 0.99, learning_rate: float = 1e-4, tau: float = 0.01, target_policy_noise: float = 0.2,
                  target_noise_clip: float = 0.3, goal_mix: tuple[float, float, float] = (0.2, 0.5, 0.3),
                  max_steps: int = 1000, n_step: int = 1, actor_arch: Sequence[int] | None = None,
@@ -67,7 +67,7 @@ class GoalReacher(nn.Module):
         self.q_init = -1.0 / (1.0 - gamma)  # pessimistic initialisation (Appendix C.1)
         self.critic, self.critic_target, self.actor = td3_networks(  # Q(s, a; g): one output, conditioned on g
             obs_dim=obs_dim, cond_dim=obs_dim, action_dim=action_dim, out_dim=1, hidden_dim=hidden_dim,
-            feature_dim=feature_dim, learning_rate=learning_rate, actor_arch=actor_arch, critic_arch=critic_arch,
+            branch_dim=branch_dim, learning_rate=learning_rate, actor_arch=actor_arch, critic_arch=critic_arch,
             optimizer=optimizer)
 
     def optimizers(self) -> list[torch.optim.Optimizer]:

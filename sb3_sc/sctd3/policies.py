@@ -10,6 +10,7 @@ import torch
 from stable_baselines3.common.type_aliases import Schedule
 
 from sb3_sc.common.networks import optimizer_factory, split_net_arch
+from sb3_sc.common.options import rename_policy_kwargs
 from sb3_sc.common.policies import ConditionedPolicy
 from sb3_sc.features.base import FeatureLearner, feature_learner, feature_options
 from sb3_sc.features.clustering import Clustering, KCenters, OnlineKMeans
@@ -17,7 +18,7 @@ from sb3_sc.goal.reacher import GoalReacher
 from sb3_sc.sctd3.usfa import USFA
 
 CLUSTERINGS = ("kmeans", "kcenters", None)
-ARCHITECTURE = ("hidden_dim", "feature_dim", "encoder_hidden_dim", "feature_lr_coef", "net_arch", "optimizer_class",
+ARCHITECTURE = ("hidden_dim", "branch_dim", "encoder_hidden_dim", "feature_lr_coef", "net_arch", "optimizer_class",
                 "optimizer_kwargs")
 """The ``policy_kwargs`` a user sets: the networks' sizes and optimisers."""
 MOVED_POLICY_KWARGS = {"graph_kwargs": "graph", "temporal_kwargs": "temporal"}  # now features_kwargs
@@ -31,7 +32,7 @@ def split_policy_kwargs(owner: str, policy_kwargs: dict[str, Any] | None,
     """
     architecture: dict[str, Any] = {}
     moved: dict[str, Any] = {}
-    for key, value in (policy_kwargs or {}).items():
+    for key, value in (rename_policy_kwargs(owner, policy_kwargs, warn) or {}).items():
         if key in MOVED_POLICY_KWARGS:
             if warn:
                 warnings.warn(f"{owner}: policy_kwargs['{key}'] is deprecated: pass features_kwargs instead",
@@ -53,7 +54,7 @@ class SCTD3Policy(ConditionedPolicy):
     the rest from its own options.
 
     :param hidden_dim: hidden units of psi, the actor and the goal reacher (paper: 1024)
-    :param feature_dim: units of each pre-processing branch (paper: 512)
+    :param branch_dim: units of each pre-processing branch (paper: 512)
     :param encoder_hidden_dim: hidden units of the latent encoder (paper: 512)
     :param feature_lr_coef: the encoder learns at this multiple of the base learning rate (5 in controllable_agent)
     :param net_arch: SB3's: hidden widths of the heads after the two input branches, one list for every
@@ -85,7 +86,7 @@ class SCTD3Policy(ConditionedPolicy):
         latent_dim: int = 50,
         gamma: float = 0.99,
         hidden_dim: int = 256,
-        feature_dim: int = 128,
+        branch_dim: int = 128,
         encoder_hidden_dim: int = 256,
         feature_lr_coef: float = 5.0,
         goal_reacher_kwargs: dict[str, Any] | None = None,
@@ -106,7 +107,7 @@ class SCTD3Policy(ConditionedPolicy):
                              "must be given")
         self.obs_dim, self.features_name, self.clustering_name = obs_dim, features, clustering
         self.n_clusters, self.latent_dim, self.gamma = n_clusters, latent_dim, gamma
-        self.hidden_dim, self.feature_dim, self.encoder_hidden_dim = hidden_dim, feature_dim, encoder_hidden_dim
+        self.hidden_dim, self.branch_dim, self.encoder_hidden_dim = hidden_dim, branch_dim, encoder_hidden_dim
         self.feature_lr_coef = feature_lr_coef
         self.goal_reacher_kwargs = None if goal_reacher_kwargs is None else dict(goal_reacher_kwargs)
         self.features_kwargs = dict(features_kwargs or {})
@@ -128,7 +129,7 @@ class SCTD3Policy(ConditionedPolicy):
         self.goal_reacher = None
         if self.goal_reacher_kwargs is not None:
             kwargs = {"gamma": self.gamma, **self.goal_reacher_kwargs}
-            self.goal_reacher = GoalReacher(self.obs_dim, act_dim, self.hidden_dim, self.feature_dim,
+            self.goal_reacher = GoalReacher(self.obs_dim, act_dim, self.hidden_dim, self.branch_dim,
                                             learning_rate=lr, actor_arch=pi_arch, critic_arch=qf_arch,
                                             optimizer=make_optimizer, **kwargs)
         options = {k: v for k, v in self.features_kwargs.items() if not (k == "gamma" and v is None)}
@@ -141,7 +142,7 @@ class SCTD3Policy(ConditionedPolicy):
             self.clusterer = OnlineKMeans(self.n_clusters, self.latent_dim, **self.clustering_kwargs)
         elif self.clustering_name == "kcenters":
             self.clusterer = KCenters(self.n_clusters, self.latent_dim)
-        self.usfa = self.usfa_class(self.obs_dim, self.task_dim, act_dim, self.hidden_dim, self.feature_dim,
+        self.usfa = self.usfa_class(self.obs_dim, self.task_dim, act_dim, self.hidden_dim, self.branch_dim,
                          clustered=self.clusterer is not None, gamma=self.gamma, learning_rate=lr,
                          actor_arch=pi_arch, critic_arch=qf_arch, optimizer=make_optimizer, **self.usfa_kwargs)
         self.actor, self.critic, self.critic_target = self.usfa.actor, self.usfa.critic, self.usfa.critic_target
@@ -151,7 +152,7 @@ class SCTD3Policy(ConditionedPolicy):
         data: dict[str, Any] = {"observation_space": self.observation_space, "action_space": self.action_space}
         data.update(obs_dim=self.obs_dim, features=self.features_name, clustering=self.clustering_name,
                     n_clusters=self.n_clusters, latent_dim=self.latent_dim, gamma=self.gamma,
-                    hidden_dim=self.hidden_dim, feature_dim=self.feature_dim,
+                    hidden_dim=self.hidden_dim, branch_dim=self.branch_dim,
                     encoder_hidden_dim=self.encoder_hidden_dim, feature_lr_coef=self.feature_lr_coef,
                     goal_reacher_kwargs=self.goal_reacher_kwargs, features_kwargs=self.features_kwargs,
                     clustering_kwargs=self.clustering_kwargs, net_arch=self.net_arch,

@@ -34,7 +34,7 @@ class USFA(nn.Module):
     :param optimizer: makes each network's optimiser from (parameters, learning rate)
     """
 
-    def __init__(self, obs_dim: int, task_dim: int, action_dim: int, hidden_dim: int = 256, feature_dim: int = 128,
+    def __init__(self, obs_dim: int, task_dim: int, action_dim: int, hidden_dim: int = 256, branch_dim: int = 128,
                  clustered: bool = True, gamma: float = 0.99, learning_rate: float = 1e-4, tau: float = 0.01,
                  target_policy_noise: float = 0.2, target_noise_clip: float = 0.3,
                  actor_arch: Sequence[int] | None = None, critic_arch: Sequence[int] | None = None,
@@ -45,7 +45,7 @@ class USFA(nn.Module):
         self.smoothing = (target_policy_noise, target_noise_clip)  # TD3's target smoothing (sigma, clip)
         self.critic, self.critic_target, self.actor = td3_networks(  # psi(s, a; w): d outputs, conditioned on w
             obs_dim=obs_dim, cond_dim=task_dim, action_dim=action_dim, out_dim=task_dim, hidden_dim=hidden_dim,
-            feature_dim=feature_dim, learning_rate=learning_rate, actor_arch=actor_arch, critic_arch=critic_arch,
+            branch_dim=branch_dim, learning_rate=learning_rate, actor_arch=actor_arch, critic_arch=critic_arch,
             optimizer=optimizer)
 
     def optimizers(self) -> list[torch.optim.Optimizer]:

@@ -122,7 +122,7 @@ def goal_td3_kwargs(preset: dict[str, Any]) -> dict[str, Any]:
     net, goal = preset["policy_kwargs"], preset.get("goal_reacher_kwargs") or {}
     kwargs = {"batch_size": preset["batch_size"], "learning_rate": preset["learning_rate"], "tau": preset["tau"],
               "gamma": goal.get("gamma") or preset["gamma"], "n_step": goal.get("n_step", 1),
-              "policy_kwargs": {"hidden_dim": net["hidden_dim"], "feature_dim": net["feature_dim"]}}
+              "policy_kwargs": {"hidden_dim": net["hidden_dim"], "branch_dim": net["branch_dim"]}}
     if "goal_mix" in goal:  # else both agents' default
         kwargs["goal_mix"] = tuple(goal["goal_mix"])
     return kwargs

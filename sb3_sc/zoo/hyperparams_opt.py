@@ -12,11 +12,11 @@ from typing import Any
 
 import optuna
 
-# width of the networks: SCTD3Policy's hidden_dim, feature_dim (the preprocessor) and encoder_hidden_dim
+# width of the networks: SCTD3Policy's hidden_dim, branch_dim (the preprocessor) and encoder_hidden_dim
 SCTD3_NETS = {
-    "small": {"hidden_dim": 256, "feature_dim": 128, "encoder_hidden_dim": 256},  # the cpu presets
-    "medium": {"hidden_dim": 512, "feature_dim": 256, "encoder_hidden_dim": 512},
-    "paper": {"hidden_dim": 1024, "feature_dim": 512, "encoder_hidden_dim": 512},  # Table 1
+    "small": {"hidden_dim": 256, "branch_dim": 128, "encoder_hidden_dim": 256},  # the cpu presets
+    "medium": {"hidden_dim": 512, "branch_dim": 256, "encoder_hidden_dim": 512},
+    "paper": {"hidden_dim": 1024, "branch_dim": 512, "encoder_hidden_dim": 512},  # Table 1
 }
 
 
