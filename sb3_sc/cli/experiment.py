@@ -82,7 +82,7 @@ def _add_reward_mse(esub: Any) -> None:
     r.add_argument("--fit-states", type=int, default=20_000, help="dataset states the K-Means are fitted on")
     r.add_argument("--laplacian-steps", type=int, default=5_000, help="gradient steps of each Laplacian encoder")
     r.add_argument("--device", default="cpu")
-    r.add_argument("--out", type=Path, default=Path("results"))
+    r.add_argument("--out", type=Path, default=Path("results/reward_mse"))
     r.add_argument("--name", default="reward_mse", help="file names of the results")
     r.add_argument("--runs", type=Path, default=Path("runs/reward_mse"), help="where a model is trained")
     r.add_argument("--data", type=Path, default=Path("data/reward_mse"), help="where its dataset is collected")
