@@ -22,8 +22,10 @@ from sb3_sc.planning import HierarchicalSC
 from sb3_sc.wrappers import TaskConditionedObservation, ZeroShotWrapper
 
 
-def infer_from_dataset(model: ZeroShotModel, task: str, n_reward_samples: int = 10_000, seed: int = 0) -> np.ndarray:
-    """The model's task (or goal) for ``task``, from ``n_reward_samples`` relabelled dataset transitions."""
+def infer_from_dataset(model: ZeroShotModel, task: str | None, n_reward_samples: int = 10_000,
+                       seed: int = 0) -> np.ndarray:
+    """The model's task (or goal) for ``task``, from ``n_reward_samples`` relabelled dataset transitions (None:
+    the rewards the env returned while the dataset was collected)."""
     return model.infer_task(*reward_samples(model.dataset, task, n_reward_samples, seed))
 
 

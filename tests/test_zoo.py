@@ -277,6 +277,25 @@ def test_rl_zoo_trains_sctd3_on_an_env_no_preset_names(tmp_path, monkeypatch, ca
     assert "unknown env id 'PointMaze_UMaze-v9'" in capsys.readouterr().err
 
 
+def test_rl_zoo_enjoys_an_env_no_preset_names_on_its_recorded_reward(tmp_path, monkeypatch, capsys):
+    """MountainCarContinuous: trained at the auto preset, enjoyed with no task (the reward its data recorded);
+    a goal env is refused in one line (its goal changes every episode)."""
+    pytest.importorskip("rl_zoo3")
+    from sb3_sc.zoo.launcher import RECORDED_REWARD, enjoy_task, main
+
+    monkeypatch.chdir(tmp_path)
+    env_id = "MountainCarContinuous-v0"
+    assert main(["train", "--algo", "sctd3", "--env", env_id, "-n", "5", "--seed", "0", "--eval-freq", "-1",
+                 "-params", "dataset:dict(steps=600, policy='random')", *TINY]) == 0
+    assert enjoy_task(["--algo", "sctd3", "--env", env_id]) == RECORDED_REWARD
+    capsys.readouterr()
+    assert main(["enjoy", "--algo", "sctd3", "--env", env_id, "-f", "logs", "--no-render", "-n", "300"]) == 0
+    out = capsys.readouterr().out
+    assert "Zero-shot on the reward its dataset recorded, inferred from 600 transitions" in out
+    assert main(["enjoy", "--algo", "sctd3", "--env", "PointMaze_UMaze-v3", "-f", "logs", "--no-render"]) == 2
+    assert "draws a new goal every episode" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("algo", ["fbtd3", "goaltd3"])
 def test_rl_zoo_trains_and_enjoys_fbtd3_and_goaltd3(algo, tmp_path, monkeypatch, capsys):
     """In this process (the subprocess tests above cover the command line): their default presets

@@ -40,7 +40,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 import sc_envs
 from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.common.envs import GoalObservation, make_env, resolve_env_id
+from sb3_sc.common.envs import GoalObservation, has_goals, make_env, resolve_env_id
 from sb3_sc.common.io import atomic_path
 from sb3_sc.common.protocols import ZeroShotModel
 from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot, infer_from_dataset
@@ -228,9 +228,13 @@ class OfflineExperimentManager(ExperimentManager):
         return evaluation.last_mean_return
 
 
+RECORDED_REWARD = "recorded reward"  # enjoy's task on an env sb3-sc has no tasks for: what its dataset recorded
+
+
 class ZeroShotLoader:
     """What rl_zoo3's ``enjoy`` calls as ``ALGOS[algo].load``: the model, set on ``task`` (its task vector,
-    or goal, inferred from ``n_reward_samples`` of the model's dataset relabelled for ``task``, Eq. 10)."""
+    or goal, inferred from ``n_reward_samples`` of the model's dataset relabelled for ``task``, Eq. 10;
+    :data:`RECORDED_REWARD`: the rewards the env returned while the dataset was collected)."""
 
     def __init__(self, algo_class: type[BaseAlgorithm], task: str, n_reward_samples: int = 10_000) -> None:
         self.algo_class, self.task, self.n_reward_samples = algo_class, task, n_reward_samples
@@ -238,9 +242,11 @@ class ZeroShotLoader:
 
     def load(self, path: str, **kwargs: Any) -> BaseAlgorithm:
         model: Any = self.algo_class.load(path, **kwargs)
-        model.set_task(infer_from_dataset(model, self.task, self.n_reward_samples, seed=kwargs.get("seed") or 0))
+        task = None if self.task == RECORDED_REWARD else self.task
+        model.set_task(infer_from_dataset(model, task, self.n_reward_samples, seed=kwargs.get("seed") or 0))
         n = min(self.n_reward_samples, len(model.dataset))
-        print(f"Zero-shot on task {self.task!r}, inferred from {n} transitions of {model.dataset}")
+        what = "the reward its dataset recorded" if task is None else f"task {task!r}"
+        print(f"Zero-shot on {what}, inferred from {n} transitions of {model.dataset}")
         return model
 
 
@@ -265,17 +271,28 @@ def register(task: str | None = None) -> None:
 
 def enjoy_task(argv: Sequence[str]) -> str | None:
     """The task of ``enjoy``'s ``--env-kwargs task:'<name>'`` for one of our algorithms (None for rl_zoo3's own).
+    On an env that is not sb3-sc's: :data:`RECORDED_REWARD`, the reward the env returned during collection.
 
     :raises ValueError: for our algorithms without a task, or with a task that rl_zoo3 cannot read
-        (it evaluates each value as Python: the name needs quotes)
+        (it evaluates each value as Python: the name needs quotes); a goal env (a new goal every episode:
+        ``sb3-sc evaluate`` infers each one)
     """
     parser = argparse.ArgumentParser(add_help=False)
     parser.add_argument("--algo")
+    parser.add_argument("--env")
     parser.add_argument("--env-kwargs", nargs="+", default=[])
     args, _ = parser.parse_known_args(argv)
     if args.algo not in ALGOS:
         return None
     values = [item.partition(":")[2] for item in args.env_kwargs if item.startswith("task:")]
+    if args.env is not None and resolve_env_id(args.env) not in sc_envs.env_ids() and not values:
+        env = make_env(args.env)
+        goals = has_goals(env)
+        env.close()
+        if goals:
+            raise ValueError(f"{args.env} draws a new goal every episode and enjoy acts on one task: run "
+                             f"`sb3-sc evaluate --env {args.env} --model MODEL.zip`, which infers each episode's")
+        return RECORDED_REWARD
     example = "--env-kwargs \"task:'goal_07'\""
     if not values:
         raise ValueError(f"enjoy shows a zero-shot {args.algo} agent on one task: name it, e.g. {example}")
