@@ -212,6 +212,33 @@ def test_the_random_reference_acts_uniformly_and_runs_in_the_grid(tmp_path):
     assert make_jobs([MAZE], ["random"], [0], overrides={"n_timesteps": 99})[0].config == {"n_timesteps": 0}
 
 
+def test_the_grid_runs_any_gymnasium_env_on_its_own_reward_or_goals(tmp_path):
+    """An env sb3-sc names no tasks for: its auto preset, one task (its own reward; a goal env's own goals),
+    the oracle on the reward its data recorded where there is one reward (none on a goal env), FB and the
+    goal reacher left out; raw returns and success, no normalisation."""
+    tiny = parse_hyperparams(["n_timesteps:10", "batch_size:32", "dataset:{steps: 600, policy: random}",
+                              "n_clusters:4", "latent_dim:4",
+                              "policy_kwargs:{hidden_dim: 16, branch_dim: 8, encoder_hidden_dim: 16}"])
+    envs = ["Pendulum-v1", "SCTest/GoalPoint-v0"]
+    jobs = make_jobs(envs, ["sc", "fb", "goal", "oracle", "random"], [0], overrides=tiny, episodes=1)
+    assert {(j.env_id, j.algo) for j in jobs} == {("Pendulum-v1", "sc"), ("Pendulum-v1", "oracle"),
+                                                   ("Pendulum-v1", "random"), (envs[1], "sc"), (envs[1], "random")}
+    assert {j.preset for j in jobs} == {"auto"} and {j.tasks for j in jobs} == {("own",)}
+    assert next(j for j in jobs if j.algo == "sc").config["gamma"] == pytest.approx(0.95)  # 200-step episodes
+    report = run_zero_shot(envs, ["sc", "oracle", "random"], [0], overrides=tiny, episodes=1, reps=200,
+                           data=tmp_path / "data", out=tmp_path / "out", runs=tmp_path / "runs", allow_dirty=True)
+    assert not report["failed"] and report["settings"]["jobs"] == {"total": 5, "finished": 5}
+    pendulum, goals = report["tasks"]["Pendulum-v1"]["own"], report["tasks"][envs[1]]["own"]
+    assert set(pendulum) == {"normalisers", "sc", "oracle", "random"} and pendulum["sc"]["oracle"] is None
+    assert goals["sc"]["success"] is not None and "oracle" not in goals
+    assert not any(report["aggregates"][group]["sc"]["oracle"] for group in report["aggregates"])
+    md = (tmp_path / "out" / "zero_shot.md").read_text()
+    assert "## Pendulum-v1" in md and "Envs that are not sb3-sc's (Pendulum-v1, SCTest/GoalPoint-v0)" in md
+    pendulum_section = md.split("\n## Pendulum-v1")[1].split("\n## ")[0]
+    assert "### Return" in pendulum_section and "% oracle" not in pendulum_section
+    assert (tmp_path / "runs" / "SCTest-GoalPoint-v0" / "sc").is_dir()
+
+
 def test_job_keys_follow_the_whole_configuration():
     jobs = make_jobs([MAZE], ["sc", "sf-lap", "oracle"], [0, 1], overrides=parse_hyperparams(TINY),
                      tasks=["reach_top_left", "goal_00"])

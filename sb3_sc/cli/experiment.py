@@ -21,7 +21,9 @@ def add_parser(sub: Any) -> None:
                           "sb3-sc experiment zero-shot --envs walker cheetah --algos sc fb oracle --seeds 0 1 2 "
                           "--backend ray --address auto",
                           description="Jobs already finished under --out (same configuration) are skipped.")
-    z.add_argument("--envs", nargs="+", required=True, help="env ids or domains, e.g. SC/walker-v0 cheetah")
+    z.add_argument("--envs", nargs="+", required=True,
+                   help="env ids or domains, e.g. SC/walker-v0 cheetah; any other Gymnasium id runs on its own reward "
+                        "(or goals) at its auto preset")
     z.add_argument("--algos", nargs="+", default=list(PAPER_GRID), metavar="ALGO",
                    help=f"of {', '.join(ALGORITHMS)}, or a swept variant ALGO@KEY=VALUE (default: the paper's, "
                         f"{' '.join(PAPER_GRID)}; goal runs on the mazes only)")
@@ -95,7 +97,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from sb3_sc.experiments.grid import check_reproduce, make_jobs, run_zero_shot
     from sb3_sc.zoo import parse_hyperparams
 
-    usage.tasks([usage.benchmark_id(env, domains=True) for env in args.envs], args.tasks)
+    usage.tasks([usage.env_id(env, domains=True) for env in args.envs], args.tasks)
     with usage.input_errors():  # presets, overrides and the grid resolve before any job runs
         overrides = parse_hyperparams(args.hyperparams)
         if args.sweep:

@@ -66,7 +66,7 @@ def benchmark_id(name: str, domains: bool = False) -> str:
     env = env_id(name, domains)
     if not is_benchmark(env):
         known = ", ".join(sc_envs.env_ids())
-        raise UsageError(f"{env}: experiments run the named tasks of sb3-sc's envs ({known}); for another env use "
+        raise UsageError(f"{env}: this command runs on sb3-sc's envs ({known}); for another env use "
                          "sb3-sc train and sb3-sc evaluate")
     return env
 
@@ -110,8 +110,8 @@ def tasks(env_ids: Sequence[str], names: Sequence[str] | None) -> None:
     """Every one of ``names`` is a task of one of ``env_ids``."""
     foreign = [env for env in env_ids if not is_benchmark(env)]
     if names and foreign:
-        raise UsageError(f"--tasks names the tasks of sb3-sc's SC/* envs; {', '.join(foreign)} has none: pass "
-                         "--reward MODULE:FUNCTION, or nothing for the env's own reward")
+        raise UsageError(f"--tasks names the tasks of sb3-sc's SC/* envs; {', '.join(foreign)} has none (its "
+                         "task is its own reward)")
     known = [t for env in env_ids if is_benchmark(env) for t in sc_envs.tasks(sc_envs.domain_of(env))]
     unknown = [t for t in names or () if t not in known]
     if unknown:

@@ -24,12 +24,13 @@ from stable_baselines3.td3.policies import TD3Policy
 import sc_envs
 from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.experiments.job import Job
+from sb3_sc.common.envs import has_goals, make_env
+from sb3_sc.experiments.job import OWN_TASK, Job, is_benchmark
 from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3
 from sb3_sc.sctd3 import SCTD3
-from sb3_sc.zoo import ORACLE_KEYS, RUN_KEYS, goal_td3_kwargs, load_preset, with_overrides
+from sb3_sc.zoo import AUTO_PRESET, ORACLE_KEYS, RUN_KEYS, goal_td3_kwargs, load_preset, with_overrides
 from sc_envs import point_mass_maze, pointmaze
 
 Configure = Callable[[str, str, dict[str, Any]], dict[str, Any]]
@@ -77,6 +78,12 @@ class Algorithm:
 # --- hyperparameters -------------------------------------------------------------------------
 
 
+def grid_preset(env_id: str, preset: str) -> dict[str, Any]:
+    """The SCTD3 ``preset`` of an ``SC/*`` env; on any other env its ``auto`` preset
+    (:func:`~sb3_sc.zoo.auto_preset`: the grid's presets name sb3-sc's envs only)."""
+    return load_preset(env_id, preset) if is_benchmark(env_id) else pipeline.preset_args(env_id, AUTO_PRESET)
+
+
 def _without_oracle_keys(config: dict[str, Any]) -> dict[str, Any]:
     """An agent's config without the oracle's keys: they are not its arguments, nor part of its job's key."""
     return {key: value for key, value in config.items() if key not in ORACLE_KEYS}
@@ -86,7 +93,7 @@ def sctd3_config(**variant: Any) -> Configure:
     """The SCTD3 preset with the overrides, then ``variant`` (what makes the algorithm, e.g. clustering=None;
     its dict options merged key by key into the preset's)."""
     def configure(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
-        return _without_oracle_keys(with_overrides(load_preset(env_id, preset), overrides, variant))
+        return _without_oracle_keys(with_overrides(grid_preset(env_id, preset), overrides, variant))
     return configure
 
 
@@ -117,7 +124,7 @@ def oracle_kwargs(preset: dict[str, Any]) -> dict[str, Any]:
 
 
 def _oracle_config(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
-    return oracle_kwargs(with_overrides(load_preset(env_id, preset), overrides))
+    return oracle_kwargs(with_overrides(grid_preset(env_id, preset), overrides))
 
 
 def _goal_config(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
@@ -161,7 +168,7 @@ def zero_shot_class(cls: type) -> Train:
     """Train a zero-shot class (``cls("MlpPolicy", env, dataset=...)``, offline ``learn``) from its preset."""
     def train(job: Job, data: OfflineDataset, out: Path, device: str) -> Any:
         steps, kwargs = _without_steps(job.config)
-        model = cls("MlpPolicy", gym.make(job.env_id), dataset=data, seed=job.seed, device=device, verbose=0,
+        model = cls("MlpPolicy", make_env(job.env_id), dataset=data, seed=job.seed, device=device, verbose=0,
                     **kwargs)
         return _fit(model, steps, out)
     return train
@@ -187,16 +194,19 @@ class UniformRandomAgent:
 
 
 def _train_random(job: Job, data: OfflineDataset, out: Path, device: str) -> UniformRandomAgent:
-    return UniformRandomAgent(cast(gym.spaces.Box, gym.make(job.env_id).action_space), job.seed)
+    return UniformRandomAgent(cast(gym.spaces.Box, make_env(job.env_id).action_space), job.seed)
 
 
 def oracle_model(env_id: str, data: OfflineDataset, task: str, config: dict[str, Any], seed: int,
                  out: str | os.PathLike, device: str = "auto") -> TD3:
     """SB3's ``TD3``, untrained, whose replay buffer is ``data`` relabelled with ``task``'s true reward
-    (ExORL's oracle); it logs to ``out/progress.csv``.
+    (ExORL's oracle; :data:`~sb3_sc.experiments.job.OWN_TASK`: the rewards the env returned during collection);
+    it logs to ``out/progress.csv``.
 
     :param config: :func:`oracle_kwargs` (its ``n_timesteps`` is not used here: :func:`fit_oracle` takes the steps)
     """
+    if task == OWN_TASK:
+        return offline_td3(make_env(env_id), data, data.relabel(None), config, seed, out, device)
     return offline_td3(gym.make(env_id, task=task), data, data.relabel(task), config, seed, out, device)
 
 
@@ -274,7 +284,18 @@ def _no_condition(env_id: str, tasks: Sequence[str]) -> dict[str, np.ndarray]:
 
 
 def _is_maze(env_id: str) -> bool:
-    return sc_envs.geometry(sc_envs.domain_of(env_id)) is not None
+    return is_benchmark(env_id) and sc_envs.geometry(sc_envs.domain_of(env_id)) is not None
+
+
+def _has_one_reward(env_id: str) -> bool:
+    """An env with one reward per task: not a goal env, whose goal changes every episode."""
+    if is_benchmark(env_id):
+        return True
+    env = make_env(env_id)
+    try:
+        return not has_goals(env)
+    finally:
+        env.close()
 
 
 ALGORITHMS: dict[str, Algorithm] = {
@@ -285,9 +306,10 @@ ALGORITHMS: dict[str, Algorithm] = {
     "sc-graph": sctd3_variant(features="graph", clustering="kmeans"),
     "sc-temporal": sctd3_variant(features="temporal", clustering="kmeans", features_kwargs=TEMPORAL_KWARGS,
                                  **NO_GOAL_REACHER),
-    "fb": Algorithm(preset_config("fbtd3"), zero_shot_class(FBTD3)),
+    "fb": Algorithm(preset_config("fbtd3"), zero_shot_class(FBTD3), applies=is_benchmark),
     "goal": Algorithm(_goal_config, zero_shot_class(GoalTD3), conditions=_true_goals, reference=True, applies=_is_maze),
-    "oracle": Algorithm(_oracle_config, _train_oracle_job, conditions=_no_condition, per_task=True, reference=True),
+    "oracle": Algorithm(_oracle_config, _train_oracle_job, conditions=_no_condition, per_task=True, reference=True,
+                        applies=_has_one_reward),
     "random": Algorithm(lambda env_id, preset, overrides: {"n_timesteps": 0}, _train_random,
                         conditions=_no_condition, reference=True),
 }
@@ -295,8 +317,10 @@ ALGORITHMS: dict[str, Algorithm] = {
 sc-temporal: SC on the latents that know the walls (``features="graph"``, ``"temporal"``; not in the paper's
 grid), on any env, sc-temporal with the horizon measured on the four-room maze (:data:`TEMPORAL_KWARGS`; untested
 on the DMC domains);
-fb: FBTD3 (Touati et al. 2023) from zoo_configs/fbtd3.yml; goal: GoalTD3 handed the true goal
-(mazes only); oracle: SB3 TD3 given the true reward, one per task; random: uniform actions (the floor)."""
+fb: FBTD3 (Touati et al. 2023) from zoo_configs/fbtd3.yml (sb3-sc's envs); goal: GoalTD3 handed the true goal
+(mazes only); oracle: SB3 TD3 given the true reward, one per task (on another env: its own reward; none on a
+goal env); random: uniform actions (the floor). On an env that is not sb3-sc's, the SCTD3 variants train at
+its ``auto`` preset."""
 
 PAPER_GRID = ("sc", "sc-lap", "sf-minpath", "sf-lap", "fb", "goal", "oracle", "random")
 """The paper's comparison (Figures 5-6, Appendix C.3) with its references: the grid's default."""

@@ -26,14 +26,15 @@ from tqdm.auto import tqdm
 import sc_envs
 from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.common.envs import resolve_env_id
 from sb3_sc.common.io import atomic_directory, write_json
 from sb3_sc.experiments import backends
-from sb3_sc.experiments.algorithms import ALGORITHMS, DEFAULT_ORACLE_POLICY, SWEEP_SEPARATOR, algorithm
+from sb3_sc.experiments.algorithms import ALGORITHMS, DEFAULT_ORACLE_POLICY, SWEEP_SEPARATOR, algorithm, grid_preset
 from sb3_sc.experiments.grid_report import write_report
-from sb3_sc.experiments.job import Job
+from sb3_sc.experiments.job import OWN_TASK, Job, domain_name, is_benchmark
 from sb3_sc.experiments.scores import REPS
 from sb3_sc.experiments.worker import ERROR_FILE, JobOutput, execute
-from sb3_sc.zoo import load_preset, with_overrides
+from sb3_sc.zoo import AUTO_PRESET, with_overrides
 
 DATASET_SEED = 0  # datasets are seed-independent: every seed of every algorithm trains on the same data
 
@@ -54,24 +55,33 @@ def split_overrides(overrides: dict[str, Any] | None, algos: Sequence[str]) -> t
 
 
 def resolve_env(env: str) -> str:
-    """The ``SC/*`` id of an env id or a domain name (``walker`` -> ``SC/walker-v0``)."""
-    return sc_envs.env_id(sc_envs.domain_of(env))
+    """The ``SC/*`` id of an ``SC/*`` id or a domain name (``walker`` -> ``SC/walker-v0``); any other registered
+    Gymnasium id as it is (gymnasium-robotics ids registered on first use).
+
+    :raises EnvError: an id that is neither (naming close matches)
+    """
+    if env in sc_envs.DOMAINS or is_benchmark(env):
+        return sc_envs.env_id(sc_envs.domain_of(env))
+    return resolve_env_id(env)
 
 
 def dataset_spec(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
     """How the env's shared dataset is collected: the SCTD3 preset's ``dataset`` entry (or its override)."""
-    return {**with_overrides(load_preset(env_id, preset), overrides)["dataset"], "seed": DATASET_SEED}
+    return {**with_overrides(grid_preset(env_id, preset), overrides)["dataset"], "seed": DATASET_SEED}
 
 
 def dataset_folder(root: str | os.PathLike, env_id: str, spec: dict[str, Any]) -> Path:
     """``<root>/<domain or env id>_<policy>_<steps>-<hash of the spec>``: one folder per collection spec."""
     digest = hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:8]
-    name = sc_envs.domain_of(env_id) if env_id in sc_envs.env_ids() else env_id.replace("/", "-")
+    name = domain_name(env_id).replace("/", "-")
     return Path(root) / f"{name}_{spec['policy']}_{spec['steps']}-{digest}"
 
 
 def eval_tasks(env_id: str, tasks: Sequence[str] | None) -> tuple[str, ...]:
-    """The env's tasks in benchmark order, only those named in ``tasks`` when given."""
+    """The env's tasks in benchmark order, only those named in ``tasks`` when given; an env that is not sb3-sc's
+    has one, :data:`~sb3_sc.experiments.job.OWN_TASK` (``tasks`` names sb3-sc's tasks: it has none of them)."""
+    if not is_benchmark(env_id):
+        return (OWN_TASK,)
     names = sc_envs.tasks(sc_envs.domain_of(env_id))
     chosen = tuple(t for t in names if tasks is None or t in tasks)
     if not chosen:
@@ -83,7 +93,7 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
               overrides: dict[str, Any] | None = None, tasks: Sequence[str] | None = None,
               episodes: int = 10) -> list[Job]:
     """Every job of the grid (algorithms that do not apply to an env, e.g. the goal reacher off the mazes,
-    are left out there).
+    are left out there). On an env that is not sb3-sc's, the jobs are of its ``auto`` preset, whatever ``preset``.
 
     :param overrides: preset values for all algorithms; ``<algo>.<key>`` for one
     :param tasks: evaluate (and train oracles) on these task names only (default: all of each env)
@@ -94,6 +104,7 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
     jobs = []
     for env in envs:
         env_id = resolve_env(env)
+        env_preset = preset if is_benchmark(env_id) else AUTO_PRESET
         spec, chosen = dataset_spec(env_id, preset, general), eval_tasks(env_id, tasks)
         collection = {k: v for k, v in spec.items() if k != "seed"}  # what a preset's `dataset` entry holds
         for name in algos:
@@ -101,7 +112,7 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
             if not algo.applies(env_id):
                 continue
             base = name.partition(SWEEP_SEPARATOR)[0]  # a swept variant takes its algorithm's scoped overrides
-            config = algo.configure(env_id, preset, {**general, **scoped.get(base, {}), **scoped[name]})
+            config = algo.configure(env_id, env_preset, {**general, **scoped.get(base, {}), **scoped[name]})
             if algo.check is not None:
                 try:
                     algo.check(config)
@@ -113,7 +124,7 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
                                  f"not `{name}.dataset`, and keep zoo_configs' entries equal)")
             for seed in seeds:
                 for task in chosen if algo.per_task else (None,):
-                    jobs.append(Job(name, env_id, seed, preset, config, spec, (task,) if task else chosen,
+                    jobs.append(Job(name, env_id, seed, env_preset, config, spec, (task,) if task else chosen,
                                     episodes, task))
     return jobs
 
@@ -156,7 +167,7 @@ def mixed_datasets(results: Sequence[dict[str, Any]]) -> dict[str, dict[str, int
     (``unrecorded``: jobs that ran before digests were recorded)."""
     by_domain: dict[str, dict[str, int]] = {}
     for r in results:
-        digests = by_domain.setdefault(sc_envs.domain_of(r["job"]["env_id"]), {})
+        digests = by_domain.setdefault(domain_name(r["job"]["env_id"]), {})
         digest = r.get("dataset_digest") or "unrecorded"
         digests[digest] = digests.get(digest, 0) + 1
     return {domain: digests for domain, digests in by_domain.items() if len(digests) > 1}

@@ -5,7 +5,9 @@ normaliser: SB3 TD3 trained offline on the true reward) and by the best zero-sho
 return on it (``"best"``, the paper's "percent of the best agent per task"; the references, which
 are handed the task, are left out of that best). Intervals are 95% stratified bootstrap
 intervals over seeds (:mod:`sb3_sc.experiments.scores`); an aggregate is over the tasks of a
-group (a domain, the DMC domains together, everything) with the tasks as strata.
+group (a domain, the DMC domains together, everything) with the tasks as strata. An env that is not
+sb3-sc's has one task, its own reward, reported as raw returns and success only: its rewards share no scale
+with the others (``benchmarks/studies/foreign_envs.py`` scores the share of the oracle's gain over random).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 import sc_envs
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.experiments.algorithms import algorithm
+from sb3_sc.experiments.job import domain_name
 from sb3_sc.experiments.plots import plot_report
 from sb3_sc.experiments.scores import (
     REPS,
@@ -49,7 +52,7 @@ def rows(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     for r in results:
         job = r["job"]
         for task, t in r["tasks"].items():
-            out.append({"algo": job["algo"], "env_id": job["env_id"], "domain": sc_envs.domain_of(job["env_id"]),
+            out.append({"algo": job["algo"], "env_id": job["env_id"], "domain": domain_name(job["env_id"]),
                         "task": task, "seed": job["seed"], "return": t["return"], "success": t["success"],
                         "commit": r["commit"], "dirty": r["dirty"], "key": r["key"],
                         "dataset_digest": r.get("dataset_digest")})
@@ -65,9 +68,13 @@ def _index(table: Sequence[dict[str, Any]], field: str = "return") -> Index:
 
 
 def normalisers(index: Index) -> dict[Cell, dict[str, float | None]]:
-    """Per task: the oracle's mean return and the best zero-shot agent's mean return (None: undefined)."""
-    out = {}
+    """Per task: the oracle's mean return and the best zero-shot agent's mean return (None: undefined, and on
+    envs that are not sb3-sc's)."""
+    out: dict[Cell, dict[str, float | None]] = {}
     for cell, by_algo in index.items():
+        if cell[0] not in sc_envs.DOMAINS:
+            out[cell] = {"oracle": None, "best": None}
+            continue
         means = {a: float(np.mean(list(s.values()))) for a, s in by_algo.items()}
         zero_shot = [m for a, m in means.items() if not algorithm(a).reference]
         out[cell] = {"oracle": means.get("oracle"), "best": max(zero_shot) if zero_shot else None}
@@ -106,7 +113,7 @@ def _estimate(statistic: Any, *scores: np.ndarray | None, reps: int) -> dict[str
 
 def _groups(domains: Sequence[str]) -> dict[str, list[str]]:
     groups = {d: [d] for d in domains}
-    dmc = [d for d in domains if sc_envs.geometry(d) is None]  # the robots (walker, cheetah, quadruped)
+    dmc = [d for d in domains if d in sc_envs.DOMAINS and sc_envs.geometry(d) is None]  # walker, cheetah, quadruped
     if len(dmc) > 1:
         groups["DMC"] = dmc
     if len(domains) > 1 and dmc != list(domains):
@@ -125,8 +132,10 @@ def build_report(results: Sequence[dict[str, Any]], algos: Sequence[str], reps: 
     table = rows(results)
     index, success = _index(table), _index(table, "success")
     norm = normalisers(index)
-    domains = [d for d in sc_envs.DOMAINS if any(c[0] == d for c in index)]
-    cells = {d: [(d, t) for t in sc_envs.tasks(d) if (d, t) in index] for d in domains}
+    foreign = sorted({d for d, _ in index if d not in sc_envs.DOMAINS})
+    domains = [d for d in sc_envs.DOMAINS if any(c[0] == d for c in index)] + foreign
+    cells = {d: [c for c in index if c[0] == d] if d in foreign else
+             [(d, t) for t in sc_envs.tasks(d) if (d, t) in index] for d in domains}
     tasks: dict[str, Any] = {}
     for d in domains:
         tasks[d] = {}
@@ -226,13 +235,14 @@ def _digests_text(runs: Sequence[dict[str, Any]]) -> str:
 def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | None = None) -> str:
     """The report as markdown: aggregates, the comparison, then per domain the per-task tables."""
     algos = settings["algos"]
+    foreign = [d for d in report["tasks"] if d not in sc_envs.DOMAINS]
     commits = sorted({(r["commit"] or "unknown")[:10] + (" (uncommitted changes)" if r["dirty"] else "")
                       for r in report["runs"]})
-    datasets = "; ".join(f"{sc_envs.domain_of(e)}: {s['steps']:,} `{s['policy']}` transitions"
+    datasets = "; ".join(f"{domain_name(e)}: {s['steps']:,} `{s['policy']}` transitions"
                          for e, s in settings["datasets"].items())
-    steps = "; ".join(f"{sc_envs.domain_of(e)}: {_steps_text(by_algo)}"
+    steps = "; ".join(f"{domain_name(e)}: {_steps_text(by_algo)}"
                       for e, by_algo in settings.get("gradient_steps", {}).items())
-    oracles = "; ".join(f"{sc_envs.domain_of(e)}: `{p}`" for e, p in settings.get("oracle_policies", {}).items())
+    oracles = "; ".join(f"{domain_name(e)}: `{p}`" for e, p in settings.get("oracle_policies", {}).items())
     mixed = settings.get("mixed_data")
     warning = [f"**Mixed data** (aggregated with --mixed-data): jobs of one domain trained on different datasets, "
                f"so their numbers do not compare as one experiment: {mixed}.", ""] if mixed else []
@@ -253,6 +263,10 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
              "`% oracle`: return / the oracle's mean return on the task (ExORL); `% best`: return / the best "
              "zero-shot agent's mean return on the task (the paper's normalisation); blank where that reference "
              f"return is below {MIN_NORMALISER:g} (less than one step of full reward: nothing to normalise by).", "",
+             *([f"Envs that are not sb3-sc's ({', '.join(foreign)}): one task, `own`, the env's own reward (a goal "
+                "env: each episode's own goal), which the zero-shot agents infer from the rewards the dataset "
+                "recorded (a goal env: from each episode's goal); raw returns and success only, at the env's `auto` "
+                "preset.", ""] if foreign else []),
              f"Commits: {', '.join(commits) or 'none'}. Datasets by digest (`OfflineDataset.digest()`; one per "
              f"domain when every job trained on the same data): {_digests_text(report['runs']) or 'none'}.", ""]
     if report.get("failed"):
@@ -290,8 +304,9 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
     for domain, by_task in report["tasks"].items():
         lines += ["", f"## {domain}"]
         lines += _task_table("Return", by_task, algos, lambda e: _fmt(e["return"]))
-        lines += _task_table("% oracle", by_task, algos, lambda e: _fmt(e["oracle"], 100, 0))
-        lines += _task_table("% best", by_task, algos, lambda e: _fmt(e["best"], 100, 0))
+        if domain not in foreign:  # raw returns only: its reward shares no scale with the others
+            lines += _task_table("% oracle", by_task, algos, lambda e: _fmt(e["oracle"], 100, 0))
+            lines += _task_table("% best", by_task, algos, lambda e: _fmt(e["best"], 100, 0))
         if any(e.get(a, {}).get("success") is not None for e in by_task.values() for a in algos):
             lines += _task_table("Success (episodes within the goal's bound)", by_task, algos,
                                  lambda e: "" if e["success"] is None else f"{100 * e['success']:.0f}%")

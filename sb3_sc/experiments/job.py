@@ -14,9 +14,24 @@ from typing import Any
 import sc_envs
 from sb3_sc.common.options import RENAMED_POLICY_KWARGS
 
+OWN_TASK = "own"
+"""The one task of an env that sb3-sc names no tasks for: the env's own reward (a goal env: each episode's own
+goal)."""
+
 KEY_SPELLINGS = {new: old for old, new in RENAMED_POLICY_KWARGS.items()}
 """``policy_kwargs`` keys that a job's key hashes under their old names: a rename keeps the keys of jobs already
 run (and their results) valid."""
+
+
+def is_benchmark(env_id: str) -> bool:
+    """Whether ``env_id`` is one of sb3-sc's ``SC/*`` envs (named tasks, relabelled from physics)."""
+    return env_id in sc_envs.env_ids()
+
+
+def domain_name(env_id: str) -> str:
+    """The domain of an ``SC/*`` id (``SC/walker-v0`` -> ``walker``); any other env id as it is: the rows, folders
+    and groups of the grid."""
+    return sc_envs.domain_of(env_id) if is_benchmark(env_id) else env_id
 
 
 @dataclass(frozen=True)
@@ -55,4 +70,4 @@ class Job:
     def name(self) -> str:
         """``<domain>/<algo>/seed<seed>[-<task>]-<key>``: its place under the results and runs folders."""
         task = f"-{self.task}" if self.task else ""
-        return f"{sc_envs.domain_of(self.env_id)}/{self.algo}/seed{self.seed}{task}-{self.key}"
+        return f"{domain_name(self.env_id).replace('/', '-')}/{self.algo}/seed{self.seed}{task}-{self.key}"

@@ -16,10 +16,11 @@ from pathlib import Path
 from typing import Any
 
 from sb3_sc.common.datasets import OfflineDataset
+from sb3_sc.common.envs import make_env
 from sb3_sc.common.threads import torch_threads
-from sb3_sc.evaluation import evaluate_zero_shot
-from sb3_sc.experiments.algorithms import algorithm
-from sb3_sc.experiments.job import Job
+from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot
+from sb3_sc.experiments.algorithms import UniformRandomAgent, algorithm
+from sb3_sc.experiments.job import OWN_TASK, Job, is_benchmark
 
 LOG_FILE = "log.txt"  # the job's captured stdout and stderr
 ERROR_FILE = "error.txt"  # the traceback of a failed job
@@ -44,7 +45,12 @@ def _load(path: str) -> OfflineDataset:
 
 def evaluate_job(job: Job, model: Any) -> dict[str, dict[str, Any]]:
     """``model`` evaluated as the grid evaluates ``job``: its tasks, episodes and seed, handed what its
-    algorithm is handed (a task vector, a goal, nothing)."""
+    algorithm is handed (a task vector, a goal, nothing). On an env that is not sb3-sc's, its one task is the
+    env's own reward, or a goal env's own goal at every reset (:func:`~sb3_sc.evaluation.evaluate_on_env`)."""
+    if not is_benchmark(job.env_id):
+        agent = None if isinstance(model, UniformRandomAgent) else model
+        return {OWN_TASK: evaluate_on_env(agent, lambda: make_env(job.env_id), n_episodes=job.episodes,
+                                          seed=job.seed)}
     algo = algorithm(job.algo)
     conditions = algo.conditions(job.env_id, job.tasks) if algo.conditions else None
     return evaluate_zero_shot(model, job.env_id, list(job.tasks), n_episodes=job.episodes, seed=job.seed,
