@@ -27,6 +27,7 @@ import os
 import platform
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -58,11 +59,14 @@ def load_model(model_path: Path, dataset_path: Path, train_steps: int | None, se
     return model
 
 
-def run_episodes(envs: list[ZeroShotWrapper], model: SCTD3, n_episodes: int, seed: int, reset: str,
+Act = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (observations, episode starts) -> actions, one row per env
+
+
+def run_episodes(envs: list[ZeroShotWrapper], act: Act, n_episodes: int, seed: int, reset: str,
                  offline: np.ndarray, tasks: list[str]) -> list[dict[str, Any]]:
-    """``n_episodes`` deterministic episodes in every env, in lockstep (one batched ``predict`` per step;
-    episode ``i`` of every env has seed ``seed + i``). Per env: the returns and, per step, how its task
-    compares with ``offline`` (one offline w per env)."""
+    """``n_episodes`` episodes in every env, in lockstep (``act`` gives every env's action at once; episode ``i``
+    of every env has seed ``seed + i``). Per env: the returns and, per step, how its task compares with
+    ``offline`` (one offline w per env)."""
     n, steps = len(envs), sc_envs.DOMAINS["point_mass_maze"].episode_steps
     returns = np.zeros((n, n_episodes))
     reached = np.zeros((n, n_episodes), dtype=bool)
@@ -74,7 +78,7 @@ def run_episodes(envs: list[ZeroShotWrapper], model: SCTD3, n_episodes: int, see
     for episode in range(n_episodes):
         obs = np.stack([env.reset(seed=seed + episode, options={"reset": reset})[0] for env in envs])
         for t in range(steps):  # the maze has no terminal state: every episode lasts ``steps``
-            actions, _ = model.predict(obs, deterministic=True)
+            actions = act(obs, np.full(n, t == 0))
             k = episode * steps + t
             for i, env in enumerate(envs):
                 obs[i], reward, _, truncated, info = env.step(actions[i])
@@ -97,36 +101,6 @@ def run_episodes(envs: list[ZeroShotWrapper], model: SCTD3, n_episodes: int, see
              "cosine": cosine[i], "rel_error": rel_error[i], "same_argmax": same_argmax[i]} for i in range(n)]
 
 
-def run_planning_episodes(env: ZeroShotWrapper, agent: HierarchicalSC, n_episodes: int, seed: int, reset: str,
-                          offline: np.ndarray, task: str) -> dict[str, Any]:
-    """:func:`run_episodes` for one env driven by a planning agent (it holds one task: one env at a time)."""
-    steps = sc_envs.DOMAINS["point_mass_maze"].episode_steps
-    success = sc_envs.success_fn("point_mass_maze", task)
-    returns, reached = np.zeros(n_episodes), np.zeros(n_episodes, dtype=bool)
-    cosine, rel_error = np.zeros(n_episodes * steps), np.zeros(n_episodes * steps)
-    same_argmax = np.zeros(n_episodes * steps, dtype=bool)
-    first_reward, off_norm = -1, float(np.linalg.norm(offline))
-    for episode in range(n_episodes):
-        obs, _ = env.reset(seed=seed + episode, options={"reset": reset})
-        start = True
-        for t in range(steps):
-            action, _ = agent.predict(obs, episode_start=np.array([start]))
-            start = False
-            obs, reward, _, _, info = env.step(action)
-            k = episode * steps + t
-            returns[episode] += float(reward)
-            reached[episode] |= bool(success(info["physics"][None])[0])
-            if first_reward < 0 and float(reward) >= REWARD_SEEN:
-                first_reward = k + 1
-            w, norm = env.task, float(np.linalg.norm(env.task))
-            cosine[k] = float(w @ offline) / (norm * off_norm) if norm > 0 else 0.0
-            rel_error[k] = float(np.linalg.norm(w - offline) / off_norm)
-            same_argmax[k] = norm > 0 and int(np.argmax(w)) == int(np.argmax(offline))
-    return {"returns": returns.tolist(), "reached": reached.tolist(),
-            "first_reward_step": None if first_reward < 0 else first_reward,
-            "cosine": cosine, "rel_error": rel_error, "same_argmax": same_argmax}
-
-
 def first_step_from(flags: np.ndarray) -> int | None:
     """First step (1-based) from which ``flags`` holds until the end; None if it does not hold at the end."""
     if len(flags) == 0 or not flags[-1]:
@@ -145,12 +119,18 @@ def measure(model: SCTD3, data: OfflineDataset, args: argparse.Namespace, reset:
              for task in args.tasks]
     offline = np.stack([env.task for env in fixed])
     online = [ZeroShotWrapper(gym.make(ENV_ID, task=task), agent, optimism=args.optimism) for task in args.tasks]
-    if isinstance(agent, HierarchicalSC):  # one task at a time: fixed then online, per task
-        runs = [run_planning_episodes(env, agent, n_episodes, args.seed, reset, offline[i % len(args.tasks)],
-                                      args.tasks[i % len(args.tasks)])
+    if isinstance(agent, HierarchicalSC):  # it holds one task: one env at a time, fixed then online, per task
+        planner = agent
+
+        def plan(obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
+            return planner.predict(obs[0], episode_start=starts)[0][None]
+
+        runs = [run_episodes([env], plan, n_episodes, args.seed, reset, offline[i % len(args.tasks)][None],
+                             [args.tasks[i % len(args.tasks)]])[0]
                 for i, env in enumerate(fixed + online)]
     else:
-        runs = run_episodes(fixed + online, model, n_episodes, args.seed, reset, np.concatenate([offline, offline]),
+        runs = run_episodes(fixed + online, lambda obs, starts: model.predict(obs, deterministic=True)[0],
+                            n_episodes, args.seed, reset, np.concatenate([offline, offline]),
                             [*args.tasks, *args.tasks])
     out = {}
     for i, task in enumerate(args.tasks):
