@@ -104,7 +104,7 @@ def test_value_map(model, plane, tmp_path):
     figure = plot_value_map(model, tmp_path / "values.png", plane=plane)
     reacher = model.policy.goal_reacher
     goals = np.repeat(figure.goal[None], len(figure.states), 0)
-    steps = reacher.one_way_steps(model._states(figure.states), model._states(goals)).numpy()
+    steps = reacher.one_way_steps(model.as_states(figure.states), model.as_states(goals)).numpy()
     np.testing.assert_allclose(reacher.steps_from_q(torch.as_tensor(figure.q)).numpy(), steps, rtol=1e-4, atol=1e-3)
     np.testing.assert_allclose(figure.latent_distance,
                                np.linalg.norm(model.latent(figure.states) - model.latent(goals), axis=-1),

@@ -398,15 +398,18 @@ class ConditionedTD3(TD3):
     def _to_tensor(self, x: np.ndarray | torch.Tensor) -> torch.Tensor:
         return torch.as_tensor(x, dtype=torch.float32, device=self.device)
 
-    def _states(self, x: np.ndarray | torch.Tensor) -> torch.Tensor:
-        """Observations as a (n, obs_dim) float tensor on the model's device."""
+    def as_states(self, x: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """Observations (one, or a batch of any shape ending in obs_dim) as a (n, obs_dim) float32 tensor on the
+        model's device: what the networks (``policy.encoder``, ``policy.goal_reacher``, ...) take as states."""
         return self._to_tensor(x).reshape(-1, self.obs_dim)
+
+    _states = as_states  # its earlier private name, which benchmarks/studies/fb_task_inference.py still calls
 
     @torch.no_grad()
     def _minpath_distance(self, goal_reacher: Any, observations: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Eq. (5) in steps from ``goal_reacher``; a single goal is broadcast to every observation."""
-        obs = self._states(observations)
-        return goal_reacher.distance(obs, self._states(goals).expand_as(obs)).cpu().numpy()
+        obs = self.as_states(observations)
+        return goal_reacher.distance(obs, self.as_states(goals).expand_as(obs)).cpu().numpy()
 
     # --- persistence -----------------------------------------------------------------------
 

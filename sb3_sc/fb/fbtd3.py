@@ -180,7 +180,7 @@ class FBTD3(TaskConditionedTD3):
 
         :return: (d,) float32
         """
-        next_obs = self._states(next_observations)
+        next_obs = self.as_states(next_observations)
         r = self._to_tensor(rewards).reshape(-1)
         if len(r) != len(next_obs):
             raise ValueError(f"{len(next_obs)} observations but {len(r)} rewards")
@@ -192,12 +192,12 @@ class FBTD3(TaskConditionedTD3):
     @torch.no_grad()
     def backward(self, observations: np.ndarray) -> np.ndarray:
         """B(s) (n, d), each row of norm sqrt(d)."""
-        return self.policy.backward_net(self._states(observations)).cpu().numpy()
+        return self.policy.backward_net(self.as_states(observations)).cpu().numpy()
 
     @torch.no_grad()
     def q_values(self, observations: np.ndarray, task: np.ndarray | None = None) -> np.ndarray:
         """F(s, pi(s, z), z)^T z (n,) for ``task`` (or the task of :meth:`set_task`): the smaller twin."""
-        obs = self._states(observations)
+        obs = self.as_states(observations)
         z = self._task_tensor(len(obs), task)
         oz = torch.cat([obs, z], -1)
         return (self.critic(oz, self.actor(oz)) * z).sum(-1).min(0).values.cpu().numpy()

@@ -370,7 +370,7 @@ class SCTD3(TaskConditionedTD3):
 
         :return: (d,) float32
         """
-        next_obs = self._states(next_observations)
+        next_obs = self.as_states(next_observations)
         r = self._to_tensor(rewards).reshape(-1)
         if len(r) != len(next_obs):
             raise ValueError(f"{len(next_obs)} observations but {len(r)} rewards")
@@ -389,7 +389,7 @@ class SCTD3(TaskConditionedTD3):
 
         For SC every row is >= 0 and sums to 1/(1 - gamma).
         """
-        obs = self._states(observations)
+        obs = self.as_states(observations)
         sw = torch.cat([obs, self._task_tensor(len(obs), task)], -1)
         return self.policy.successor(sw, self.actor(sw)).mean(0).cpu().numpy()
 
@@ -401,12 +401,12 @@ class SCTD3(TaskConditionedTD3):
     @torch.no_grad()
     def features(self, observations: np.ndarray) -> np.ndarray:
         """phi(s) (n, d): one-hot clusters (SC) or the latent (SF)."""
-        return self.policy.reward_features(self._states(observations)).cpu().numpy()
+        return self.policy.reward_features(self.as_states(observations)).cpu().numpy()
 
     @torch.no_grad()
     def latent(self, observations: np.ndarray) -> np.ndarray:
         """varphi(s) (n, latent_dim): the encoder output."""
-        return self.policy.encoder(self._states(observations)).cpu().numpy()
+        return self.policy.encoder(self.as_states(observations)).cpu().numpy()
 
     @torch.no_grad()
     def cluster(self, observations: np.ndarray) -> np.ndarray:
@@ -414,14 +414,14 @@ class SCTD3(TaskConditionedTD3):
         if self.policy.clusterer is None:
             raise ValueError("cluster() needs a clustered model (clustering='kmeans' or 'kcenters')")
         return self.policy.clusterer.predict(self.policy.encoder(
-            self._states(observations))).cpu().numpy()
+            self.as_states(observations))).cpu().numpy()
 
     def distance(self, observations: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Minimal-path distance estimate in steps: the latent's own where it measures steps
         (``features="temporal"``), else Eq. (5) from the goal reacher."""
         if self.policy.encoder.measures_steps:
             with torch.no_grad():
-                return self.policy.encoder.steps(self._states(observations), self._states(goals)).cpu().numpy()
+                return self.policy.encoder.steps(self.as_states(observations), self.as_states(goals)).cpu().numpy()
         if self.policy.goal_reacher is None:
             raise ValueError("distance() needs a goal reacher (features='minpath' or 'graph') or "
                              "features='temporal'")
@@ -436,7 +436,7 @@ class SCTD3(TaskConditionedTD3):
         adding a constant to w adds a constant to every Q, and the USFA only ever saw centred tasks).
         ``desired_visits`` is rescaled to sum to 1/(1 - gamma).
         """
-        s0 = self._states(observation)
+        s0 = self.as_states(observation)
         target = self._to_tensor(desired_visits).reshape(1, self.task_dim)
         if self.policy.clustered:
             target = target / target.sum().clamp_min(1e-8) / (1.0 - self.gamma)
