@@ -17,7 +17,7 @@ import sc_envs
 from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.envs import has_goals
-from sb3_sc.common.protocols import ZeroShotModel
+from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.planning import HierarchicalSC
 from sb3_sc.wrappers import TaskConditionedObservation, ZeroShotWrapper
 
@@ -77,7 +77,7 @@ def rollout(envs: list[gym.Env], act: Act, seed: int = 0,
 
 
 def evaluate_zero_shot(
-    model: ZeroShotModel | HierarchicalSC,
+    model: ZeroShotModel | HierarchicalSC | Predictor,
     env_id: str,
     tasks: list[str] | tuple[str, ...],
     n_episodes: int = 10,
@@ -90,7 +90,9 @@ def evaluate_zero_shot(
     """For each task: relabel reward samples from the model's dataset, infer w, run episodes.
 
     :param model: a zero-shot agent (``infer_task`` and ``predict(obs_and_task)``), or a
-        :class:`~sb3_sc.planning.HierarchicalSC`, given each task by ``set_reward`` in turn
+        :class:`~sb3_sc.planning.HierarchicalSC`, given each task by ``set_reward`` in turn; any other
+        ``predict`` (e.g. the experiment grid's oracle and random references) with ``conditions`` for every
+        task (an empty one: it acts on the plain observation)
     :param conditions: task -> task vector (or goal, for GoalTD3) to use instead of inferring one
     :param keep_observations: also return each task's task vector (``"condition"``), the
         observations of its episodes (``"observations"``: one (T + 1, obs_dim) array per episode, from
@@ -143,12 +145,13 @@ def _run_hierarchical(agent: HierarchicalSC, env_id: str, tasks: list[str], succ
                              [o for p in parts for o in p.observations])
 
 
-def _run_conditioned(model: ZeroShotModel, env_id: str, tasks: list[str], success_fns: dict[str, Any],
+def _run_conditioned(model: ZeroShotModel | Predictor, env_id: str, tasks: list[str], success_fns: dict[str, Any],
                      owners: np.ndarray, n_reward_samples: int, seed: int, conditions: dict[str, np.ndarray] | None,
                      keep_observations: bool, progress_bar: bool) -> tuple[list[np.ndarray], Episodes]:
     """A conditioned model acts on [obs, condition]: every (task, episode) pair in one lockstep batch."""
     given = [(conditions or {}).get(task) for task in tasks]
-    vectors = [v if v is not None else infer_from_dataset(model, t, n_reward_samples, seed)
+    # a task given no condition is inferred: by a zero-shot model (the references are given every task's)
+    vectors = [v if v is not None else infer_from_dataset(cast(ZeroShotModel, model), t, n_reward_samples, seed)
                for t, v in zip(tasks, given)]
     cond = np.stack([vectors[t] for t in owners])
     envs = [gym.make(env_id, task=tasks[t]) for t in owners]
@@ -160,7 +163,7 @@ def _run_conditioned(model: ZeroShotModel, env_id: str, tasks: list[str], succes
 EnvFactory = Callable[[], gym.Env]
 
 
-def evaluate_on_env(agent: Any, make_env: EnvFactory,
+def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, make_env: EnvFactory,
                     reward_of: Callable[[np.ndarray], np.ndarray] | None = None, n_episodes: int = 10,
                     n_reward_samples: int = 10_000, online: bool | None = None, seed: int = 0,
                     reset_seeds: Sequence[int] | None = None, progress_bar: bool = False) -> dict[str, Any]:

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import importlib.util
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import yaml
@@ -15,9 +16,13 @@ import sc_envs
 from sb3_sc.common.datasets import OfflineDataset, RewardFn
 from sb3_sc.common.envs import has_goals, make_env
 from sb3_sc.common.io import write_json, write_text
+from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot
 from sb3_sc.sctd3 import SCTD3
 from sb3_sc.zoo import AUTO_PRESET, DEFAULT_PRESET, RUN_KEYS, auto_preset, has_preset, load_preset, with_overrides
+
+if TYPE_CHECKING:
+    from sb3_sc.planning import HierarchicalSC
 
 
 def preset_args(env_id: str, preset: str | None = None, env: gym.Env | None = None,
@@ -85,8 +90,9 @@ def _plot_curves(out: Path) -> None:
     plot_training_curves(out / "progress.csv", out / "training_curves.png")
 
 
-def evaluate(model: Any, env_id: str, out: str | os.PathLike, tasks: list[str] | None = None, n_episodes: int = 10,
-             seed: int = 0, agents: dict[str, Any] | None = None) -> dict[str, Any]:
+def evaluate(model: ZeroShotModel, env_id: str, out: str | os.PathLike, tasks: list[str] | None = None,
+             n_episodes: int = 10, seed: int = 0,
+             agents: Mapping[str, ZeroShotModel | HierarchicalSC] | None = None) -> dict[str, Any]:
     """Zero-shot returns and successes on ``tasks`` (all of the env's by default); writes ``report.md``/``.json``.
 
     :param agents: more agents to evaluate beside ``model`` (name -> agent, e.g. a
@@ -106,9 +112,10 @@ def evaluate(model: Any, env_id: str, out: str | os.PathLike, tasks: list[str] |
     return results["SC policy"]
 
 
-def evaluate_env(model: Any, env_id: str, out: str | os.PathLike, reward_of: RewardFn | None = None,
+def evaluate_env(model: ZeroShotModel, env_id: str, out: str | os.PathLike, reward_of: RewardFn | None = None,
                  reward_name: str | None = None, n_episodes: int = 10, seed: int = 0,
-                 agents: dict[str, Any] | None = None, env_kwargs: dict[str, Any] | None = None,
+                 agents: Mapping[str, ZeroShotModel | HierarchicalSC | Predictor] | None = None,
+                 env_kwargs: dict[str, Any] | None = None,
                  obs_keys: list[str] | None = None) -> dict[str, dict[str, Any]]:
     """Zero-shot return and success on any Gymnasium env, beside a random policy; writes ``report.md``/``.json``.
 

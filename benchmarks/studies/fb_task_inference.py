@@ -48,7 +48,7 @@ def mass_statistics(model: FBTD3, states: np.ndarray, z: np.ndarray, mean_b: tor
                     seed: int) -> dict[str, float]:
     """F(s, a, z)^T E_rho[B] (the smaller twin) on the first :data:`N_MASS_STATES` of ``states``: its mean at
     a = pi(s, z), and its standard deviation over :data:`N_ACTIONS` uniform actions, averaged over the states."""
-    obs = model._states(states[:N_MASS_STATES])
+    obs = model.as_states(states[:N_MASS_STATES])
     oz = torch.cat([obs, model._to_tensor(z).expand(len(obs), -1)], -1)
     policy_actions = model.actor(oz)
     at_policy = (model.critic(oz, policy_actions) @ mean_b).min(0).values

@@ -7,7 +7,7 @@ import json
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import sc_envs
 from sb3_sc.cli import experiment as experiments_cli
@@ -17,6 +17,9 @@ from sb3_sc.common.datasets import DatasetError, OfflineDataset
 from sb3_sc.common.envs import EnvError
 from sb3_sc.viz.overview import FIGURES, write_report
 from sb3_sc.viz.plane import EMBEDDINGS
+
+if TYPE_CHECKING:
+    from sb3_sc.sctd3 import SCTD3
 
 DESCRIPTION = ("Successor Clusters for zero-shot RL: collect a reward-free dataset, train on it,\n"
                "evaluate zero-shot on any task, look inside the model. Also python -m sb3_sc.")
@@ -53,7 +56,7 @@ def _info(data: OfflineDataset, heatmap: Path | None) -> None:
         print(f"coverage heatmap: {plot_coverage(data, heatmap)}")
 
 
-def _train(args: argparse.Namespace) -> Any:
+def _train(args: argparse.Namespace) -> SCTD3:
     from sb3_sc import pipeline
     from sb3_sc.sctd3 import SCTD3
     from sb3_sc.zoo import RUN_KEYS, parse_hyperparams, with_overrides
@@ -88,7 +91,7 @@ def _evaluate(args: argparse.Namespace) -> None:
     _report(model, env_id, args, options)
 
 
-def _report(model: Any, env_id: str, args: argparse.Namespace, options: dict[str, Any]) -> None:
+def _report(model: SCTD3, env_id: str, args: argparse.Namespace, options: dict[str, Any]) -> None:
     """Evaluate zero-shot and print the report: named tasks on sb3-sc's envs, else ``--reward`` or the env's own."""
     from sb3_sc import pipeline
     from sb3_sc.planning import HierarchicalSC

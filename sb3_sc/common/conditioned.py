@@ -403,8 +403,6 @@ class ConditionedTD3(TD3):
         model's device: what the networks (``policy.encoder``, ``policy.goal_reacher``, ...) take as states."""
         return self._to_tensor(x).reshape(-1, self.obs_dim)
 
-    _states = as_states  # its earlier private name, which benchmarks/studies/fb_task_inference.py still calls
-
     @torch.no_grad()
     def _minpath_distance(self, goal_reacher: Any, observations: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Eq. (5) in steps from ``goal_reacher``; a single goal is broadcast to every observation."""

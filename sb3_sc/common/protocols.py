@@ -1,7 +1,7 @@
 """What the tools above the algorithms (evaluation, wrappers, experiments) use of a trained agent.
 
 :class:`~sb3_sc.SCTD3`, :class:`~sb3_sc.FBTD3` and :class:`~sb3_sc.GoalTD3` are :class:`ZeroShotModel`;
-SCTD3 with clusters is also a :class:`ClusteredModel`.
+SCTD3 with clusters is also a :class:`ClusteredModel`. Every agent, zero-shot or not, is a :class:`Predictor`.
 """
 
 from __future__ import annotations
@@ -11,6 +11,16 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from sb3_sc.common.datasets import OfflineDataset
+
+
+class Predictor(Protocol):
+    """Anything that acts through SB3's ``predict``: an SB3 algorithm, a :class:`ZeroShotModel`, a
+    :class:`~sb3_sc.HierarchicalSC`, the experiment grid's random agent. (SB3's own ``PolicyPredictor`` types
+    ``observation`` and ``state`` more narrowly than a planning agent's ``predict`` takes them.)"""
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = False) -> tuple[np.ndarray, Any]:
+        """The actions for ``observation`` and the next recurrent ``state`` (None for a stateless agent)."""
 
 
 @runtime_checkable

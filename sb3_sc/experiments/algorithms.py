@@ -23,8 +23,10 @@ from stable_baselines3.td3.policies import TD3Policy
 
 import sc_envs
 from sb3_sc import pipeline
+from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.envs import has_goals, make_env
+from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.experiments.job import OWN_TASK, Job, is_benchmark
 from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.fb import FBTD3
@@ -34,7 +36,7 @@ from sb3_sc.zoo import AUTO_PRESET, ORACLE_KEYS, RUN_KEYS, goal_td3_kwargs, load
 from sc_envs import point_mass_maze, pointmaze
 
 Configure = Callable[[str, str, dict[str, Any]], dict[str, Any]]
-Train = Callable[[Job, OfflineDataset, Path, str], Any]
+Train = Callable[[Job, OfflineDataset, Path, str], ZeroShotModel | Predictor]
 Conditions = Callable[[str, Sequence[str]], dict[str, np.ndarray]]
 
 ORACLE_LOG_INTERVAL = 1_000  # gradient steps between the oracle's progress.csv rows
@@ -150,13 +152,13 @@ def sctd3_variant(**variant: Any) -> Algorithm:
     return Algorithm(sctd3_config(**variant), _train_sctd3, check=_check_sctd3)
 
 
-def _train_sctd3(job: Job, data: OfflineDataset, out: Path, device: str) -> Any:
+def _train_sctd3(job: Job, data: OfflineDataset, out: Path, device: str) -> SCTD3:
     steps, kwargs = _without_steps(job.config)
     return pipeline.train(job.env_id, data, out, preset=job.preset, steps=steps, seed=job.seed, device=device,
                             **kwargs)
 
 
-def _fit(model: Any, steps: int, out: Path) -> Any:
+def _fit(model: ConditionedTD3, steps: int, out: Path) -> ConditionedTD3:
     """Offline ``learn`` (one timestep = one gradient step), logged to ``progress.csv``, saved to ``model.zip``."""
     model.set_logger(configure(str(out), ["csv"]))
     model.learn(steps)
@@ -164,9 +166,9 @@ def _fit(model: Any, steps: int, out: Path) -> Any:
     return model
 
 
-def zero_shot_class(cls: type) -> Train:
+def zero_shot_class(cls: type[ConditionedTD3]) -> Train:
     """Train a zero-shot class (``cls("MlpPolicy", env, dataset=...)``, offline ``learn``) from its preset."""
-    def train(job: Job, data: OfflineDataset, out: Path, device: str) -> Any:
+    def train(job: Job, data: OfflineDataset, out: Path, device: str) -> ConditionedTD3:
         steps, kwargs = _without_steps(job.config)
         model = cls("MlpPolicy", make_env(job.env_id), dataset=data, seed=job.seed, device=device, verbose=0,
                     **kwargs)

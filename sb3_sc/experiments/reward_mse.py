@@ -28,7 +28,7 @@ import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -42,6 +42,9 @@ from sb3_sc.features import FeatureContext, LaplacianEncoder
 from sc_envs import point_mass_maze, pointmaze
 from sc_envs.geometry import GridGraph, MazeGeometry
 from sc_envs.tolerance import tolerance
+
+if TYPE_CHECKING:
+    from sb3_sc.sctd3 import SCTD3
 
 Reward = Callable[[np.ndarray], np.ndarray]  # positions (N, 2) -> rewards (N,)
 
@@ -335,7 +338,7 @@ def _interval(statistic: Callable[..., np.ndarray], *columns: np.ndarray, seed: 
     return {"mean": est.value, "low": est.low, "high": est.high}
 
 
-def reward_mse(model: Any, dataset: OfflineDataset, dims: Sequence[int] = (10, 25, 50, 100),
+def reward_mse(model: SCTD3, dataset: OfflineDataset, dims: Sequence[int] = (10, 25, 50, 100),
                families: Sequence[str] = FAMILIES, draws: int = 20, grid: int = 60, states: int = 10_000,
                fit_states: int = 20_000, laplacian_steps: int = 5_000, geodesic_resolution: int = 100,
                seed: int = 0) -> dict[str, Any]:
@@ -548,7 +551,7 @@ def write_results(result: dict[str, Any], out: str | os.PathLike, command: str, 
 def study_model(env_id: str, model: str | os.PathLike | None = None, dataset: str | os.PathLike | None = None,
                 preset: str = "cpu", steps: int | None = None, seed: int = 0,
                 runs: str | os.PathLike = "runs/reward_mse", data: str | os.PathLike = "data/reward_mse",
-                device: str = "cpu", overrides: dict[str, Any] | None = None) -> tuple[Any, OfflineDataset, str]:
+                device: str = "cpu", overrides: dict[str, Any] | None = None) -> tuple[SCTD3, OfflineDataset, str]:
     """The SCTD3 whose latent is studied, its dataset and where it came from.
 
     :param model: a trained SCTD3 zip (any features); None: train one at ``preset`` (``steps`` gradient steps,

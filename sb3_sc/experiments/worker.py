@@ -17,6 +17,7 @@ from typing import Any
 
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.envs import make_env
+from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.common.threads import torch_threads
 from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot
 from sb3_sc.experiments.algorithms import UniformRandomAgent, algorithm
@@ -43,7 +44,7 @@ def _load(path: str) -> OfflineDataset:
     return OfflineDataset.load(path)
 
 
-def evaluate_job(job: Job, model: Any) -> dict[str, dict[str, Any]]:
+def evaluate_job(job: Job, model: ZeroShotModel | Predictor) -> dict[str, dict[str, Any]]:
     """``model`` evaluated as the grid evaluates ``job``: its tasks, episodes and seed, handed what its
     algorithm is handed (a task vector, a goal, nothing). On an env that is not sb3-sc's, its one task is the
     env's own reward, or a goal env's own goal at every reset (:func:`~sb3_sc.evaluation.evaluate_on_env`)."""

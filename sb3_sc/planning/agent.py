@@ -22,7 +22,7 @@ import os
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import torch
@@ -33,6 +33,11 @@ from sb3_sc.common.io import atomic_path
 from sb3_sc.common.tasks import normalize_task
 from sb3_sc.common.transition_graph import Routes, TransitionGraph
 from sb3_sc.planning.cluster_mdp import ClusterPlan, value_iteration
+
+if TYPE_CHECKING:
+    from sb3_sc.features.clustering import Clustering
+    from sb3_sc.goal.reacher import GoalReacher
+    from sb3_sc.sctd3 import SCTD3
 
 MODES = ("auto", "plan", "switch", "sc")
 PLACE_SHARE = 0.1  # auto mode plans for a task whose best clusters are at most this share of all
@@ -99,7 +104,7 @@ class HierarchicalSC:
     :param seed: seeds the choice of cells and of the transitions used
     """
 
-    def __init__(self, model: Any, dataset: OfflineDataset | None = None, mode: str | None = None,
+    def __init__(self, model: SCTD3, dataset: OfflineDataset | None = None, mode: str | None = None,
                  n_cells: int = 1000, lookahead: int = 3, patience: int = 20, min_count: int = 2,
                  max_transitions: int = 1_000_000, seed: int = 0) -> None:
         self._check_model(model)
@@ -117,7 +122,7 @@ class HierarchicalSC:
     # --- construction ------------------------------------------------------------------------
 
     @staticmethod
-    def unsupported_reason(model: Any) -> str | None:
+    def unsupported_reason(model: object) -> str | None:
         """Why ``model`` cannot drive a planning agent, or None when it can."""
         policy = getattr(model, "policy", None)
         if getattr(policy, "goal_reacher", None) is None:
@@ -130,12 +135,12 @@ class HierarchicalSC:
         return None
 
     @classmethod
-    def supports(cls, model: Any) -> bool:
+    def supports(cls, model: object) -> bool:
         """Whether ``model`` can drive a planning agent: a trained, clustered SCTD3 with a goal reacher."""
         return cls.unsupported_reason(model) is None
 
     @classmethod
-    def _check_model(cls, model: Any) -> None:
+    def _check_model(cls, model: object) -> None:
         reason = cls.unsupported_reason(model)
         if reason is not None:
             raise ValueError(reason)
@@ -153,19 +158,18 @@ class HierarchicalSC:
         cells = latent_cells(states, latent, inverse.reshape(2, m), self.n_cells, self._one_way_steps, rng,
                              self.min_count)
         self._cell_latent, self.cell_states, self.cell_graph = cells.latent, cells.states, cells.graph
-        cluster = self.model.policy.clusterer.predict(latent).cpu().numpy()
+        cluster = self._clusterer.predict(latent).cpu().numpy()
         self.cluster_states = self._medoids(states, latent, cluster, self.model.task_dim)
         self.cluster_graph = timed_graph(cluster[inverse[:m]], cluster[inverse[m:]], self.cluster_states,
                                          self._one_way_steps, self.min_count)
 
     def _one_way_steps(self, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """The goal reacher's one-way step counts between states: the duration of a graph edge."""
-        reacher = self.model.policy.goal_reacher
-        return reacher.one_way_steps(self._tensor(states), self._tensor(goals)).cpu().numpy()
+        return self._goal_reacher.one_way_steps(self._tensor(states), self._tensor(goals)).cpu().numpy()
 
     def _medoids(self, states: np.ndarray, latent: torch.Tensor, cluster: np.ndarray, d: int) -> np.ndarray:
         """(d, obs_dim) for each cluster, its state nearest to the cluster's centre (zeros if it holds none)."""
-        centers = self.model.policy.clusterer.centers.float()
+        centers = self._clusterer.centers.float()
         gap = torch.linalg.vector_norm(latent - centers[torch.as_tensor(cluster, device=latent.device)], dim=-1)
         out = np.zeros((d, states.shape[1]), np.float32)
         order = np.lexsort((gap.cpu().numpy(), cluster))  # by cluster, then by distance to its centre
@@ -282,7 +286,7 @@ class HierarchicalSC:
         obs = obs.reshape(-1, self.model.obs_dim)
         envs = self._env_state(len(obs), state, episode_start)
         latent = self._latent(obs)
-        cluster = self.model.policy.clusterer.predict(latent).cpu().numpy()
+        cluster = self._clusterer.predict(latent).cpu().numpy()
         goals: list[np.ndarray | None] = [None] * len(obs)
         mode = self.acting_mode
         if mode == "plan":
@@ -372,7 +376,7 @@ class HierarchicalSC:
         if driven.any():
             goal = np.stack([g for g in goals if g is not None]).astype(np.float32)
             sg = self._tensor(np.concatenate([obs[driven], goal], -1))
-            raw = model.policy.goal_reacher.actor(sg).cpu().numpy()
+            raw = self._goal_reacher.actor(sg).cpu().numpy()
             actions[driven] = np.clip(model.policy.unscale_action(raw), model.action_space.low,
                                       model.action_space.high)
         if (~driven).any():
@@ -380,6 +384,20 @@ class HierarchicalSC:
         return actions
 
     # --- helpers -----------------------------------------------------------------------------
+
+    @property
+    def _clusterer(self) -> Clustering:
+        """The model's clusters (a planning agent's model has them: :meth:`unsupported_reason`)."""
+        clusterer = self.model.policy.clusterer
+        assert clusterer is not None  # checked when the agent was built or loaded
+        return clusterer
+
+    @property
+    def _goal_reacher(self) -> GoalReacher:
+        """The model's goal reacher (a planning agent's model has one: :meth:`unsupported_reason`)."""
+        reacher = self.model.policy.goal_reacher
+        assert reacher is not None  # checked when the agent was built or loaded
+        return reacher
 
     def _tensor(self, x: np.ndarray) -> torch.Tensor:
         """``x`` as float32 on the model's device."""
@@ -410,7 +428,7 @@ class HierarchicalSC:
         return path
 
     @classmethod
-    def load(cls, path: str | os.PathLike, model: Any, mode: str | None = None,
+    def load(cls, path: str | os.PathLike, model: SCTD3, mode: str | None = None,
              lookahead: int | None = None) -> HierarchicalSC:
         """An agent saved by :meth:`save`, acting with ``model`` (the model it was built from).
 

@@ -3,10 +3,35 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import torch
+
+from sb3_sc.common.protocols import ClusteredModel
+
+if TYPE_CHECKING:
+    from sb3_sc.sctd3.policies import SCTD3Policy
+
+
+class Explainable(ClusteredModel, Protocol):
+    """What :func:`explain` reads of a model: a clustered :class:`~sb3_sc.SCTD3`'s zero-shot surface, its
+    networks (``policy``) and its discount. (A protocol rather than SCTD3 itself: ``sb3_sc.sctd3.sctd3``
+    imports this module, for :meth:`SCTD3.explain <sb3_sc.SCTD3.explain>`.)"""
+
+    @property
+    def policy(self) -> SCTD3Policy:
+        """The networks: ``encoder`` (varphi) and ``clusterer`` (its centres)."""
+
+    @property
+    def gamma(self) -> float:
+        """The discount of psi."""
+
+    def as_states(self, x: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """Observations as a (n, obs_dim) float tensor on the model's device."""
+
+    def successor_clusters(self, observations: np.ndarray, task: np.ndarray | None = None) -> np.ndarray:
+        """psi(s, pi(s; w); w) (n, d)."""
 
 
 @dataclass(frozen=True)
@@ -54,17 +79,19 @@ class Explanation:
 
 
 @torch.no_grad()
-def cluster_centres(model: Any, clusters: np.ndarray, states: np.ndarray) -> list[np.ndarray | None]:
+def cluster_centres(model: Explainable, clusters: np.ndarray, states: np.ndarray) -> list[np.ndarray | None]:
     """Per cluster of ``clusters``, the state of ``states`` nearest its centre in the latent, among those
     of that cluster (None if it has none)."""
-    latent = model.policy.encoder(model._states(states)).float()
-    own = model.policy.clusterer.predict(latent).cpu().numpy()
-    gaps = torch.cdist(model.policy.clusterer.centers.float()[torch.as_tensor(clusters)], latent).cpu().numpy()
+    clusterer = model.policy.clusterer
+    assert clusterer is not None, "cluster_centres() needs a clustered model"
+    latent = model.policy.encoder(model.as_states(states)).float()
+    own = clusterer.predict(latent).cpu().numpy()
+    gaps = torch.cdist(clusterer.centers.float()[torch.as_tensor(clusters)], latent).cpu().numpy()
     gaps[own[None, :] != np.asarray(clusters)[:, None]] = np.inf
     return [states[int(np.argmin(g))] if np.isfinite(g).any() else None for g in gaps]
 
 
-def explain(model: Any, observation: np.ndarray, task: np.ndarray | None = None, top: int = 5,
+def explain(model: Explainable, observation: np.ndarray, task: np.ndarray | None = None, top: int = 5,
             n_states: int = 50_000, seed: int = 0) -> Explanation:
     """The ``top`` clusters of largest psi(s, pi(s; w); w) at ``observation``, their time and centres.
 
@@ -86,6 +113,7 @@ def explain(model: Any, observation: np.ndarray, task: np.ndarray | None = None,
         centres = cluster_centres(model, order, data.next_observations[np.sort(idx)])
     horizon = 1.0 / (1.0 - model.gamma)
     w = np.asarray(task, np.float32) if task is not None else model.task
+    assert w is not None  # without a task, successor_clusters() above raised
     return Explanation(observation=observation, task=w, cluster=int(model.cluster(observation[None])[0]),
                        horizon=horizon, top=[ClusterTime(int(c), float(psi[c]), float(psi[c] / horizon), centre)
                                              for c, centre in zip(order, centres)])

@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -15,8 +15,11 @@ from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.viz.figures import DPI, Figure, panels, pixel_size, pyplot, save_png
 from sb3_sc.viz.plane import Plane
 
+if TYPE_CHECKING:
+    from sb3_sc.sctd3 import SCTD3
 
-def plot_maze_model(model: Any, path: str | os.PathLike, reference: tuple[float, float] = (-0.15, 0.15),
+
+def plot_maze_model(model: SCTD3, path: str | os.PathLike, reference: tuple[float, float] = (-0.15, 0.15),
                     resolution: int = 60) -> Path:
     """Two panels over the free space (velocity 0): cluster ids, and ``model.distance`` to ``reference``.
 
@@ -82,7 +85,7 @@ def cluster_diameters(clusters: np.ndarray, distance: Any, n_clusters: int) -> n
     return diameters
 
 
-def plot_cluster_partition(model: Any, path: str | os.PathLike, dataset: OfflineDataset | None = None,
+def plot_cluster_partition(model: SCTD3, path: str | os.PathLike, dataset: OfflineDataset | None = None,
                            plane: Plane | None = None, geodesic_resolution: int = 60) -> ClusterPartition:
     """Figure 9 (right): the partition of the plane into the model's d clusters, each labelled in red
     with its diameter in steps (the model's Eq. 5 distance); on a maze a second panel labels each

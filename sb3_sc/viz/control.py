@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -15,6 +15,9 @@ from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.tasks import normalize_task
 from sb3_sc.viz.figures import DPI, Figure, panels, pixel_size, save_png
 from sb3_sc.viz.plane import Plane, dataset_of, start_observation, zero_shot_episode
+
+if TYPE_CHECKING:
+    from sb3_sc.sctd3 import SCTD3
 
 
 @dataclass(kw_only=True)
@@ -67,7 +70,7 @@ def edited_task(n_clusters: int, target: int, penalised: Sequence[int] | np.ndar
     return normalize_task(raw, center=True).numpy()
 
 
-def discounted_visits(model: Any, states: np.ndarray) -> np.ndarray:
+def discounted_visits(model: SCTD3, states: np.ndarray) -> np.ndarray:
     """O(s0) of Section 4.4 with the discount psi has: sum_t gamma^t 1_C(s_t), the time after the last
     state spent in its cluster, so that it sums to 1/(1 - gamma) as psi does (Eq. 6).
 
@@ -86,7 +89,7 @@ def _draw_task(ax: Any, plane: Plane, clusters: np.ndarray, w: np.ndarray) -> An
     return plane.draw(ax, w[clusters], "RdBu", vmin=-bound, vmax=bound)
 
 
-def plot_route_control(model: Any, path: str | os.PathLike, target: int | None = None,
+def plot_route_control(model: SCTD3, path: str | os.PathLike, target: int | None = None,
                        penalised: Sequence[Sequence[int] | None] = ((), None), penalty: float = 1.0,
                        dataset: OfflineDataset | None = None, plane: Plane | None = None,
                        episode_steps: int | None = None, seed: int = 0) -> RouteControl:
@@ -132,7 +135,7 @@ def plot_route_control(model: Any, path: str | os.PathLike, target: int | None =
                         target=target, penalised=avoided, tasks=tasks, trajectories=trajectories, reached=reached)
 
 
-def plot_occupancy_matching(model: Any, path: str | os.PathLike, desired: np.ndarray | None = None,
+def plot_occupancy_matching(model: SCTD3, path: str | os.PathLike, desired: np.ndarray | None = None,
                             dataset: OfflineDataset | None = None, plane: Plane | None = None,
                             episode_steps: int | None = None, seed: int = 0, horizon: int = 200) -> OccupancyMatching:
     """Figure 13: desired cluster visits from the start s0 (left), the task w that Eq. (11) finds for them

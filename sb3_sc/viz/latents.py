@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -13,6 +13,9 @@ import sc_envs
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.viz.figures import DPI, Figure, panels, pixel_size, save_png
 from sb3_sc.viz.plane import dataset_of, embed_2d
+
+if TYPE_CHECKING:
+    from sb3_sc.sctd3 import SCTD3
 
 
 @dataclass(kw_only=True)
@@ -31,7 +34,7 @@ class LatentEmbeddings(Figure):
     method: str
 
 
-def model_name(model: Any) -> str:
+def model_name(model: SCTD3) -> str:
     """The paper's name of a model's variant: SC or SF, + Minpath or Laplacian."""
     return f"{'SC' if model.clustering else 'SF'} + {str(model.feature_learner).capitalize()}"
 
@@ -45,7 +48,7 @@ def position_colours(states: np.ndarray, domain: str, seed: int = 0) -> np.ndarr
     return np.stack([unit[:, 0], unit[:, 1], 1.0 - 0.5 * (unit[:, 0] + unit[:, 1])], 1)
 
 
-def plot_latent_embeddings(models: Any | Sequence[Any], path: str | os.PathLike,
+def plot_latent_embeddings(models: SCTD3 | Sequence[SCTD3], path: str | os.PathLike,
                            dataset: OfflineDataset | None = None, n_points: int = 1000, method: str = "tsne",
                            seed: int = 0) -> LatentEmbeddings:
     """Figure 10: ``n_points`` random dataset states embedded in 2-D (t-SNE as the paper, or PCA), first

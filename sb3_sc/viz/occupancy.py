@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -15,6 +15,9 @@ from sb3_sc.common.datasets import OfflineDataset, reward_samples
 from sb3_sc.common.io import atomic_path
 from sb3_sc.viz.figures import DPI, Figure, panels, pixel_size, pyplot, save_png
 from sb3_sc.viz.plane import Plane, dataset_of, zero_shot_episode
+
+if TYPE_CHECKING:
+    from sb3_sc.sctd3 import SCTD3
 
 
 @dataclass(kw_only=True)
@@ -61,7 +64,7 @@ class OccupancyAnimation(Figure):
     stills: np.ndarray
 
 
-def plot_reward_approximation(model: Any, task: str, path: str | os.PathLike, dataset: OfflineDataset | None = None,
+def plot_reward_approximation(model: SCTD3, task: str, path: str | os.PathLike, dataset: OfflineDataset | None = None,
                               plane: Plane | None = None, episode_steps: int | None = None, seed: int = 0,
                               n_reward_samples: int = 10_000) -> RewardApproximation:
     """Figure 11a: ``task``'s reward over the plane (left) and its approximation phi(s).w (right), w from
@@ -93,7 +96,7 @@ def plot_reward_approximation(model: Any, task: str, path: str | os.PathLike, da
                                task_vector=task_vector, trajectory=trajectory)
 
 
-def plot_occupancy(model: Any, trajectory: np.ndarray, task_vector: np.ndarray, path: str | os.PathLike,
+def plot_occupancy(model: SCTD3, trajectory: np.ndarray, task_vector: np.ndarray, path: str | os.PathLike,
                    gif: str | os.PathLike | None = None, dataset: OfflineDataset | None = None,
                    plane: Plane | None = None, frames: int = 40, stills: int = 5) -> OccupancyAnimation:
     """Figure 11b: at steps along ``trajectory``, the plane coloured by the discounted time the USFA

@@ -6,7 +6,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import sc_envs
 from sb3_sc.common.datasets import OfflineDataset
@@ -19,6 +19,10 @@ from sb3_sc.viz.page import Explorer, write_page
 from sb3_sc.viz.plane import Plane, dataset_of
 from sb3_sc.viz.values import plot_value_map
 from sb3_sc.viz.waypoints import plot_planner
+
+if TYPE_CHECKING:
+    from sb3_sc.planning import HierarchicalSC
+    from sb3_sc.sctd3 import SCTD3
 
 FIGURES = ("values", "clusters", "latents", "reward", "occupancy", "control", "matching", "planning")
 
@@ -39,7 +43,7 @@ class Report:
     skipped: dict[str, str] = field(default_factory=dict)
 
 
-def _missing(model: Any, plane: Plane) -> dict[str, str]:
+def _missing(model: SCTD3, plane: Plane) -> dict[str, str]:
     """Figure -> what the model (or the domain) lacks for it."""
     no_clusters, no_reacher = "no clusters (clustering=None)", "no goal reacher (features='laplacian')"
     missing: dict[str, str] = {}
@@ -52,10 +56,10 @@ def _missing(model: Any, plane: Plane) -> dict[str, str]:
     return missing
 
 
-def write_report(model: Any, out: str | os.PathLike, dataset: OfflineDataset | None = None,
-                 what: Sequence[str] = FIGURES, task: str | None = None, compare: Sequence[Any] = (),
-                 agent: Any = None, episode_steps: int | None = None, resolution: int = 40, frames: int = 40,
-                 n_points: int = 1000, embedding: str = "tsne", seed: int = 0) -> Report:
+def write_report(model: SCTD3, out: str | os.PathLike, dataset: OfflineDataset | None = None,
+                 what: Sequence[str] = FIGURES, task: str | None = None, compare: Sequence[SCTD3] = (),
+                 agent: HierarchicalSC | None = None, episode_steps: int | None = None, resolution: int = 40,
+                 frames: int = 40, n_points: int = 1000, embedding: str = "tsne", seed: int = 0) -> Report:
     """Draw the figures ``what`` of a trained SCTD3 into ``out`` and write ``out/index.html``.
 
     :param model: a trained SCTD3 (a figure it lacks the parts for is skipped, see :attr:`Report.skipped`)

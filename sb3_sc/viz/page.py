@@ -11,7 +11,7 @@ import string
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from sb3_sc.common.io import atomic_path
 from sb3_sc.viz.figures import Figure
 from sb3_sc.viz.occupancy import OccupancyAnimation
 from sb3_sc.viz.plane import Plane
+
+if TYPE_CHECKING:
+    from sb3_sc.sctd3 import SCTD3
 
 
 @dataclass
@@ -48,7 +51,7 @@ class Explorer:
     horizon: float
 
     @classmethod
-    def of(cls, model: Any, plane: Plane, trajectory: np.ndarray, task_vector: np.ndarray) -> Explorer:
+    def of(cls, model: SCTD3, plane: Plane, trajectory: np.ndarray, task_vector: np.ndarray) -> Explorer:
         """The explorer of ``trajectory`` (an episode of ``task_vector``) on ``plane``.
 
         :param model: a clustered SCTD3

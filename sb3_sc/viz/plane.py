@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -19,6 +19,11 @@ import numpy as np
 import sc_envs
 from sb3_sc.common.datasets import OfflineDataset
 from sc_envs.geometry import MazeGeometry
+
+if TYPE_CHECKING:
+    from sb3_sc.common.conditioned import TaskConditionedTD3
+    from sb3_sc.common.protocols import ZeroShotModel
+    from sb3_sc.sctd3 import SCTD3
 
 EMBEDDINGS = ("tsne", "pca")
 
@@ -40,7 +45,7 @@ def embed_2d(points: np.ndarray, method: str = "tsne", seed: int = 0) -> np.ndar
     raise ValueError(f"Unknown embedding {method!r}: expected one of {EMBEDDINGS}")
 
 
-def dataset_of(model: Any, dataset: OfflineDataset | None = None) -> OfflineDataset:
+def dataset_of(model: ZeroShotModel, dataset: OfflineDataset | None = None) -> OfflineDataset:
     """``dataset``, or the model's own; either must know its domain."""
     data = dataset if dataset is not None else getattr(model, "dataset", None)
     if data is None:
@@ -80,7 +85,7 @@ class Plane:
     embedding: str | None = None
 
     @classmethod
-    def of(cls, model: Any, dataset: OfflineDataset | None = None, resolution: int = 40, n_points: int = 1000,
+    def of(cls, model: SCTD3, dataset: OfflineDataset | None = None, resolution: int = 40, n_points: int = 1000,
            embedding: str = "tsne", seed: int = 0, latent: bool = False) -> Plane:
         """The maze's position plane at ``resolution`` x ``resolution`` cells, or for a robot the
         ``embedding`` of the latent of ``n_points`` random dataset states (next observations).
@@ -119,7 +124,7 @@ class Plane:
         """Whether this is a maze's position plane (else an embedding of the latent)."""
         return self.geometry is not None
 
-    def locate(self, observations: np.ndarray, model: Any = None) -> np.ndarray:
+    def locate(self, observations: np.ndarray, model: SCTD3 | None = None) -> np.ndarray:
         """(m, 2) where ``observations`` (m, obs_dim) are drawn: a maze's position, or on an embedding
         the place of the embedded state nearest in ``model``'s latent."""
         observations = np.asarray(observations, np.float32).reshape(-1, self.states.shape[1])
@@ -175,7 +180,7 @@ class Plane:
         ax.add_collection(line)
         ax.plot(*xy[0], "o", color="red", mec="black", ms=5)
 
-    def mark(self, ax: Any, state: np.ndarray, model: Any = None, **style: Any) -> None:
+    def mark(self, ax: Any, state: np.ndarray, model: SCTD3 | None = None, **style: Any) -> None:
         """A marker on ``state`` (default: the red circle of Figure 9's goal)."""
         style = {"marker": "o", "color": "red", "mec": "white", "ms": 9, **style}
         ax.plot(*self.locate(state, model)[0], linestyle="none", **style)
@@ -206,7 +211,7 @@ def start_observation(domain: str, seed: int = 0) -> np.ndarray:
         env.close()
 
 
-def zero_shot_episode(model: Any, task_vector: np.ndarray, domain: str, seed: int = 0,
+def zero_shot_episode(model: TaskConditionedTD3, task_vector: np.ndarray, domain: str, seed: int = 0,
                       steps: int | None = None) -> np.ndarray:
     """The zero-shot policy pi(s; w) for ``task_vector`` w, deterministic, for one :func:`episode`."""
     return episode(domain, lambda obs, start: model.predict(obs, task=task_vector, deterministic=True)[0],

@@ -5,7 +5,7 @@ from __future__ import annotations
 import copy
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 import numpy as np
@@ -15,8 +15,12 @@ from sb3_sc.evaluation import rollout
 from sb3_sc.viz.figures import pyplot, save_png
 from sb3_sc.viz.plane import Plane
 
+if TYPE_CHECKING:
+    from sb3_sc.planning import HierarchicalSC, Plan
+    from sb3_sc.sctd3 import SCTD3
 
-def plot_plan_modes(agent: Any, env_id: str, task: str, path: str | os.PathLike,
+
+def plot_plan_modes(agent: HierarchicalSC, env_id: str, task: str, path: str | os.PathLike,
                     modes: tuple[str, ...] = ("sc", "switch", "plan"), seed: int = 0) -> Path:
     """One episode of ``task`` per mode of the planning ``agent`` (a
     :class:`~sb3_sc.planning.HierarchicalSC`), drawn by :func:`plot_plans` with the best-rewarded
@@ -28,20 +32,23 @@ def plot_plan_modes(agent: Any, env_id: str, task: str, path: str | os.PathLike,
         acting = copy.copy(agent)
         acting.mode = mode
         acting.set_reward(*samples)
-        plans: list[Any] = []
+        plans: list[Plan | None] = []
 
-        def act(obs: np.ndarray, start: np.ndarray, acting: Any = acting, plans: list[Any] = plans) -> np.ndarray:
+        def act(obs: np.ndarray, start: np.ndarray, acting: HierarchicalSC = acting,
+                plans: list[Plan | None] = plans) -> np.ndarray:
             action = acting.predict(obs, episode_start=start)[0]
             plans.append(acting.plan)
             return action
 
         episode = rollout([gym.make(env_id, task=task)], act, seed, keep_observations=True)
-        runs[mode] = {"trajectory": episode.observations[0], "waypoints": plans[0].waypoints}
+        start_plan = plans[0]
+        assert start_plan is not None  # every predict() sets the plan
+        runs[mode] = {"trajectory": episode.observations[0], "waypoints": start_plan.waypoints}
     best = samples[0][int(np.argmax(samples[1]))]  # the best-rewarded sample: the goal, for a goal task
     return plot_plans(model, runs, path, goal=(float(best[0]), float(best[1])))
 
 
-def plot_plans(model: Any, runs: dict[str, dict[str, np.ndarray]], path: str | os.PathLike,
+def plot_plans(model: SCTD3, runs: dict[str, dict[str, np.ndarray]], path: str | os.PathLike,
                goal: tuple[float, float] | None = None, resolution: int = 60) -> Path:
     """One panel per mode over the maze's free space: the model's clusters (states at rest), the
     trajectory, the waypoints of the plan at the start (if any) and the goal.

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -12,6 +12,9 @@ import torch
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.viz.figures import DPI, Figure, panels, pixel_size, save_png
 from sb3_sc.viz.plane import Plane
+
+if TYPE_CHECKING:
+    from sb3_sc.sctd3 import SCTD3
 
 
 @dataclass(kw_only=True)
@@ -31,7 +34,7 @@ class ValueMap(Figure):
 
 
 @torch.no_grad()
-def goal_values(model: Any, states: np.ndarray, goal: np.ndarray) -> np.ndarray:
+def goal_values(model: SCTD3, states: np.ndarray, goal: np.ndarray) -> np.ndarray:
     """max_a Q(s, a; g) ~ Q(s, pi(s; g); g) of the goal reacher (lower twin), for every state of ``states``.
 
     :param model: an SCTD3 with a goal reacher (``features="minpath"``)
@@ -39,14 +42,13 @@ def goal_values(model: Any, states: np.ndarray, goal: np.ndarray) -> np.ndarray:
     reacher = model.policy.goal_reacher
     if reacher is None:
         raise ValueError("goal values need features='minpath' (a goal reacher)")
-    as_states = lambda x: torch.as_tensor(x, dtype=torch.float32, device=model.device).reshape(-1, model.obs_dim)  # noqa: E731
-    obs = as_states(states)
-    goals = as_states(goal).expand_as(obs)
+    obs = model.as_states(states)
+    goals = model.as_states(goal).expand_as(obs)
     actions = reacher.actor(torch.cat([obs, goals], -1))
     return reacher.q_values(reacher.critic, obs, goals, actions).min(0).values.cpu().numpy()
 
 
-def plot_value_map(model: Any, path: str | os.PathLike, goal: np.ndarray | None = None,
+def plot_value_map(model: SCTD3, path: str | os.PathLike, goal: np.ndarray | None = None,
                    dataset: OfflineDataset | None = None, plane: Plane | None = None) -> ValueMap:
     """Figure 9 (left, middle): Q(.; g) over the plane beside the latent distance ||varphi(s) - varphi(g)||,
     the goal g as a red circle. A good latent follows the walls: states behind one are far from g.

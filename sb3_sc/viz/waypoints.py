@@ -6,7 +6,7 @@ from __future__ import annotations
 import copy
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -14,6 +14,9 @@ from sb3_sc.common.datasets import reward_samples
 from sb3_sc.viz.figures import Figure
 from sb3_sc.viz.plane import dataset_of, episode
 from sb3_sc.viz.planning import plot_plans
+
+if TYPE_CHECKING:
+    from sb3_sc.planning import HierarchicalSC
 
 MODES = {"SC policy": "sc", "planning agent": "plan"}
 
@@ -34,7 +37,7 @@ class PlannerComparison(Figure):
     goal: tuple[float, float]
 
 
-def plot_planner(agent: Any, task: str, path: str | os.PathLike, episode_steps: int | None = None,
+def plot_planner(agent: HierarchicalSC, task: str, path: str | os.PathLike, episode_steps: int | None = None,
                  seed: int = 0, n_reward_samples: int = 10_000) -> PlannerComparison:
     """The plain SC policy (mode ``"sc"``) beside the planning agent (mode ``"plan"``) of a
     :class:`~sb3_sc.planning.HierarchicalSC` on a maze, both given ``task`` by the same reward samples:
@@ -51,14 +54,16 @@ def plot_planner(agent: Any, task: str, path: str | os.PathLike, episode_steps: 
         acting.mode = mode
         acting.set_reward(*samples)
 
-        def act(obs: np.ndarray, start: np.ndarray, acting: Any = acting) -> np.ndarray:
+        def act(obs: np.ndarray, start: np.ndarray, acting: HierarchicalSC = acting) -> np.ndarray:
             return acting.predict(obs, episode_start=start)[0]
 
         runs[title] = {"trajectory": episode(str(data.domain), act, seed, episode_steps)}
         if mode == "plan":  # the plan at the start, again (predict is deterministic)
             acting.reset()
             acting.predict(runs[title]["trajectory"][:1], episode_start=np.ones(1, bool))
-            runs[title]["waypoints"] = acting.plan.waypoints
+            plan = acting.plan
+            assert plan is not None  # the predict() just above set it
+            runs[title]["waypoints"] = plan.waypoints
     best = samples[0][int(np.argmax(samples[1]))]
     goal = (float(best[0]), float(best[1]))
     figure = plot_plans(agent.model, runs, path, goal=goal)

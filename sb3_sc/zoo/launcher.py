@@ -34,7 +34,6 @@ import rl_zoo3.utils
 import yaml
 from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import get_callback_list
-from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
 import sc_envs
@@ -50,7 +49,7 @@ from sb3_sc.goal import GoalTD3
 from sb3_sc.sctd3 import SCTD3
 from sb3_sc.zoo import ORACLE_KEYS, auto_preset, hyperparams_opt, preset_file
 
-ALGOS: dict[str, type[BaseAlgorithm]] = {"sctd3": SCTD3, "fbtd3": FBTD3, "goaltd3": GoalTD3}
+ALGOS: dict[str, type[SCTD3 | FBTD3 | GoalTD3]] = {"sctd3": SCTD3, "fbtd3": FBTD3, "goaltd3": GoalTD3}
 DATA_ROOT = Path("data/zero_shot")  # datasets collected from a spec: the experiment runner's folder, shared with it
 COMMANDS = {"train": rl_zoo3.train.train, "enjoy": rl_zoo3.enjoy.enjoy}
 USAGE = ("usage: python -m sb3_sc.zoo {train,enjoy} [rl_zoo3 arguments], e.g.\n"
@@ -236,17 +235,19 @@ class ZeroShotLoader:
     or goal, inferred from ``n_reward_samples`` of the model's dataset relabelled for ``task``, Eq. 10;
     :data:`RECORDED_REWARD`: the rewards the env returned while the dataset was collected)."""
 
-    def __init__(self, algo_class: type[BaseAlgorithm], task: str, n_reward_samples: int = 10_000) -> None:
+    def __init__(self, algo_class: type[SCTD3 | FBTD3 | GoalTD3], task: str, n_reward_samples: int = 10_000) -> None:
         self.algo_class, self.task, self.n_reward_samples = algo_class, task, n_reward_samples
         self.__name__ = algo_class.__name__
 
-    def load(self, path: str, **kwargs: Any) -> BaseAlgorithm:
-        model: Any = self.algo_class.load(path, **kwargs)
+    def load(self, path: str, **kwargs: Any) -> SCTD3 | FBTD3 | GoalTD3:
+        model = self.algo_class.load(path, **kwargs)
         task = None if self.task == RECORDED_REWARD else self.task
         model.set_task(infer_from_dataset(model, task, self.n_reward_samples, seed=kwargs.get("seed") or 0))
-        n = min(self.n_reward_samples, len(model.dataset))
+        data = model.dataset
+        assert data is not None  # infer_from_dataset() above raised without one
+        n = min(self.n_reward_samples, len(data))
         what = "the reward its dataset recorded" if task is None else f"task {task!r}"
-        print(f"Zero-shot on {what}, inferred from {n} transitions of {model.dataset}")
+        print(f"Zero-shot on {what}, inferred from {n} transitions of {data}")
         return model
 
 
