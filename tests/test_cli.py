@@ -83,6 +83,10 @@ def test_any_env_from_the_shell(tmp_path, monkeypatch, env, reward):
     assert set(report["agents"]) == {"SC policy", "planning agent", "random"}
     assert report["task"] == (f"cli_rewards:{reward}" if reward else "the env's goals (compute_reward)")
     assert (report["agents"]["random"]["success"] is None) == (reward is not None)  # PointMaze reports success
+    if reward is None:  # the figures that need no named task, on the latent's embedding (t-SNE: slow, once)
+        assert main(["viz", "--model", "run/model.zip", "--out", "viz", "--what", "clusters", "latents",
+                     "reward", "--embedding", "pca"]) == 0
+        assert {p.name for p in (tmp_path / "viz").iterdir()} == {"clusters.png", "latents.png", "index.html"}
 
 
 def test_demo_end_to_end(maze_dataset, tmp_path):

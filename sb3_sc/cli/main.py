@@ -138,7 +138,7 @@ def _demo(args: argparse.Namespace) -> None:
 
 def _viz(args: argparse.Namespace) -> None:
     data = OfflineDataset.load(args.dataset) if args.dataset else None
-    env = sc_envs.env_id(data.domain) if data is not None and data.domain is not None else None
+    env = (sc_envs.env_id(data.domain) if data.domain is not None else data.env_id) if data is not None else None
     model, *compare = (usage.load_model(path, env, dataset=data, device=args.device)
                        for path in [args.model, *args.compare])
     report = write_report(model, args.out, what=args.what, task=args.task, compare=compare,

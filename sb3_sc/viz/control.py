@@ -117,7 +117,7 @@ def plot_route_control(model: SCTD3, path: str | os.PathLike, target: int | None
         else:
             avoided.append(np.asarray(chosen, np.int64))
         tasks.append(edited_task(model.task_dim, target, avoided[-1], penalty))
-        trajectories.append(zero_shot_episode(model, tasks[-1], plane.domain, seed, episode_steps))
+        trajectories.append(zero_shot_episode(model, tasks[-1], plane.named_domain, seed, episode_steps))
     reached = [bool(np.any(model.cluster(t) == target)) for t in trajectories]
     plane_clusters = model.cluster(plane.states)
     fig, axes = panels(len(tasks))
@@ -147,7 +147,7 @@ def plot_occupancy_matching(model: SCTD3, path: str | os.PathLike, desired: np.n
     """
     data = dataset_of(model, dataset)
     plane = plane if plane is not None else Plane.of(model, data)
-    start = start_observation(plane.domain, seed)
+    start = start_observation(plane.named_domain, seed)
     if desired is None:
         first = int(np.argmin(((data.observations - start) ** 2).sum(-1)))
         same = data.episode_ids[first: first + horizon] == data.episode_ids[first]
@@ -158,7 +158,7 @@ def plot_occupancy_matching(model: SCTD3, path: str | os.PathLike, desired: np.n
     visits = visits / visits.sum() / (1.0 - model.gamma)
     w = model.task_from_occupancy(start, visits)
     predicted = model.successor_clusters(start[None], task=w)[0]
-    trajectory = zero_shot_episode(model, w, plane.domain, seed, episode_steps)
+    trajectory = zero_shot_episode(model, w, plane.named_domain, seed, episode_steps)
     clusters = model.cluster(plane.states)
     fig, axes = panels(3)
     scale = {"vmin": 0.0, "vmax": float(max(visits.max(), predicted.max()))}

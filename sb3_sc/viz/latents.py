@@ -39,10 +39,11 @@ def model_name(model: SCTD3) -> str:
     return f"{'SC' if model.clustering else 'SF'} + {str(model.feature_learner).capitalize()}"
 
 
-def position_colours(states: np.ndarray, domain: str, seed: int = 0) -> np.ndarray:
-    """(n, 3) RGB: red grows with x and green with y of the maze position; for a robot, with the two
-    principal components of the raw state."""
-    position = states[:, :2] if sc_envs.geometry(domain) is not None else embed_2d(states, "pca", seed)
+def position_colours(states: np.ndarray, domain: str | None, seed: int = 0) -> np.ndarray:
+    """(n, 3) RGB: red grows with x and green with y of the maze position; for a robot (or another env's
+    states), with the two principal components of the raw state."""
+    maze = domain is not None and sc_envs.geometry(domain) is not None
+    position = states[:, :2] if maze else embed_2d(states, "pca", seed)
     low, high = position.min(0), position.max(0)
     unit = (position - low) / np.where(high > low, high - low, 1.0)
     return np.stack([unit[:, 0], unit[:, 1], 1.0 - 0.5 * (unit[:, 0] + unit[:, 1])], 1)
@@ -62,7 +63,7 @@ def plot_latent_embeddings(models: SCTD3 | Sequence[SCTD3], path: str | os.PathL
     data = dataset_of(models[0], dataset)
     idx = np.sort(np.random.default_rng(seed).choice(len(data), size=min(n_points, len(data)), replace=False))
     states = data.next_observations[idx]
-    colours = position_colours(states, str(data.domain), seed)
+    colours = position_colours(states, data.domain, seed)
     embeddings = {"raw states": embed_2d(states, method, seed)}
     for k, model in enumerate(models):
         name = model_name(model)

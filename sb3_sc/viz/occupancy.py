@@ -14,7 +14,7 @@ import sc_envs
 from sb3_sc.common.datasets import OfflineDataset, reward_samples
 from sb3_sc.common.io import atomic_path
 from sb3_sc.viz.figures import DPI, Figure, panels, pixel_size, pyplot, save_png
-from sb3_sc.viz.plane import Plane, dataset_of, zero_shot_episode
+from sb3_sc.viz.plane import Plane, dataset_of, named_domain, zero_shot_episode
 
 if TYPE_CHECKING:
     from sb3_sc.sctd3 import SCTD3
@@ -79,9 +79,9 @@ def plot_reward_approximation(model: SCTD3, task: str, path: str | os.PathLike, 
     samples = reward_samples(data, task, n_reward_samples, seed)
     w = model.infer_task(*samples, normalize=False)
     task_vector = model.infer_task(*samples)
-    reward = sc_envs.reward_fn(data.domain, task)(plane.physics)
+    reward = sc_envs.reward_fn(named_domain(data.domain, data.env_id), task)(plane.physics)
     approximation = model.features(plane.states) @ w
-    trajectory = zero_shot_episode(model, task_vector, plane.domain, seed, episode_steps)
+    trajectory = zero_shot_episode(model, task_vector, plane.named_domain, seed, episode_steps)
     fig, axes = panels(2)  # each on its own colour scale: a sparse reward's cluster means are small
     for ax, values in zip(axes, (reward, approximation)):
         fig.colorbar(plane.draw(ax, values, "viridis"), ax=ax, fraction=0.046)

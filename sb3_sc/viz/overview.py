@@ -51,6 +51,9 @@ def _missing(model: SCTD3, plane: Plane) -> dict[str, str]:
         missing.update(values=no_reacher, clusters=no_reacher, planning=no_reacher)
     if model.policy.clusterer is None:
         missing.update({name: no_clusters for name in ("clusters", "occupancy", "control", "matching", "planning")})
+    if plane.domain is None:
+        other = "runs sb3-sc's envs and their named tasks (the data is of another env)"
+        missing.update({name: other for name in ("reward", "occupancy", "control", "matching", "planning")})
     if not plane.maze:
         missing.setdefault("planning", "the planning agent's figure is drawn on mazes only")
     return missing
@@ -65,7 +68,8 @@ def write_report(model: SCTD3, out: str | os.PathLike, dataset: OfflineDataset |
     :param model: a trained SCTD3 (a figure it lacks the parts for is skipped, see :attr:`Report.skipped`)
     :param dataset: its data (default: the model's)
     :param what: names of :data:`FIGURES`; "occupancy" draws along "reward"'s episode, so draws that too
-    :param task: the task of Figures 11 and of the planner (default: the domain's last task)
+    :param task: the task of Figures 11 and of the planner (default: the domain's last task; on another env's
+        data the figures of a task are skipped, see :attr:`Report.skipped`)
     :param compare: more models whose latents Figure 10 embeds beside this one's (e.g. a Laplacian one)
     :param agent: a :class:`~sb3_sc.planning.HierarchicalSC` of ``model`` (default: one is built)
     :param episode_steps: cut zero-shot episodes after this many steps (None: full episodes)
@@ -78,7 +82,8 @@ def write_report(model: SCTD3, out: str | os.PathLike, dataset: OfflineDataset |
     out = Path(out)
     data = dataset_of(model, dataset)
     plane = Plane.of(model, data, resolution, n_points, embedding, seed)
-    task = task if task is not None else sc_envs.tasks(data.domain)[-1]
+    if task is None and data.domain is not None:
+        task = sc_envs.tasks(data.domain)[-1]
     missing = _missing(model, plane)
     report = Report(page=out / "index.html", skipped={name: missing[name] for name in what if name in missing})
     wanted = [name for name in FIGURES if name in what and name not in missing]
@@ -91,7 +96,7 @@ def write_report(model: SCTD3, out: str | os.PathLike, dataset: OfflineDataset |
     if "latents" in wanted:
         figures["latents"] = plot_latent_embeddings([model, *compare], out / "latents.png", data, n_points,
                                                     embedding, seed)
-    if "reward" in wanted or "occupancy" in wanted:
+    if task is not None and ("reward" in wanted or "occupancy" in wanted):  # another env's data has no task
         reward = plot_reward_approximation(model, task, out / "reward.png", data, plane, **episode)
         figures["reward"] = reward
         if model.policy.clusterer is not None:
@@ -104,13 +109,15 @@ def write_report(model: SCTD3, out: str | os.PathLike, dataset: OfflineDataset |
     if "matching" in wanted:
         figures["matching"] = plot_occupancy_matching(model, out / "matching.png", dataset=data, plane=plane,
                                                       **episode)
-    if "planning" in wanted:
+    if task is not None and "planning" in wanted:
         from sb3_sc.planning import HierarchicalSC
 
         agent = agent if agent is not None else HierarchicalSC(model, data, seed=seed)
         figures["planning"] = plot_planner(agent, task, out / "planning.png", **episode)
-    summary = (f"{model_name(model)} on {data.domain}: d = {model.task_dim}, gamma = {model.gamma}; task {task}. "
-               "Zero-shot episodes start from the standard reset (the maze: the URLB start, top-left room).")
-    write_page(report.page, list(figures.values()), report.explorer, title=f"Successor Clusters: {data.domain}",
+    where = data.domain or data.env_id or "its dataset"
+    summary = (f"{model_name(model)} on {where}: d = {model.task_dim}, gamma = {model.gamma}"
+               + (f"; task {task}. Zero-shot episodes start from the standard reset (the maze: the URLB start, "
+                  "top-left room)." if task is not None else "."))
+    write_page(report.page, list(figures.values()), report.explorer, title=f"Successor Clusters: {where}",
                summary=summary)
     return report

@@ -46,13 +46,24 @@ def embed_2d(points: np.ndarray, method: str = "tsne", seed: int = 0) -> np.ndar
 
 
 def dataset_of(model: ZeroShotModel, dataset: OfflineDataset | None = None) -> OfflineDataset:
-    """``dataset``, or the model's own; either must know its domain."""
+    """``dataset``, or the model's own."""
     data = dataset if dataset is not None else getattr(model, "dataset", None)
     if data is None:
         raise ValueError("this figure needs a dataset: pass dataset= (the model has none)")
-    if data.domain is None:
-        raise ValueError("the dataset has no domain: load it with OfflineDataset.from_exorl(dir, domain)")
     return data
+
+
+def named_domain(domain: str | None, env_id: str | None = None) -> str:
+    """``domain``, for the figures that run an sb3-sc env and its named tasks.
+
+    :raises ValueError: data of another env (``env_id``), or ExORL data loaded without its domain
+    """
+    if domain is not None:
+        return domain
+    if env_id is not None:
+        raise ValueError(f"this figure runs sb3-sc's envs and their named tasks; the data is of {env_id} (its "
+                         "episodes and its own reward: sb3-sc evaluate)")
+    raise ValueError("the dataset has no domain: load it with OfflineDataset.from_exorl(dir, domain)")
 
 
 def _centres(edges: np.ndarray) -> np.ndarray:
@@ -63,7 +74,7 @@ def _centres(edges: np.ndarray) -> np.ndarray:
 class Plane:
     """States laid out in 2-D: ``states[i]`` is drawn at ``xy[i]``.
 
-    :param domain: the ``sc_envs`` domain
+    :param domain: the ``sc_envs`` domain (None: data of another env, drawn on the latent's embedding)
     :param states: (n, obs_dim) the states drawn (maze: free cell centres at rest; robots: dataset states)
     :param physics: (n, state_dim) their physics states, from which any task's reward is computed
     :param xy: (n, 2) where each is drawn
@@ -74,7 +85,7 @@ class Plane:
     :param embedding: embedding: ``"tsne"`` or ``"pca"``
     """
 
-    domain: str
+    domain: str | None
     states: np.ndarray
     physics: np.ndarray
     xy: np.ndarray
@@ -95,10 +106,10 @@ class Plane:
         :param latent: embed the latent even on a maze
         """
         data = dataset_of(model, dataset)
-        domain = str(data.domain)
-        spec = sc_envs.DOMAINS[domain]
-        geometry = sc_envs.geometry(domain)
-        if geometry is not None and not latent:
+        domain = data.domain
+        geometry = sc_envs.geometry(domain) if domain is not None else None
+        if domain is not None and geometry is not None and not latent:
+            spec = sc_envs.DOMAINS[domain]
             x_edges, y_edges, free = geometry.grid(resolution)
             gx, gy = np.meshgrid(_centres(x_edges), _centres(y_edges))
             states = np.zeros((int(free.sum()), spec.obs_dim), np.float32)
@@ -118,6 +129,11 @@ class Plane:
         return cls(domain, states, data.physics[idx], xy,
                    (low[0] - pad[0], high[0] + pad[0], low[1] - pad[1], high[1] + pad[1]),
                    latent=codes, embedding=embedding)
+
+    @property
+    def named_domain(self) -> str:
+        """The sb3-sc domain, for the figures that run its env and named tasks (:func:`named_domain`)."""
+        return named_domain(self.domain)
 
     @property
     def maze(self) -> bool:

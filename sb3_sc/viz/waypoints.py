@@ -12,7 +12,7 @@ import numpy as np
 
 from sb3_sc.common.datasets import reward_samples
 from sb3_sc.viz.figures import Figure
-from sb3_sc.viz.plane import dataset_of, episode
+from sb3_sc.viz.plane import dataset_of, episode, named_domain
 from sb3_sc.viz.planning import plot_plans
 
 if TYPE_CHECKING:
@@ -57,7 +57,7 @@ def plot_planner(agent: HierarchicalSC, task: str, path: str | os.PathLike, epis
         def act(obs: np.ndarray, start: np.ndarray, acting: HierarchicalSC = acting) -> np.ndarray:
             return acting.predict(obs, episode_start=start)[0]
 
-        runs[title] = {"trajectory": episode(str(data.domain), act, seed, episode_steps)}
+        runs[title] = {"trajectory": episode(named_domain(data.domain, data.env_id), act, seed, episode_steps)}
         if mode == "plan":  # the plan at the start, again (predict is deterministic)
             acting.reset()
             acting.predict(runs[title]["trajectory"][:1], episode_start=np.ones(1, bool))
