@@ -184,13 +184,15 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
         ``info["success"]`` or ``info["is_success"]`` was true at some step; None if it reports neither),
         and ``"first_reward_episode"`` / ``"first_success_episode"``: the 1-based episode in which a
         reward first rose above the smallest one before it (a sparse reward's first reward) and of the
-        first success (None: never)
+        first success (None: never); ``"task"``: what the episodes scored, ``"reward_of"``, ``"goals"`` (a goal
+        env's own goal at every reset) or ``"own reward"``
     """
     env = make_env()
+    goals = has_goals(env)
     if isinstance(agent, HierarchicalSC) or hasattr(agent, "infer_task"):
         model = cast(ZeroShotModel, agent.model if isinstance(agent, HierarchicalSC) else agent)
         samples = None
-        if reward_of is None and not online and not has_goals(env) and model.dataset is not None:
+        if reward_of is None and not online and not goals and model.dataset is not None:
             samples = reward_samples(model.dataset, None, n_reward_samples, seed)
             if np.ptp(samples[1]) == 0:
                 raise ValueError(f"the dataset recorded the same reward ({samples[1][0]}) for every sampled "
@@ -230,7 +232,8 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
     reported = [s for s in successes if s is not None]
     return {"return": float(np.mean(returns)), "returns": returns,
             "success": float(np.mean(reported)) if reported else None,
-            "first_reward_episode": _first(rewarded), "first_success_episode": _first(successes)}
+            "first_reward_episode": _first(rewarded), "first_success_episode": _first(successes),
+            "task": "reward_of" if reward_of is not None else "goals" if goals else "own reward"}
 
 
 def _first(flags: Sequence[bool | None]) -> int | None:

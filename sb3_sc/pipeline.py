@@ -14,7 +14,7 @@ from stable_baselines3.common.logger import configure
 
 import sc_envs
 from sb3_sc.common.datasets import OfflineDataset, RewardFn
-from sb3_sc.common.envs import has_goals, make_env
+from sb3_sc.common.envs import make_env
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot
@@ -128,13 +128,12 @@ def evaluate_env(model: ZeroShotModel, env_id: str, out: str | os.PathLike, rewa
     """
     out = Path(out)
     make = lambda: make_env(env_id, env_kwargs, obs_keys)  # noqa: E731
-    probe = make()
-    task = reward_name or ("reward_of" if reward_of is not None else
-                           "the env's goals (compute_reward)" if has_goals(probe) else "the env's own reward")
-    probe.close()
     columns = {"SC policy": model, **(agents or {}), "random": None}
     results = {name: evaluate_on_env(agent, make, reward_of=reward_of, n_episodes=n_episodes, seed=seed,
                                      progress_bar=True) for name, agent in columns.items()}
+    scored = results["random"]["task"]
+    task = reward_name or {"reward_of": "reward_of", "goals": "the env's goals (compute_reward)",
+                           "own reward": "the env's own reward"}[scored]
     write_json(out / "report.json", {"env_id": env_id, "env_kwargs": env_kwargs or {}, "task": task,
                                      "n_episodes": n_episodes, "seed": seed, "agents": results})
     lines = [f"# Zero-shot evaluation on {env_id}", "",

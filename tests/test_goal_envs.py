@@ -152,6 +152,7 @@ def test_evaluate_on_env_reports_return_success_and_first_episodes(goal_model: S
                                 n_episodes=2)
     assert step_cost["returns"] == [-20.0, -20.0]  # summed from reward_of, not the env's
     assert step_cost["first_reward_episode"] is None  # never above the smallest reward before it
+    assert (result["task"], random["task"], step_cost["task"]) == ("goals", "goals", "reward_of")
 
 
 def test_env_errors_say_what_is_wrong() -> None:
