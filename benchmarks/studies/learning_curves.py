@@ -66,7 +66,7 @@ ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "learning_curves"
 PRESET = "cpu"
 EPISODES = 10
-STEPS_SHOWN = (10, 20, 30, 40, 50, 100, 150, 200, 300)  # thousands of gradient steps, the table's columns
+STEPS_SHOWN = (10, 20, 30, 40, 50, 60, 70, 80, 100, 150, 200, 300)  # thousands of gradient steps, the columns
 MAZE_GOALS = tuple(f"goal_{i:02d}" for i in range(20))
 WALKER_TASKS = ("stand", "walk", "run", "flip")
 
@@ -378,6 +378,9 @@ def report(results: Path) -> None:
                          f" | {', '.join(commits)} | {'; '.join(machines)} | {r['dataset']['digest']} |")
     lines += ["", "Walker cells: mean return (its share of the oracle at the same step).", "",
               "![learning curves](curves.png)", ""]
+    if (results / "goal_distance.md").exists():
+        lines += ["Which maze goals the plain SC policy misses, against their distance from the start: "
+                  "[goal_distance.md](goal_distance.md) (`benchmarks/studies/maze_goal_distance.py`).", ""]
     write_text(results / "README.md", "\n".join(lines))
     plot(runs, oracles, results / "curves.png")
 
