@@ -13,6 +13,8 @@ task vectors inferred from 10,000 relabelled transitions). Runs:
   of the plain SC policy and of the planning agent in its ``switch`` and ``plan`` modes.
 - ``walker-sc``, ``walker-fb``, ``walker-oracle``: walker's four tasks to 200k steps (the oracle is one
   TD3 per task, all four trained side by side to each evaluation step).
+- ``maze-sc-gamma995``: ``maze-sc`` with psi's discount 0.995 (the goal reacher's stays 0.99), to 100k: does
+  a longer horizon let the plain policy reach the far rooms (``maze_goal_distance.py``)?
 
 Each evaluation point is written to ``results/learning_curves/<run>-seed<k>.json`` as soon as it exists,
 with the commit that trained it, the machine and the dataset's digest. The training state (model,
@@ -45,7 +47,7 @@ import shutil
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -81,6 +83,7 @@ class Curve:
     :param eval_every: gradient steps between two evaluations
     :param tasks: the tasks evaluated (the oracle trains one TD3 per task)
     :param planning_modes: the planning agent's modes evaluated beside the plain policy (SC only)
+    :param overrides: values that differ from the cpu preset (a variant of the agent)
     """
 
     env_id: str
@@ -89,10 +92,14 @@ class Curve:
     eval_every: int
     tasks: tuple[str, ...]
     planning_modes: tuple[str, ...] = ()
+    overrides: dict[str, Any] = field(default_factory=dict)
 
 
 CURVES = {
     "maze-sc": Curve("SC/point_mass_maze-v0", "sc", 300_000, 10_000, MAZE_GOALS, ("switch", "plan")),
+    # psi's horizon 200 steps (the goal reacher's stays 100): a reward 400 steps away keeps 13% of its value, not 2%
+    "maze-sc-gamma995": Curve("SC/point_mass_maze-v0", "sc", 100_000, 10_000, MAZE_GOALS, ("plan",),
+                              {"gamma": 0.995, "goal_reacher_kwargs": {"gamma": 0.99}}),
     "walker-sc": Curve("SC/walker-v0", "sc", 200_000, 10_000, WALKER_TASKS),
     "walker-fb": Curve("SC/walker-v0", "fb", 200_000, 10_000, WALKER_TASKS),
     "walker-oracle": Curve("SC/walker-v0", "oracle", 200_000, 10_000, WALKER_TASKS),
@@ -260,7 +267,7 @@ def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Pa
         raise SystemExit(f"{out} was trained on dataset {record['dataset']['digest']}; {data.path} is {digest} "
                          "(another machine collected other data): delete the run's json and checkpoint to restart")
     folder = ROOT / "runs" / "learning_curves" / run_name(name, seed)
-    trainer = Trainer(curve, data, seed, folder / "checkpoint", folder / "logs")
+    trainer = Trainer(curve, data, seed, folder / "checkpoint", folder / "logs", curve.overrides)
     resumed = trainer.load()
     if record is not None and record["points"] and not resumed:
         if record["points"][-1]["step"] >= curve.steps:
