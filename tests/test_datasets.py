@@ -43,8 +43,9 @@ def test_collect_is_reproducible_and_policies_differ():
 
 def test_collect_takes_its_old_argument_name_with_a_warning():
     env = gym.make("SC/point_mass_maze-v0")
-    with pytest.warns(FutureWarning, match=r"collect\(n_steps=...\) is deprecated: pass n_transitions=..."):
+    with pytest.warns(FutureWarning, match=r"collect\(n_steps=...\) is deprecated: pass n_transitions=...") as caught:
         old = OfflineDataset.collect(env, n_steps=50, seed=1, progress_bar=False)
+    assert caught[0].filename == __file__
     assert old.digest() == OfflineDataset.collect(env, n_transitions=50, seed=1, progress_bar=False).digest()
     with pytest.raises(ValueError, match="n_steps and n_transitions both given"):
         OfflineDataset.collect(env, 50, n_steps=50)

@@ -226,6 +226,7 @@ def test_renamed_policy_kwargs_warn_keep_working_and_load_silently(maze_dataset,
                                                r"policy_kwargs\['branch_dim'\] instead") as caught:
             model = make(old)
         assert len(caught) == 1 and model.policy_kwargs.get("branch_dim") == 16, cls.__name__
+        assert caught[0].filename == __file__, (cls.__name__, caught[0].filename)  # it points at the caller
         for a, b in zip(model.policy.parameters(), make(kwargs).policy.parameters(), strict=True):
             assert a.shape == b.shape
         model.policy_kwargs = old  # as a model saved by the previous release holds them

@@ -151,7 +151,7 @@ class Trainer:
     :param models: name -> model (the task's name for the oracle's TD3s, the algorithm's otherwise)
     :param folder: the checkpoint folder
     :param logs: the oracles' progress.csv folders (one per task)
-    :param overrides: preset values (the tests' tiny networks)
+    :param overrides: values that differ from the cpu preset (a curve's variant, the tests' tiny networks)
     """
 
     def __init__(self, curve: Curve, data: Any, seed: int, folder: Path, logs: Path,

@@ -97,7 +97,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from sb3_sc.experiments.grid import check_reproduce, make_jobs, run_zero_shot
     from sb3_sc.zoo import parse_hyperparams
 
-    usage.tasks([usage.env_id(env, domains=True) for env in args.envs], args.tasks)
+    usage.tasks([usage.env_id(env, domains=True) for env in args.envs], args.tasks,
+                "its one task is its own reward (or goals)")
     with usage.input_errors():  # presets, overrides and the grid resolve before any job runs
         overrides = parse_hyperparams(args.hyperparams)
         if args.sweep:

@@ -83,7 +83,7 @@ def _train(args: argparse.Namespace) -> SCTD3:
 def _evaluate(args: argparse.Namespace) -> None:
     options = usage.env_options(args)  # --import first: it may register the id
     env_id = usage.env_id(args.env)
-    usage.tasks([env_id], args.tasks)
+    usage.tasks([env_id], args.tasks, "pass --reward MODULE:FUNCTION, or nothing for the env's own reward")
     made = usage.make(env_id, **options)
     data = OfflineDataset.load(args.dataset) if args.dataset else None
     model = usage.load_model(args.model, env_id, dataset=data, device=args.device, made=made)

@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 import sc_envs
-from sb3_sc.common.envs import EnvError, import_modules, make_env, resolve_env_id
+from sb3_sc.common.envs import EnvError, import_modules, is_benchmark, make_env, resolve_env_id
 from sb3_sc.zoo import parse_hyperparams
 
 if TYPE_CHECKING:
@@ -61,19 +61,14 @@ def env_id(name: str, domains: bool = False) -> str:
         raise UsageError(str(e)) from None
 
 
-def benchmark_id(name: str, domains: bool = False) -> str:
+def benchmark_id(name: str) -> str:
     """:func:`env_id`, refusing ids other than sb3-sc's own (commands that run named tasks)."""
-    env = env_id(name, domains)
+    env = env_id(name)
     if not is_benchmark(env):
         known = ", ".join(sc_envs.env_ids())
         raise UsageError(f"{env}: this command runs on sb3-sc's envs ({known}); for another env use "
                          "sb3-sc train and sb3-sc evaluate")
     return env
-
-
-def is_benchmark(env: str) -> bool:
-    """Whether ``env`` is one of sb3-sc's ``SC/*`` ids (named tasks, relabelled from physics)."""
-    return env in sc_envs.env_ids()
 
 
 def add_env_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
@@ -106,12 +101,15 @@ def make(name: str, **options: Any) -> gym.Env:
         raise UsageError(str(e)) from None
 
 
-def tasks(env_ids: Sequence[str], names: Sequence[str] | None) -> None:
-    """Every one of ``names`` is a task of one of ``env_ids``."""
+def tasks(env_ids: Sequence[str], names: Sequence[str] | None, instead: str = "") -> None:
+    """Every one of ``names`` is a task of one of ``env_ids``.
+
+    :param instead: what the command offers for an env without named tasks (e.g. ``--reward``), for the message
+    """
     foreign = [env for env in env_ids if not is_benchmark(env)]
     if names and foreign:
-        raise UsageError(f"--tasks names the tasks of sb3-sc's SC/* envs; {', '.join(foreign)} has none (its "
-                         "task is its own reward)")
+        raise UsageError(f"--tasks names the tasks of sb3-sc's SC/* envs; {', '.join(foreign)} has none"
+                         + (f": {instead}" if instead else ""))
     known = [t for env in env_ids if is_benchmark(env) for t in sc_envs.tasks(sc_envs.domain_of(env))]
     unknown = [t for t in names or () if t not in known]
     if unknown:

@@ -308,7 +308,7 @@ class OfflineDataset:
         if "n_steps" in deprecated and n_transitions is not None:
             raise ValueError("OfflineDataset.collect: n_steps and n_transitions both given: pass only n_transitions")
         n_transitions = upgrade("OfflineDataset.collect", deprecated, COLLECT_CHANGES,
-                                {"n_transitions": n_transitions})["n_transitions"]
+                                {"n_transitions": n_transitions}, stacklevel=3)["n_transitions"]
         if n_transitions is None:
             raise TypeError("OfflineDataset.collect() missing the argument 'n_transitions'")
         if n_transitions < 1:

@@ -21,6 +21,7 @@ from typing import Any, SupportsFloat, cast
 import gymnasium as gym
 import numpy as np
 
+import sc_envs
 from sb3_sc.common.observations import GOAL_KEYS
 
 __all__ = ["EnvError", "GoalObservation", "has_goals", "import_modules", "is_goal_env", "make_env", "resolve_env_id"]
@@ -61,6 +62,11 @@ def resolve_env_id(env_id: str) -> str:
     hint = f"; did you mean {', '.join(close)}?" if close else ""
     raise EnvError(f"unknown env id {env_id!r}: no imported module registers it (pass --import MODULE for the "
                    f"package that does){hint}")
+
+
+def is_benchmark(env_id: str) -> bool:
+    """Whether ``env_id`` is one of sb3-sc's ``SC/*`` envs (named tasks, relabelled from physics)."""
+    return env_id in sc_envs.env_ids()
 
 
 def is_goal_env(space: gym.Space) -> bool:

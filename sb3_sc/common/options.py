@@ -45,7 +45,7 @@ Change = Moved | Removed | Deprecated
 
 
 def upgrade(owner: str, given: Mapping[str, Any], changes: Mapping[str, Change], options: dict[str, Any],
-            saved: bool = False) -> dict[str, Any]:
+            saved: bool = False, stacklevel: int = 4) -> dict[str, Any]:
     """``options`` (name -> value; dict options as dicts or None) with every option of ``given`` that moved put
     in its new place.
 
@@ -53,6 +53,7 @@ def upgrade(owner: str, given: Mapping[str, Any], changes: Mapping[str, Change],
     :param given: deprecated options and their values (from a constructor's ``**kwargs`` or a saved model)
     :param saved: they come from a model saved by an earlier release: no warning for what moved (it loads
         as it trained); a removed option away from its neutral value still fails, naming what to do
+    :param stacklevel: the warnings' frame, counted from here (4: a subclass constructor's caller)
     :raises TypeError: an option that never existed (as Python says for an unknown keyword)
     :raises ValueError: a removed option at another value than its neutral one, or an option given in both places
     """
@@ -68,12 +69,13 @@ def upgrade(owner: str, given: Mapping[str, Any], changes: Mapping[str, Change],
                 raise ValueError(f"{source} {name}={value!r}: {change.instead}")
             if not saved:
                 warnings.warn(f"{owner}({name}=...) is deprecated and does nothing: {change.instead}",
-                              FutureWarning, stacklevel=4)
+                              FutureWarning, stacklevel=stacklevel)
             continue
         if isinstance(change, Deprecated):
             upgraded[name] = value
             if not saved:
-                warnings.warn(f"{owner}({name}=...) is deprecated: {change.note}", FutureWarning, stacklevel=4)
+                warnings.warn(f"{owner}({name}=...) is deprecated: {change.note}", FutureWarning,
+                              stacklevel=stacklevel)
             continue
         if change.key is None:
             upgraded[change.into] = value
@@ -86,7 +88,7 @@ def upgrade(owner: str, given: Mapping[str, Any], changes: Mapping[str, Change],
             upgraded[change.into] = part
         if not saved:
             warnings.warn(f"{owner}({name}=...) is deprecated: pass {change.where()} instead{change.note}",
-                          FutureWarning, stacklevel=4)
+                          FutureWarning, stacklevel=stacklevel)
     return upgraded
 
 
@@ -108,12 +110,13 @@ RENAMED_POLICY_KWARGS = {"feature_dim": "branch_dim"}
 """``policy_kwargs`` keys under their old names (old -> new), accepted for one release."""
 
 
-def rename_policy_kwargs(owner: str, policy_kwargs: Mapping[str, Any] | None,
-                         warn: bool = True) -> dict[str, Any] | None:
+def rename_policy_kwargs(owner: str, policy_kwargs: Mapping[str, Any] | None, warn: bool = True,
+                         stacklevel: int = 4) -> dict[str, Any] | None:
     """``policy_kwargs`` with the keys of :data:`RENAMED_POLICY_KWARGS` under their new names.
 
     :param warn: a ``FutureWarning`` per old name (False for a model saved by an earlier release: it loads
         as it trained)
+    :param stacklevel: the warning's frame, counted from here (4: a subclass constructor's caller)
     :raises ValueError: a key given under both names
     """
     if policy_kwargs is None:
@@ -127,5 +130,5 @@ def rename_policy_kwargs(owner: str, policy_kwargs: Mapping[str, Any] | None,
         renamed[new] = renamed.pop(old)
         if warn:
             warnings.warn(f"{owner}: policy_kwargs['{old}'] is deprecated: pass policy_kwargs['{new}'] instead",
-                          FutureWarning, stacklevel=4)
+                          FutureWarning, stacklevel=stacklevel)
     return renamed

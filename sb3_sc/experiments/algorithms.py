@@ -25,9 +25,9 @@ import sc_envs
 from sb3_sc import pipeline
 from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.common.envs import has_goals, make_env
+from sb3_sc.common.envs import has_goals, is_benchmark, make_env
 from sb3_sc.common.protocols import Predictor, ZeroShotModel
-from sb3_sc.experiments.job import OWN_TASK, Job, is_benchmark
+from sb3_sc.experiments.job import OWN_TASK, Job
 from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3

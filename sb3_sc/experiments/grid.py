@@ -26,12 +26,12 @@ from tqdm.auto import tqdm
 import sc_envs
 from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.common.envs import resolve_env_id
+from sb3_sc.common.envs import is_benchmark, resolve_env_id
 from sb3_sc.common.io import atomic_directory, write_json
 from sb3_sc.experiments import backends
 from sb3_sc.experiments.algorithms import ALGORITHMS, DEFAULT_ORACLE_POLICY, SWEEP_SEPARATOR, algorithm, grid_preset
 from sb3_sc.experiments.grid_report import write_report
-from sb3_sc.experiments.job import OWN_TASK, Job, domain_name, is_benchmark
+from sb3_sc.experiments.job import OWN_TASK, Job, domain_name
 from sb3_sc.experiments.scores import REPS
 from sb3_sc.experiments.worker import ERROR_FILE, JobOutput, execute
 from sb3_sc.zoo import AUTO_PRESET, with_overrides

@@ -152,7 +152,7 @@ def build_report(results: Sequence[dict[str, Any]], algos: Sequence[str], reps: 
     aggregates: dict[str, Any] = {}
     comparison: dict[str, Any] = {"x": compare[0], "y": compare[1], "groups": {}}
     primary = "oracle" if "oracle" in algos else "best"
-    for group, members in _groups(domains).items():
+    for group, members in _groups([d for d in domains if d not in foreign]).items():  # others: raw returns only
         group_cells = [c for d in members for c in cells[d]]
         aggregates[group] = {}
         for algo in algos:
@@ -335,7 +335,7 @@ def write_report(results: Sequence[dict[str, Any]], out: str | os.PathLike, sett
     report = {"settings": settings, **build_report(results, settings["algos"], settings["reps"]),
               "failed": list(failed)}
     figure = None
-    if report["runs"]:
+    if any(d in sc_envs.DOMAINS for d in report["tasks"]):  # other envs: raw returns, nothing normalised to plot
         with contextlib.suppress(ImportError):  # matplotlib is in the `viz` extra
             figure = plot_report(report, out / "zero_shot.png").name
     write_json(out / "zero_shot.json", report)

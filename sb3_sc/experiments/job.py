@@ -12,20 +12,15 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import sc_envs
-from sb3_sc.common.options import RENAMED_POLICY_KWARGS
+from sb3_sc.common.envs import is_benchmark
 
 OWN_TASK = "own"
 """The one task of an env that sb3-sc names no tasks for: the env's own reward (a goal env: each episode's own
 goal)."""
 
-KEY_SPELLINGS = {new: old for old, new in RENAMED_POLICY_KWARGS.items()}
-"""``policy_kwargs`` keys that a job's key hashes under their old names: a rename keeps the keys of jobs already
-run (and their results) valid."""
-
-
-def is_benchmark(env_id: str) -> bool:
-    """Whether ``env_id`` is one of sb3-sc's ``SC/*`` envs (named tasks, relabelled from physics)."""
-    return env_id in sc_envs.env_ids()
+KEY_SPELLINGS = {"branch_dim": "feature_dim"}
+"""``policy_kwargs`` keys that a job's key hashes under the name they had when the first jobs ran, for good: a
+rename keeps the keys of jobs already run (and their results) valid."""
 
 
 def domain_name(env_id: str) -> str:
@@ -59,7 +54,8 @@ class Job:
 
     @property
     def key(self) -> str:
-        """Hash of every field: a job with any other setting (a changed preset value too) is another job."""
+        """Hash of every field (``policy_kwargs`` keys spelt as :data:`KEY_SPELLINGS` says): a job with any other
+        setting (a changed preset value too) is another job."""
         fields = asdict(self)
         policy_kwargs = fields["config"].get("policy_kwargs")
         if policy_kwargs:

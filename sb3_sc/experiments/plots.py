@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+import sc_envs
 from sb3_sc.viz.figures import pyplot, save_png
 
 
@@ -25,11 +26,11 @@ def _bars(ax: Any, labels: list[str], series: dict[str, list[dict[str, float] | 
 
 
 def plot_report(report: dict[str, Any], path: str | os.PathLike) -> Path:
-    """One row per domain (per-task scores), then the aggregates (mean per group), in the report's
-    primary normalisation (% oracle when the oracle ran, else % best)."""
+    """One row per sb3-sc domain (per-task scores), then the aggregates (mean per group), in the report's
+    primary normalisation (% oracle when the oracle ran, else % best); other envs have no normalised scores."""
     plt = pyplot()
     kind, algos = report["normalisation"], report["settings"]["algos"]
-    domains = list(report["tasks"])
+    domains = [d for d in report["tasks"] if d in sc_envs.DOMAINS]
     fig, axes = plt.subplots(len(domains) + 1, 1, figsize=(12, 3.2 * (len(domains) + 1)), squeeze=False)
     for ax, domain in zip(axes[:-1, 0], domains):
         by_task = report["tasks"][domain]

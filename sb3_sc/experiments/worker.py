@@ -16,12 +16,12 @@ from pathlib import Path
 from typing import Any
 
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.common.envs import make_env
+from sb3_sc.common.envs import is_benchmark, make_env
 from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.common.threads import torch_threads
 from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot
 from sb3_sc.experiments.algorithms import UniformRandomAgent, algorithm
-from sb3_sc.experiments.job import OWN_TASK, Job, is_benchmark
+from sb3_sc.experiments.job import OWN_TASK, Job
 
 LOG_FILE = "log.txt"  # the job's captured stdout and stderr
 ERROR_FILE = "error.txt"  # the traceback of a failed job

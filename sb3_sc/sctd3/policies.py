@@ -32,7 +32,7 @@ def split_policy_kwargs(owner: str, policy_kwargs: dict[str, Any] | None,
     """
     architecture: dict[str, Any] = {}
     moved: dict[str, Any] = {}
-    for key, value in (rename_policy_kwargs(owner, policy_kwargs, warn) or {}).items():
+    for key, value in (rename_policy_kwargs(owner, policy_kwargs, warn, stacklevel=5) or {}).items():
         if key in MOVED_POLICY_KWARGS:
             if warn:
                 warnings.warn(f"{owner}: policy_kwargs['{key}'] is deprecated: pass features_kwargs instead",

@@ -52,7 +52,8 @@ def _missing(model: SCTD3, plane: Plane) -> dict[str, str]:
     if model.policy.clusterer is None:
         missing.update({name: no_clusters for name in ("clusters", "occupancy", "control", "matching", "planning")})
     if plane.domain is None:
-        other = "runs sb3-sc's envs and their named tasks (the data is of another env)"
+        source = f"the data is of {plane.env_id}" if plane.env_id else "the dataset names no domain"
+        other = f"runs sb3-sc's envs and their named tasks ({source})"
         missing.update({name: other for name in ("reward", "occupancy", "control", "matching", "planning")})
     if not plane.maze:
         missing.setdefault("planning", "the planning agent's figure is drawn on mazes only")

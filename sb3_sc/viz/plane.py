@@ -83,6 +83,7 @@ class Plane:
     :param free: maze: (rows, cols) mask of the free cells; ``states`` are its True cells, row by row
     :param latent: embedding: (n, latent_dim) varphi of ``states``, to place other states
     :param embedding: embedding: ``"tsne"`` or ``"pca"``
+    :param env_id: the env the data was collected on (as the dataset records it)
     """
 
     domain: str | None
@@ -94,6 +95,7 @@ class Plane:
     free: np.ndarray | None = None
     latent: np.ndarray | None = None
     embedding: str | None = None
+    env_id: str | None = None
 
     @classmethod
     def of(cls, model: SCTD3, dataset: OfflineDataset | None = None, resolution: int = 40, n_points: int = 1000,
@@ -128,12 +130,12 @@ class Plane:
         pad = 0.05 * (high - low)
         return cls(domain, states, data.physics[idx], xy,
                    (low[0] - pad[0], high[0] + pad[0], low[1] - pad[1], high[1] + pad[1]),
-                   latent=codes, embedding=embedding)
+                   latent=codes, embedding=embedding, env_id=data.env_id)
 
     @property
     def named_domain(self) -> str:
         """The sb3-sc domain, for the figures that run its env and named tasks (:func:`named_domain`)."""
-        return named_domain(self.domain)
+        return named_domain(self.domain, self.env_id)
 
     @property
     def maze(self) -> bool:

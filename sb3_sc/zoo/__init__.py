@@ -17,6 +17,8 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
+from sb3_sc.common.options import rename_policy_kwargs
+
 if TYPE_CHECKING:
     from importlib.abc import Traversable
 
@@ -106,10 +108,14 @@ def auto_preset(env: gym.Env, n_transitions: int | None = None) -> dict[str, Any
 
 def with_overrides(preset: dict[str, Any], *overrides: dict[str, Any] | None) -> dict[str, Any]:
     """``preset`` with each of ``overrides`` applied in turn; a dict option (``*_kwargs``) is updated key by key,
-    so that ``policy_kwargs: {hidden_dim: 64}`` keeps the preset's other network sizes."""
-    merged = dict(preset)
-    for layer in overrides:
-        for key, value in (layer or {}).items():
+    so that ``policy_kwargs: {hidden_dim: 64}`` keeps the preset's other network sizes. ``policy_kwargs`` keys
+    under an old name (:data:`~sb3_sc.common.options.RENAMED_POLICY_KWARGS`) take their new one, with a warning."""
+    merged: dict[str, Any] = {}
+    for given in (preset, *overrides):
+        layer = dict(given or {})
+        if isinstance(layer.get("policy_kwargs"), dict):
+            layer["policy_kwargs"] = rename_policy_kwargs("preset", layer["policy_kwargs"], stacklevel=3)
+        for key, value in layer.items():
             if key.endswith("_kwargs") and isinstance(value, dict) and isinstance(merged.get(key), dict):
                 merged[key] = {**merged[key], **value}
             else:

@@ -39,7 +39,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 import sc_envs
 from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.common.envs import GoalObservation, has_goals, make_env, resolve_env_id
+from sb3_sc.common.envs import GoalObservation, has_goals, is_benchmark, make_env, resolve_env_id
 from sb3_sc.common.io import atomic_path
 from sb3_sc.common.protocols import ZeroShotModel
 from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot, infer_from_dataset
@@ -178,7 +178,7 @@ class OfflineExperimentManager(ExperimentManager):
         """The tasks of the zero-shot evaluations: ``--eval-env-kwargs task:`` (a name or a list), else the env's
         (none for an env that is not sb3-sc's: it is evaluated on its own reward)."""
         task = self.eval_env_kwargs.get("task")
-        if task is None and self.env_name.gym_id not in sc_envs.env_ids():
+        if task is None and not is_benchmark(self.env_name.gym_id):
             return []  # the env's own reward
         if task is None:
             return list(sc_envs.tasks(sc_envs.domain_of(self.env_name.gym_id)))
@@ -286,7 +286,10 @@ def enjoy_task(argv: Sequence[str]) -> str | None:
     if args.algo not in ALGOS:
         return None
     values = [item.partition(":")[2] for item in args.env_kwargs if item.startswith("task:")]
-    if args.env is not None and resolve_env_id(args.env) not in sc_envs.env_ids() and not values:
+    if args.env is not None and not is_benchmark(resolve_env_id(args.env)):
+        if values:
+            raise ValueError(f"{args.env} has no named tasks: leave out --env-kwargs task: (enjoy acts on the "
+                             "reward its dataset recorded)")
         env = make_env(args.env)
         goals = has_goals(env)
         env.close()
