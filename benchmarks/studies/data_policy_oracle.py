@@ -26,9 +26,10 @@ from pathlib import Path
 from typing import Any
 
 import sc_envs
+from sb3_sc.common.envs import resolve_env_id
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.experiments import make_jobs, run_zero_shot
-from sb3_sc.experiments.grid import git_revision, resolve_env, result_path
+from sb3_sc.experiments.grid import git_revision, result_path
 from sb3_sc.zoo import load_preset
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -43,7 +44,7 @@ POLICIES = ("random", "ou", "rnd")
 
 def data_overrides(env: str, policy: str) -> dict[str, Any]:
     """The preset's dataset entry with another collection policy (same size)."""
-    return {"dataset": {**load_preset(resolve_env(env), "cpu")["dataset"], "policy": policy}}
+    return {"dataset": {**load_preset(resolve_env_id(env, domains=True), "cpu")["dataset"], "policy": policy}}
 
 
 def job_returns(out: Path, env: str, algo: str, seeds: list[int],

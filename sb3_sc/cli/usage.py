@@ -53,10 +53,8 @@ def input_errors() -> Iterator[None]:
 def env_id(name: str, domains: bool = False) -> str:
     """The env id ``name``: one of sb3-sc's (or, with ``domains``, the id of a domain name such as
     ``walker``) or any id that Gymnasium knows once ``--import`` modules are imported."""
-    if domains and name in sc_envs.DOMAINS:
-        return sc_envs.env_id(name)
     try:
-        return resolve_env_id(name)
+        return resolve_env_id(name, domains)
     except EnvError as e:
         raise UsageError(str(e)) from None
 

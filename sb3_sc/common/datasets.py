@@ -305,8 +305,6 @@ class OfflineDataset:
             from the standard start); other envs use their own reset
         :param deprecated: ``n_steps``, the old name of ``n_transitions``
         """
-        if "n_steps" in deprecated and n_transitions is not None:
-            raise ValueError("OfflineDataset.collect: n_steps and n_transitions both given: pass only n_transitions")
         n_transitions = upgrade("OfflineDataset.collect", deprecated, COLLECT_CHANGES,
                                 {"n_transitions": n_transitions}, stacklevel=3)["n_transitions"]
         if n_transitions is None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import difflib
+import functools
 import importlib
 import io
 from collections.abc import Mapping, Sequence
@@ -43,11 +44,14 @@ def import_modules(modules: Sequence[str]) -> None:
             raise EnvError(f"cannot import module {name!r} to register its envs: {e}") from e
 
 
-def resolve_env_id(env_id: str) -> str:
+def resolve_env_id(env_id: str, domains: bool = False) -> str:
     """``env_id`` if Gymnasium knows it, registering :data:`KNOWN_ENV_PACKAGES`' ids first when it does not.
 
+    :param domains: also take an sb3-sc domain name (``walker`` -> ``SC/walker-v0``)
     :raises EnvError: the id is registered by no imported module (with the closest known ids)
     """
+    if domains and env_id in sc_envs.DOMAINS:
+        return sc_envs.env_id(env_id)
     if env_id in gym.registry:
         return env_id
     for package in KNOWN_ENV_PACKAGES:
@@ -107,6 +111,16 @@ def make_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None, obs_keys:
         raise EnvError(f"{env_id} has a {type(env.observation_space).__name__} observation space: obs keys "
                        f"{list(obs_keys)} need a Dict one")
     return env
+
+
+@functools.lru_cache(maxsize=64)
+def env_has_goals(env_id: str) -> bool:
+    """Whether the env ``env_id`` (as :func:`make_env` makes it) is a goal env: :func:`has_goals`."""
+    env = make_env(env_id)
+    try:
+        return has_goals(env)
+    finally:
+        env.close()
 
 
 class GoalObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):

@@ -77,7 +77,9 @@ def upgrade(owner: str, given: Mapping[str, Any], changes: Mapping[str, Change],
                 warnings.warn(f"{owner}({name}=...) is deprecated: {change.note}", FutureWarning,
                               stacklevel=stacklevel)
             continue
-        if change.key is None:
+        if change.key is None:  # a rename: given under both names is given twice (None: not given)
+            if upgraded.get(change.into) is not None and not saved:
+                raise ValueError(f"{owner}: {name} and {change.into} both given: pass only {change.into}")
             upgraded[change.into] = value
         else:
             part = dict(upgraded.get(change.into) or {})

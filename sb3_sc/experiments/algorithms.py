@@ -8,6 +8,8 @@ goal reacher: the true goal state). A new algorithm plugs in with one entry.
 
 from __future__ import annotations
 
+import copy
+import functools
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -25,7 +27,7 @@ import sc_envs
 from sb3_sc import pipeline
 from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.common.envs import has_goals, is_benchmark, make_env
+from sb3_sc.common.envs import env_has_goals, is_benchmark, make_env
 from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.experiments.job import OWN_TASK, Job
 from sb3_sc.exploration import URLBTD3Policy
@@ -82,8 +84,14 @@ class Algorithm:
 
 def grid_preset(env_id: str, preset: str) -> dict[str, Any]:
     """The SCTD3 ``preset`` of an ``SC/*`` env; on any other env its ``auto`` preset
-    (:func:`~sb3_sc.zoo.auto_preset`: the grid's presets name sb3-sc's envs only)."""
-    return load_preset(env_id, preset) if is_benchmark(env_id) else pipeline.preset_args(env_id, AUTO_PRESET)
+    (:func:`~sb3_sc.zoo.auto_preset`: the grid's presets name sb3-sc's envs only), a fresh copy each time."""
+    return load_preset(env_id, preset) if is_benchmark(env_id) else copy.deepcopy(_auto_preset(env_id))
+
+
+@functools.lru_cache(maxsize=64)
+def _auto_preset(env_id: str) -> dict[str, Any]:
+    """The env's auto preset, made once per process (it makes the env to read its spaces and episodes)."""
+    return pipeline.preset_args(env_id, AUTO_PRESET)
 
 
 def _without_oracle_keys(config: dict[str, Any]) -> dict[str, Any]:
@@ -291,13 +299,7 @@ def _is_maze(env_id: str) -> bool:
 
 def _has_one_reward(env_id: str) -> bool:
     """An env with one reward per task: not a goal env, whose goal changes every episode."""
-    if is_benchmark(env_id):
-        return True
-    env = make_env(env_id)
-    try:
-        return not has_goals(env)
-    finally:
-        env.close()
+    return is_benchmark(env_id) or not env_has_goals(env_id)
 
 
 ALGORITHMS: dict[str, Algorithm] = {

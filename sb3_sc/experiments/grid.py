@@ -54,17 +54,6 @@ def split_overrides(overrides: dict[str, Any] | None, algos: Sequence[str]) -> t
     return general, scoped
 
 
-def resolve_env(env: str) -> str:
-    """The ``SC/*`` id of an ``SC/*`` id or a domain name (``walker`` -> ``SC/walker-v0``); any other registered
-    Gymnasium id as it is (gymnasium-robotics ids registered on first use).
-
-    :raises EnvError: an id that is neither (naming close matches)
-    """
-    if env in sc_envs.DOMAINS or is_benchmark(env):
-        return sc_envs.env_id(sc_envs.domain_of(env))
-    return resolve_env_id(env)
-
-
 def dataset_spec(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
     """How the env's shared dataset is collected: the SCTD3 preset's ``dataset`` entry (or its override)."""
     return {**with_overrides(grid_preset(env_id, preset), overrides)["dataset"], "seed": DATASET_SEED}
@@ -103,7 +92,7 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
     general, scoped = split_overrides(overrides, algos)
     jobs = []
     for env in envs:
-        env_id = resolve_env(env)
+        env_id = resolve_env_id(env, domains=True)
         env_preset = preset if is_benchmark(env_id) else AUTO_PRESET
         spec, chosen = dataset_spec(env_id, preset, general), eval_tasks(env_id, tasks)
         collection = {k: v for k, v in spec.items() if k != "seed"}  # what a preset's `dataset` entry holds
@@ -257,7 +246,8 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
     if mixed and not mixed_data:
         raise ValueError(f"jobs of one domain trained on different data ({mixed_text(mixed)}): rerun them on one "
                          "dataset, or pass --mixed-data to aggregate them anyway")
-    settings = {"envs": [resolve_env(e) for e in envs], "algos": list(algos), "seeds": list(seeds), "preset": preset,
+    settings = {"envs": [resolve_env_id(e, domains=True) for e in envs], "algos": list(algos), "seeds": list(seeds),
+                "preset": preset,
                 "overrides": overrides or {}, "tasks": list(tasks) if tasks else None, "episodes": episodes,
                 "datasets": {job.env_id: job.dataset for job in grid},
                 "gradient_steps": gradient_steps(grid),

@@ -39,7 +39,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 import sc_envs
 from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.common.envs import GoalObservation, has_goals, is_benchmark, make_env, resolve_env_id
+from sb3_sc.common.envs import GoalObservation, env_has_goals, is_benchmark, make_env, resolve_env_id
 from sb3_sc.common.io import atomic_path
 from sb3_sc.common.protocols import ZeroShotModel
 from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot, infer_from_dataset
@@ -290,10 +290,7 @@ def enjoy_task(argv: Sequence[str]) -> str | None:
         if values:
             raise ValueError(f"{args.env} has no named tasks: leave out --env-kwargs task: (enjoy acts on the "
                              "reward its dataset recorded)")
-        env = make_env(args.env)
-        goals = has_goals(env)
-        env.close()
-        if goals:
+        if env_has_goals(args.env):
             raise ValueError(f"{args.env} draws a new goal every episode and enjoy acts on one task: run "
                              f"`sb3-sc evaluate --env {args.env} --model MODEL.zip`, which infers each episode's")
         return RECORDED_REWARD
