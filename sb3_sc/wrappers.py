@@ -100,19 +100,20 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
       of that goal on ``n_reward_samples`` of the achieved goals that the model's dataset stores (data
       collected through ``GoalObservation``).
     - otherwise (or with ``online=True``), online from the rewards the env returns: every step adds
-      r(s') to the statistics of the cluster of s', and w is Eq. (10) with count-based optimism
-      (:func:`~sb3_sc.common.tasks.optimistic_cluster_task`): a cluster seen rarely or never looks better
-      than its mean, so the agent goes to look for a sparse reward, and w tends to the plain per-cluster
-      means as it visits them (``optimism=0``: the plain means from the start, which with the same samples
-      equal ``infer_task``'s). The statistics carry over between episodes until :meth:`reset_task`.
+      r(s') to the statistics of the cluster of s', and w is Eq. (10) with R-max's optimistic start
+      (:func:`~sb3_sc.common.tasks.optimistic_cluster_task`): a cluster never seen looks better than
+      any seen one, so the agent goes to look for a sparse reward, and once it has seen every cluster it
+      can reach, w is the plain per-cluster means (``optimism=0``: the plain means from the start, which
+      with the same samples equal ``infer_task``'s). The statistics carry over between episodes until
+      :meth:`reset_task`.
       Online inference needs a clustered SCTD3: SF's least squares and FB's E[r B] are no per-cluster means.
 
     Observations become ``[obs, w]`` (float32 Box) for a flat Box env, or for a Dict env of 1-D Boxes
     the env's Dict with a ``"task"`` entry; the model sees the non-goal keys (:func:`dict_observation`).
     A :class:`~sb3_sc.planning.HierarchicalSC` holds its task itself: its observations stay the env's
     (a flat Box), and its task is set at each reset (``set_reward`` on the goal's samples, ``set_task``
-    online, and again online whenever a cluster is first entered or the best cluster changes: in auto
-    mode, while some cluster is unseen, it plans its way there as to a place), so
+    online, and again online whenever a cluster is first entered or the best cluster changes: while some
+    cluster is unseen, it heads for the nearest unseen one as to a place, ``set_task(w, kind="place")``), so
     ``evaluate_policy(agent, wrapped)`` evaluates the planning agent (one env per agent).
 
     :param model: a trained zero-shot model (:class:`~sb3_sc.sctd3.SCTD3`, :class:`~sb3_sc.fb.FBTD3`,
@@ -123,7 +124,8 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         ``n_reward_samples`` transitions of the model's dataset
     :param n_reward_samples: dataset transitions relabelled (``reward_of`` or the episode's goal)
     :param online: True: online inference also on a goal env; None: online where w has no other source
-    :param optimism: online: the bonus of a cluster never seen, as a share of the spread of the means
+    :param optimism: online: how much a cluster never seen is worth above the best seen mean, as a share
+        of the spread of the means
     :param seed: seeds the choice of the relabelled transitions
     """
 

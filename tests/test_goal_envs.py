@@ -101,27 +101,26 @@ def test_the_planning_agent_runs_through_the_wrapper(goal_model: SCTD3) -> None:
         ZeroShotWrapper(gym.make(GOAL_POINT), agent)
 
 
-def test_optimism_prefers_the_unseen_cluster_until_a_reward_is_found() -> None:
+def test_optimism_prefers_the_unseen_cluster_even_to_a_reward_found() -> None:
     counts, sums = torch.tensor([50, 0, 20, 5]), torch.zeros(4, dtype=torch.float64)
     w = optimistic_cluster_task(counts, sums, 0.5)
-    assert int(w.argmax()) == 1 and float(w[3]) > float(w[2]) > float(w[0])  # fewer visits, more bonus
+    assert int(w.argmax()) == 1 and float(w[0]) == float(w[2]) == float(w[3])  # seen and unrewarded: alike
     np.testing.assert_array_equal(cluster_mean_task(counts, sums), 0)  # the plain means: no preference
-    counts[1], sums[2] = 1, 20.0  # cluster 2 pays 1 a step; cluster 1 is seen once, unrewarded
+    sums[2] = 20.0  # cluster 2 pays 1 a step
     w = optimistic_cluster_task(counts, sums, 0.5)
-    assert int(w.argmax()) == 2
-    w = optimistic_cluster_task(torch.tensor([0, 0, 0, 1]), torch.tensor([0.0, 0, 0, 0]), 0.5)
-    assert float(w[0]) > float(w[3])
+    assert int(w.argmax()) == 1 and float(w[2]) > float(w[0])  # still unseen: worth a look
+    sums[0] = 1e-20  # a reward too small for normalize_task keeps its order
+    w = optimistic_cluster_task(counts, sums, 0.5)
+    assert float(w[2]) > float(w[0]) > float(w[3])
+    np.testing.assert_array_equal(optimistic_cluster_task(torch.zeros(4), torch.zeros(4), 0.5), 0.5)
 
 
-def test_optimism_fades_to_the_plain_means_as_counts_grow() -> None:
-    sums = torch.tensor([1.0, -2.0, 0.5, 3.0], dtype=torch.float64)
-    gaps = []
-    for n in (1, 100, 10_000, 1_000_000):
-        counts = torch.tensor([n, 2 * n, n, 3 * n])
-        plain = normalize_task(cluster_mean_task(counts, sums * n), center=True)
-        gaps.append(float((normalize_task(optimistic_cluster_task(counts, sums * n, 0.5), center=True) - plain).abs()
-                          .max()))
-    assert gaps == sorted(gaps, reverse=True) and gaps[-1] < 1e-2
+def test_once_every_cluster_is_seen_w_is_the_plain_means() -> None:
+    counts, sums = torch.tensor([1, 2, 1, 3]), torch.tensor([1.0, -2.0, 0.5, 3.0], dtype=torch.float64)
+    plain = normalize_task(cluster_mean_task(counts, sums), center=True)
+    for optimism in (0.1, 0.5, 2.0):
+        np.testing.assert_allclose(normalize_task(optimistic_cluster_task(counts, sums, optimism), center=True),
+                                   plain, atol=1e-12)
 
 
 def test_online_w_is_the_optimistic_task_of_the_steps_seen(goal_model: SCTD3) -> None:

@@ -241,6 +241,25 @@ def test_auto_mode_plans_for_places_and_acts_plainly_for_ways_of_moving(model):
     assert HierarchicalSC(model, n_cells=20, mode="switch").acting_mode == "switch"
 
 
+def test_a_place_heads_for_the_best_cluster_however_far_where_w_itself_stays(model, maze_dataset):
+    agent = HierarchicalSC(model, mode="plan", n_cells=40)
+    obs = maze_dataset.observations[:1]
+    here = int(model.cluster(obs)[0])
+    line = [here, *(c for c in range(model.task_dim) if c != here)]  # clusters in a row, 100 steps apart
+    src, dst = np.array(line[:-1] + line[1:]), np.array(line[1:] + line[:-1])
+    agent.cluster_graph = TransitionGraph(model.task_dim, src, dst, np.full(len(src), 100.0))
+    far = line[-1]
+    w = np.zeros(model.task_dim, np.float32)
+    w[far], w[here] = 1.0, 0.9  # the best place is 500 steps away; nearly as good is here
+    agent.set_task(w)
+    agent.predict(obs, episode_start=np.ones(1, bool))
+    assert agent.plan.clusters[-1] == here  # discounted (0.99^500), the far cluster is not worth the way
+    agent.set_task(w, kind="place")
+    agent.predict(obs, episode_start=np.ones(1, bool))
+    assert agent.acting_mode == "plan" and agent.plan.clusters == line
+    np.testing.assert_array_equal(agent.task, w)  # the task itself is unchanged
+
+
 @pytest.mark.parametrize("mode", ["plan", "switch", "sc"])
 def test_every_mode_end_to_end_and_save_load(model, mode, tmp_path):
     agent = HierarchicalSC(model, mode=mode, n_cells=60)

@@ -43,23 +43,25 @@ def cluster_mean_task(counts: torch.Tensor, sums: torch.Tensor) -> torch.Tensor:
 
 def optimistic_cluster_task(counts: torch.Tensor, sums: torch.Tensor, optimism: float) -> torch.Tensor:
     """Eq. (10) with optimism in the face of uncertainty, for online inference from the env's own rewards:
-    w_i = (m_i - min m) / spread + optimism / sqrt(1 + n_i), the count bonus of MBIE-EB (Strehl and
-    Littman, 2008) on the means scaled to [0, 1].
+    R-max's optimistic start (Brafman and Tennenholtz, 2002) over clusters, a cluster known once seen.
 
-    m_i is the mean reward seen in cluster i and, for a cluster never seen, the best seen mean (the
-    optimistic start of R-max); spread is the range of the seen means (1 while they are all equal).
-    Scaling by it puts the bonus in the reward's units and keeps the order of rewards too small for
-    :func:`normalize_task` to tell from 0 (a Gaussian tolerance's far tail). A cluster never seen is
-    then worth more than any seen one, and a rarely seen one more than its mean: the agent goes to look
-    until it has seen every cluster it can reach (as R-max, it explores before it settles), and a
-    sparse reward found on the way stays found, since a cluster seen once and unrewarded is worth
-    ``optimism / sqrt(2)``, less than the rewarded one's 1. As every count grows the bonus fades, and w
-    tends to the plain means.
+    A seen cluster is worth its mean reward m_i, scaled to [0, 1] over the seen means ((m_i - min m) / spread,
+    spread 1 while they are all equal: the scale keeps the order of rewards too small for
+    :func:`normalize_task` to tell from 0, a Gaussian tolerance's far tail). A cluster never seen is worth
+    ``1 + optimism``, more than any seen one: the agent goes to look until it has seen every cluster it can
+    reach, then acts on the plain means (their w after :func:`normalize_task` is :func:`cluster_mean_task`'s).
+
+    Seen clusters get no count bonus on purpose. MBIE-EB's ``optimism / sqrt(1 + n_i)`` (Strehl and Littman,
+    2008) leaves, long after the reward is found, a landscape of bonuses of a tenth of the reward's scale;
+    under the discount, a goal 500 steps away is worth gamma^500 = 0.007 of itself at gamma 0.99, so the
+    agent parks beside a rarely seen cluster instead (on the maze's 20 goals, the planning agent succeeded
+    in 43% of episodes 6-10 with that bonus, 87% without: ``results/online_inference/``).
 
     :param counts: (d,) number of samples in each cluster
     :param sums: (d,) sum of the rewards of those samples
-    :param optimism: the bonus of a cluster never seen, as a share of the spread; 0: the plain means of
-        :func:`cluster_mean_task` (a cluster never seen neutral), as ``infer_task`` gives them
+    :param optimism: how much a cluster never seen is worth above the best seen mean, as a share of the
+        spread; 0: the plain means of :func:`cluster_mean_task` (a cluster never seen neutral), as
+        ``infer_task`` gives them
     """
     if optimism == 0:
         return cluster_mean_task(counts, sums)
@@ -69,8 +71,7 @@ def optimistic_cluster_task(counts: torch.Tensor, sums: torch.Tensor, optimism: 
         return torch.full_like(means, float(optimism))
     worst, best = means[seen].min(), means[seen].max()
     spread = torch.where(best > worst, best - worst, torch.ones_like(best))
-    relative = (torch.where(seen, means, best) - worst) / spread  # in [0, 1]: tiny rewards keep their order
-    return relative + optimism / torch.sqrt(1.0 + counts.to(means.dtype))
+    return torch.where(seen, (means - worst) / spread, torch.full_like(means, 1.0 + float(optimism)))
 
 
 def sample_tasks(n: int, features: torch.Tensor, mix_ratio: float, center: bool, whiten: bool = True) -> torch.Tensor:

@@ -216,15 +216,22 @@ class HierarchicalSC:
     def set_task(self, w: np.ndarray, kind: str | None = None) -> None:
         """Use the task vector ``w`` directly; each cluster's target is its representative state.
 
-        :param kind: ``"place"``: in auto mode, plan for it whatever :func:`task_mode` says (the
-            places an explorer has not seen: many tie for best, yet each is a place to reach)
+        :param kind: ``"place"``: head for the nearest of the clusters tied for the best ``w`` however far,
+            in ``"plan"`` mode whatever :func:`task_mode` says (an explorer's unseen clusters: many tie for
+            best, each a place to reach). Its route is value iteration on the indicator of those clusters,
+            which charges nothing on the way: on ``w`` itself the discount outweighs a place several hundred
+            steps away (gamma^500 = 0.007 at gamma 0.99) against any small difference of ``w`` nearby
         """
         w = np.asarray(w, np.float32).reshape(-1)
         if w.shape != (self.model.task_dim,):
             raise ValueError(f"task must have shape ({self.model.task_dim},), got {w.shape}")
         if kind not in (None, "place"):
             raise ValueError(f"kind must be None or 'place', got {kind!r}")
-        self._set(w, self.cluster_states.copy(), "plan" if kind == "place" else None)
+        if kind == "place":
+            best = (w >= w.max() - 1e-6 * max(abs(float(w.max())), 1e-12)).astype(np.float32)
+            self._set(w, self.cluster_states.copy(), "plan", plan_for=best)
+        else:
+            self._set(w, self.cluster_states.copy())
 
     def set_goal(self, goal: np.ndarray) -> np.ndarray:
         """Head for the state ``goal``: the task of its cluster (w = its indicator, on the sphere), whose
@@ -241,10 +248,13 @@ class HierarchicalSC:
         self._set(w, np.repeat(goal[None], self.model.task_dim, axis=0))
         return w
 
-    def _set(self, w: np.ndarray, targets: np.ndarray, mode: str | None = None) -> None:
+    def _set(self, w: np.ndarray, targets: np.ndarray, mode: str | None = None,
+             plan_for: np.ndarray | None = None) -> None:
+        """Act on ``w``, heading to ``targets`` (one per cluster); ``plan_for``: the reward the cluster plan
+        maximises instead of ``w``."""
         self._task, self._targets = np.asarray(w, np.float32), targets
         self._task_mode = mode or task_mode(self._task)
-        self._plan = value_iteration(self.cluster_graph, w, self.model.gamma)
+        self._plan = value_iteration(self.cluster_graph, w if plan_for is None else plan_for, self.model.gamma)
         self._routes = {}
         self.reset()
 
