@@ -204,7 +204,9 @@ class UniformRandomAgent:
 
 
 def _train_random(job: Job, data: OfflineDataset, out: Path, device: str) -> UniformRandomAgent:
-    return UniformRandomAgent(cast(gym.spaces.Box, make_env(job.env_id).action_space), job.seed)
+    env = make_env(job.env_id)
+    env.close()
+    return UniformRandomAgent(cast(gym.spaces.Box, env.action_space), job.seed)
 
 
 def oracle_model(env_id: str, data: OfflineDataset, task: str, config: dict[str, Any], seed: int,
