@@ -10,7 +10,9 @@ zero-shot episodes (``evaluate_on_env``) of the plain SC policy and the planning
 (``HierarchicalSC``, auto mode), beside a random policy and, on the rows with one reward, the
 oracle: SB3's TD3 trained offline on the same data with the true reward for the same gradient steps.
 On the PointMaze rows, also online inference (no samples: only the rewards the env returns, with the
-count bonus): per goal, 5 episodes from the same reset (seed), statistics carried over.
+optimistic start): per goal, 5 episodes from the same reset (seed), statistics carried over.
+``online`` measures that part again on the saved models of the goal rows done, after a change of the
+online rule, and records the commit that measured it (``online_commit``).
 
 Score per row: the mean return; the success rate where the env reports one; and
 (zero-shot - random) / (oracle - random), the share of the oracle's gain, with 95% stratified
@@ -227,6 +229,9 @@ def main() -> None:
     run.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
     run.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     run.add_argument("--tiny", action="store_true", help="tiny data and networks: a smoke run of the path")
+    again = sub.add_parser("online", help="measure online inference again on the goal rows done (saved models)")
+    again.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    again.add_argument("--tiny", action="store_true")
     rep = sub.add_parser("report", help="rewrite the table and plot from the jsons")
     rep.add_argument("--tiny", action="store_true")
     args = parser.parse_args()
@@ -242,6 +247,19 @@ def main() -> None:
                     f"{agent} {r['return']:.1f}" + ("" if r["success"] is None else f" ({100 * r['success']:.0f}%)")
                     for agent, r in result["agents"].items()), flush=True)
                 report(args.tiny)
+    if args.command == "online":
+        for seed in args.seeds:
+            for name in (n for n, row in ROWS.items() if row.goals):
+                path = result_path(name, seed, args.tiny)
+                if path.is_file():
+                    result = json.loads(path.read_text())
+                    model, _ = trained(ROWS[name].env_id, seed, args.tiny)
+                    result["online"] = online_per_goal(model, ROWS[name].env_id,
+                                                       TINY["online_goals"] if args.tiny else 20, seed)
+                    result["online_commit"] = git_revision()
+                    write_json(path, result)
+                    print(f"{name} seed {seed}: online, goals solved within 5 episodes "
+                          f"{100 * result['online']['success_within_5']:.0f}%", flush=True)
     print(report(args.tiny))
 
 
