@@ -11,8 +11,9 @@ zero-shot episodes (``evaluate_on_env``) of the plain SC policy and the planning
 oracle: SB3's TD3 trained offline on the same data with the true reward for the same gradient steps.
 On the PointMaze rows, also online inference (no samples: only the rewards the env returns, with the
 optimistic start): per goal, 5 episodes from the same reset (seed), statistics carried over.
-``online`` measures that part again on the saved models of the goal rows done, after a change of the
-online rule, and records the commit that measured it (``online_commit``).
+Online, both the plain SC policy and the planning agent. ``online`` measures that part again on the saved
+models of the goal rows done, after a change of the online rule, and records the commit that measured it
+(``online_commit``).
 
 Score per row: the mean return; the success rate where the env reports one; and
 (zero-shot - random) / (oracle - random), the share of the oracle's gain, with 95% stratified
@@ -112,6 +113,15 @@ def online_per_goal(agent: Any, env_id: str, n_goals: int, seed: int, n_episodes
             "success_within_5": float(np.mean([e is not None for e in first_success]))}
 
 
+def online_results(model: SCTD3, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
+    """Online inference on a goal row, for the plain SC policy (``online``) and the planning agent
+    (``online_planning``), with the commit that measured them."""
+    n_goals = TINY["online_goals"] if tiny else 20
+    return {"online": online_per_goal(model, row.env_id, n_goals, seed),
+            "online_planning": online_per_goal(HierarchicalSC(model, seed=seed), row.env_id, n_goals, seed),
+            "online_commit": git_revision()}
+
+
 def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
     start, commit = time.time(), git_revision()  # the code that runs: the tree at the start
     model, run = trained(row.env_id, seed, tiny)
@@ -128,7 +138,7 @@ def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
               "transitions": len(model.dataset), "gradient_steps": int(model.num_timesteps),
               "agents": {agent_name: evaluate(agent) for agent_name, agent in agents.items()}}
     if row.goals:
-        result["online"] = online_per_goal(model, row.env_id, TINY["online_goals"] if tiny else 20, seed)
+        result.update(online_results(model, row, seed, tiny))
     result["wall_s"] = round(time.time() - start, 1)
     return result
 
@@ -158,8 +168,9 @@ def report(tiny: bool) -> str:
              "Mean over seeds, 95% bootstrap interval over seeds in brackets (one seed: no interval). Success: the "
              "env's own, share of episodes. Gain: (zero-shot - random) / (oracle - random).", "",
              "| row | seeds | SC return | planning return | random return | oracle return | SC success | "
-             "planning success | SC gain | planning gain | online: goals solved within 5 episodes |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "planning success | SC gain | planning gain | online, goals solved within 5 episodes: SC | "
+             "online: planning |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for name in ROWS:
         runs = [r for key, r in done.items() if key.startswith(f"{name}-seed")]
         if not runs:
@@ -179,12 +190,13 @@ def report(tiny: bool) -> str:
         def get(agent: str, key: str, runs: list[dict[str, Any]] = runs) -> list[Any]:
             return [r["agents"][agent][key] if agent in r["agents"] else None for r in runs]
 
-        online = [r["online"]["success_within_5"] for r in runs if "online" in r]
+        online = {key: [r[key]["success_within_5"] for r in runs if key in r] for key in ("online", "online_planning")}
         lines.append(f"| {name} | {len(runs)} | {cell(get('sc', 'return'))} | {cell(get('planning', 'return'))} | "
                      f"{cell(get('random', 'return'))} | {cell(get('oracle', 'return'))} | "
                      f"{cell(get('sc', 'success'), True)} | {cell(get('planning', 'success'), True)} | "
                      f"{cell([gain_share(r['agents'], 'sc') for r in runs])} | "
-                     f"{cell([gain_share(r['agents'], 'planning') for r in runs])} | {cell(online, True)} |")
+                     f"{cell([gain_share(r['agents'], 'planning') for r in runs])} | {cell(online['online'], True)} | "
+                     f"{cell(online['online_planning'], True)} |")
     text = "\n".join(lines) + "\n"
     write_text(folder / "README.md", text)
     _plot(done, folder / "foreign_envs.png")
@@ -254,12 +266,11 @@ def main() -> None:
                 if path.is_file():
                     result = json.loads(path.read_text())
                     model, _ = trained(ROWS[name].env_id, seed, args.tiny)
-                    result["online"] = online_per_goal(model, ROWS[name].env_id,
-                                                       TINY["online_goals"] if args.tiny else 20, seed)
-                    result["online_commit"] = git_revision()
+                    result.update(online_results(model, ROWS[name], seed, args.tiny))
                     write_json(path, result)
-                    print(f"{name} seed {seed}: online, goals solved within 5 episodes "
-                          f"{100 * result['online']['success_within_5']:.0f}%", flush=True)
+                    print(f"{name} seed {seed}: online, goals solved within 5 episodes: SC "
+                          f"{100 * result['online']['success_within_5']:.0f}%, planning "
+                          f"{100 * result['online_planning']['success_within_5']:.0f}%", flush=True)
     print(report(args.tiny))
 
 
