@@ -206,6 +206,8 @@ def test_the_random_reference_acts_uniformly_and_runs_in_the_grid(tmp_path):
     assert first.shape == (500, 3) and first.dtype == np.float32 and np.abs(first).max() <= 1.0
     assert abs(first.mean()) < 0.05 and first.std() == pytest.approx(1 / np.sqrt(3), abs=0.03)
     assert np.array_equal(UniformRandomAgent(space, seed=4).predict(np.zeros((500, 7)))[0], first)
+    one, _ = UniformRandomAgent(space, seed=4, obs_dim=7).predict(np.zeros(7))  # one observation, one action
+    assert one.shape == (3,) and np.array_equal(one, first[0])
     report = run_zero_shot(algos=["random"], **_grid(tmp_path))
     random = report["tasks"]["point_mass_maze"]["reach_top_left"]["random"]
     assert random["seeds"] == [0, 1] and not report["failed"]

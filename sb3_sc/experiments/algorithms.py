@@ -189,24 +189,30 @@ class UniformRandomAgent:
 
     :param action_space: a Box action space
     :param seed: seeds the action draws (the same seed gives the same actions)
+    :param obs_dim: the size of one flat observation, so that ``predict`` tells one observation from a batch
+        (None: every observation is a batch)
     """
 
-    def __init__(self, action_space: gym.spaces.Box, seed: int = 0) -> None:
-        self.action_space = action_space
+    def __init__(self, action_space: gym.spaces.Box, seed: int = 0, obs_dim: int | None = None) -> None:
+        self.action_space, self.obs_dim = action_space, obs_dim
         self.rng = np.random.default_rng(seed)
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
-        """One uniform action per row of a batched ``observation`` (SB3's ``predict`` signature)."""
-        shape = (len(observation), *self.action_space.shape)
-        actions = self.rng.uniform(self.action_space.low, self.action_space.high, shape)
-        return actions.astype(self.action_space.dtype), None
+        """One uniform action per row of a batched ``observation``, or one action for one observation
+        (SB3's ``predict`` signature)."""
+        observation = np.asarray(observation)
+        single = self.obs_dim is not None and observation.shape == (self.obs_dim,)
+        shape = (1 if single else len(observation), *self.action_space.shape)
+        actions = self.rng.uniform(self.action_space.low, self.action_space.high, shape).astype(self.action_space.dtype)
+        return (actions[0] if single else actions), None
 
 
 def _train_random(job: Job, data: OfflineDataset, out: Path, device: str) -> UniformRandomAgent:
     env = make_env(job.env_id)
     env.close()
-    return UniformRandomAgent(cast(gym.spaces.Box, env.action_space), job.seed)
+    obs_dim = int(np.prod(env.observation_space.shape or (0,)))
+    return UniformRandomAgent(cast(gym.spaces.Box, env.action_space), job.seed, obs_dim)
 
 
 def oracle_model(env_id: str, data: OfflineDataset, task: str, config: dict[str, Any], seed: int,

@@ -20,7 +20,7 @@ from sb3_sc.common.envs import is_benchmark, make_env
 from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.common.threads import torch_threads
 from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot
-from sb3_sc.experiments.algorithms import UniformRandomAgent, algorithm
+from sb3_sc.experiments.algorithms import algorithm
 from sb3_sc.experiments.job import OWN_TASK, Job
 
 LOG_FILE = "log.txt"  # the job's captured stdout and stderr
@@ -49,8 +49,7 @@ def evaluate_job(job: Job, model: ZeroShotModel | Predictor) -> dict[str, dict[s
     algorithm is handed (a task vector, a goal, nothing). On an env that is not sb3-sc's, its one task is the
     env's own reward, or a goal env's own goal at every reset (:func:`~sb3_sc.evaluation.evaluate_on_env`)."""
     if not is_benchmark(job.env_id):
-        agent = None if isinstance(model, UniformRandomAgent) else model
-        return {OWN_TASK: evaluate_on_env(agent, lambda: make_env(job.env_id), n_episodes=job.episodes,
+        return {OWN_TASK: evaluate_on_env(model, lambda: make_env(job.env_id), n_episodes=job.episodes,
                                           seed=job.seed)}
     algo = algorithm(job.algo)
     conditions = algo.conditions(job.env_id, job.tasks) if algo.conditions else None
