@@ -102,10 +102,10 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     - otherwise (or with ``online=True``), online from the rewards the env returns: every step adds
       r(s') to the statistics of the cluster of s', and w is Eq. (10) with R-max's optimistic start
       (:func:`~sb3_sc.common.tasks.optimistic_cluster_task`): a cluster never seen looks better than
-      any seen one, so the agent goes to look for a sparse reward, and once it has seen every cluster it
-      can reach, w is the plain per-cluster means (``optimism=0``: the plain means from the start, which
-      with the same samples equal ``infer_task``'s). The statistics carry over between episodes until
-      :meth:`reset_task`.
+      any seen one, so the agent goes to look for a sparse reward; once it has seen every cluster, or a
+      whole episode has passed without a cluster first entered (:attr:`exploring`), w is the plain
+      per-cluster means (``optimism=0``: the plain means from the start, which with the same samples equal
+      ``infer_task``'s). The statistics carry over between episodes until :meth:`reset_task`.
       Online inference needs a clustered SCTD3: SF's least squares and FB's E[r B] are no per-cluster means.
 
     Observations become ``[obs, w]`` (float32 Box) for a flat Box env, or for a Dict env of 1-D Boxes
@@ -224,6 +224,7 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             raise ValueError(f"the task is {self._source}, not online: wrap the env again for another reward")
         self._counts = np.zeros(self.task_dim, np.int64)
         self._reward_sums = np.zeros(self.task_dim, np.float64)
+        self._since_new_cluster = 0
         self._update_task()
 
     def _infer(self, next_observations: np.ndarray, rewards: np.ndarray) -> None:
@@ -236,13 +237,26 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _observe(self, next_obs: np.ndarray, reward: float) -> None:
         """Add r(s') to the statistics of the cluster of s'."""
         in_cluster = cast(ClusteredModel, self.model).features(next_obs)[0] > 0  # online: SC, phi(s') one-hot
+        new = bool((in_cluster & (self.cluster_counts == 0)).any())
+        self._since_new_cluster = 0 if new else self._since_new_cluster + 1
         self._counts = self.cluster_counts + in_cluster
         self._reward_sums += in_cluster * reward
 
+    @property
+    def exploring(self) -> bool:
+        """Online: whether the clusters not yet seen are still worth a look, i.e. some cluster was first entered
+        within the last episode's worth of steps (the env's ``max_episode_steps``, else 1000). After a whole
+        episode without one, the unseen ones are taken as out of the agent's reach and w is the plain means,
+        until a cluster is first entered again."""
+        if not self.online:
+            return False
+        patience = (self.env.spec.max_episode_steps if self.env.spec is not None else None) or 1000
+        return bool((self.cluster_counts == 0).any()) and self._since_new_cluster < patience
+
     def _update_task(self) -> None:
-        """w from the online statistics: Eq. (10) with optimism, normalised."""
+        """w from the online statistics: Eq. (10), with optimism while :attr:`exploring`, normalised."""
         w = optimistic_cluster_task(torch.as_tensor(self.cluster_counts), torch.as_tensor(self._reward_sums),
-                                    self.optimism)
+                                    self.optimism if self.exploring else 0.0)
         self.task = normalize_task(w, center=True).numpy().astype(np.float32)
 
     def _set_goal(self, goal: np.ndarray) -> None:
@@ -255,9 +269,9 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._infer(*dataset.goal_reward_samples(compute_reward, goal, self.n_reward_samples, self.seed))
 
     def _plan_online(self) -> None:
-        """The planning agent on the online w: while clusters are unseen, exploring, whose targets are places."""
+        """The planning agent on the online w: while :attr:`exploring`, the unseen clusters are places to reach."""
         assert isinstance(self.agent, HierarchicalSC)
-        self.agent.set_task(self.task, kind="place" if bool((self.cluster_counts == 0).any()) else None)
+        self.agent.set_task(self.task, kind="place" if self.exploring else None)
 
     def _episode_goal(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
         goal = observation["desired_goal"] if isinstance(observation, Mapping) else info.get("desired_goal")
@@ -298,12 +312,13 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if self.mode == "goal" and not np.array_equal(goal := self._episode_goal(obs, info), self._goal):
             self._set_goal(goal)  # a continuing task drew a new goal
         if self.online:
-            seen, best = self.cluster_counts > 0, int(np.argmax(self.task))
+            seen, best, exploring = self.cluster_counts > 0, int(np.argmax(self.task)), self.exploring
             self._observe(self.model_observation, float(reward))
             self._update_task()
             if isinstance(self.agent, HierarchicalSC) and (
-                    bool((self.cluster_counts > 0).sum() > seen.sum()) or int(np.argmax(self.task)) != best):
-                self._plan_online()  # re-plan: a cluster first entered, or a new best
+                    bool((self.cluster_counts > 0).sum() > seen.sum()) or int(np.argmax(self.task)) != best
+                    or self.exploring != exploring):
+                self._plan_online()  # re-plan: a cluster first entered, a new best, or exploring over
         return self.observation(obs), reward, terminated, truncated, info
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:

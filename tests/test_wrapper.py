@@ -90,8 +90,10 @@ def test_dict_observation_carries_the_task_and_hides_the_goal(model: SCTD3) -> N
 class ReplayEnv(gym.Env):
     """Steps through given (next observation, reward) samples, one per step."""
 
-    def __init__(self, next_observations: np.ndarray, rewards: np.ndarray) -> None:
+    def __init__(self, next_observations: np.ndarray, rewards: np.ndarray, max_episode_steps: int | None = None) -> None:
         self.next_observations, self.rewards = next_observations, rewards
+        if max_episode_steps is not None:
+            self.spec = gym.envs.registration.EnvSpec("SCTest/Replay-v0", max_episode_steps=max_episode_steps)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (next_observations.shape[1],), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.i = 0
@@ -104,6 +106,29 @@ class ReplayEnv(gym.Env):
         obs, reward = self.next_observations[self.i], float(self.rewards[self.i])
         self.i += 1
         return obs, reward, False, self.i % 100 == 0, {}
+
+
+def test_online_optimism_ends_after_an_episode_without_a_new_cluster(model: SCTD3,
+                                                                     maze_dataset: OfflineDataset) -> None:
+    clusters = model.cluster(maze_dataset.next_observations)
+    two = np.unique(clusters)[:2]  # the other clusters: never met
+    reachable = np.random.default_rng(0).permutation(np.flatnonzero(np.isin(clusters, two)))[:300]
+    next_obs, rewards = maze_dataset.next_observations[reachable], (clusters[reachable] == two[0]).astype(float)
+    env = ZeroShotWrapper(ReplayEnv(next_obs, rewards, max_episode_steps=100), model, optimism=0.5)
+    env.reset(seed=0)
+    last_new, seen = 0, 0
+    for n in range(1, 301):
+        *_, truncated, _ = env.step(env.action_space.sample())
+        if (env.cluster_counts > 0).sum() > seen:
+            last_new, seen = n, int((env.cluster_counts > 0).sum())
+        assert env.exploring == (n - last_new < 100)
+        if env.exploring:  # an unseen cluster is the best
+            assert env.cluster_counts[int(np.argmax(env.task))] == 0
+        else:  # an episode without a new cluster: the plain means
+            np.testing.assert_allclose(env.task, model.infer_task(next_obs[:n], rewards[:n]), atol=1e-5)
+        if truncated:
+            env.reset()
+    assert seen == 2 and not env.exploring
 
 
 def test_online_inference_converges_to_the_offline_task(model: SCTD3, maze_dataset: OfflineDataset,

@@ -113,13 +113,13 @@ def online_per_goal(agent: Any, env_id: str, n_goals: int, seed: int, n_episodes
             "success_within_5": float(np.mean([e is not None for e in first_success]))}
 
 
-def online_results(model: SCTD3, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
+def online_results(model: SCTD3, row: Row, seed: int, tiny: bool, revision: dict[str, Any]) -> dict[str, Any]:
     """Online inference on a goal row, for the plain SC policy (``online``) and the planning agent
-    (``online_planning``), with the commit that measured them."""
+    (``online_planning``), with the commit that measured them (``revision``: the tree at the start)."""
     n_goals = TINY["online_goals"] if tiny else 20
     return {"online": online_per_goal(model, row.env_id, n_goals, seed),
             "online_planning": online_per_goal(HierarchicalSC(model, seed=seed), row.env_id, n_goals, seed),
-            "online_commit": git_revision()}
+            "online_commit": revision}
 
 
 def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
@@ -138,7 +138,7 @@ def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
               "transitions": len(model.dataset), "gradient_steps": int(model.num_timesteps),
               "agents": {agent_name: evaluate(agent) for agent_name, agent in agents.items()}}
     if row.goals:
-        result.update(online_results(model, row, seed, tiny))
+        result.update(online_results(model, row, seed, tiny, commit))
     result["wall_s"] = round(time.time() - start, 1)
     return result
 
@@ -260,13 +260,14 @@ def main() -> None:
                     for agent, r in result["agents"].items()), flush=True)
                 report(args.tiny)
     if args.command == "online":
+        revision = git_revision()  # the code that runs: the tree at the start
         for seed in args.seeds:
             for name in (n for n, row in ROWS.items() if row.goals):
                 path = result_path(name, seed, args.tiny)
                 if path.is_file():
                     result = json.loads(path.read_text())
                     model, _ = trained(ROWS[name].env_id, seed, args.tiny)
-                    result.update(online_results(model, ROWS[name], seed, args.tiny))
+                    result.update(online_results(model, ROWS[name], seed, args.tiny, revision))
                     write_json(path, result)
                     print(f"{name} seed {seed}: online, goals solved within 5 episodes: SC "
                           f"{100 * result['online']['success_within_5']:.0f}%, planning "
