@@ -54,8 +54,7 @@ def optimistic_cluster_task(counts: torch.Tensor, sums: torch.Tensor, optimism: 
     Seen clusters get no count bonus on purpose. MBIE-EB's ``optimism / sqrt(1 + n_i)`` (Strehl and Littman,
     2008) leaves, long after the reward is found, a landscape of bonuses of a tenth of the reward's scale;
     under the discount, a goal 500 steps away is worth gamma^500 = 0.007 of itself at gamma 0.99, so the
-    agent parks beside a rarely seen cluster instead (on the maze's 20 goals, the planning agent succeeded
-    in 43% of episodes 6-10 with that bonus, 87% without: ``results/online_inference/``).
+    agent parks beside a rarely seen cluster instead (``results/online_inference/``).
 
     :param counts: (d,) number of samples in each cluster
     :param sums: (d,) sum of the rewards of those samples
