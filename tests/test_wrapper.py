@@ -90,7 +90,8 @@ def test_dict_observation_carries_the_task_and_hides_the_goal(model: SCTD3) -> N
 class ReplayEnv(gym.Env):
     """Steps through given (next observation, reward) samples, one per step."""
 
-    def __init__(self, next_observations: np.ndarray, rewards: np.ndarray, max_episode_steps: int | None = None) -> None:
+    def __init__(self, next_observations: np.ndarray, rewards: np.ndarray,
+                 max_episode_steps: int | None = None) -> None:
         self.next_observations, self.rewards = next_observations, rewards
         if max_episode_steps is not None:
             self.spec = gym.envs.registration.EnvSpec("SCTest/Replay-v0", max_episode_steps=max_episode_steps)
