@@ -112,8 +112,9 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     the env's Dict with a ``"task"`` entry; the model sees the non-goal keys (:func:`dict_observation`).
     A :class:`~sb3_sc.planning.HierarchicalSC` holds its task itself: its observations stay the env's
     (a flat Box), and its task is set at each reset (``set_reward`` on the goal's samples, ``set_task``
-    online, and again online whenever a cluster is first entered or the best cluster changes: while some
-    cluster is unseen, it heads for the nearest unseen one as to a place, ``set_task(w, kind="place")``), so
+    online, and again online whenever a cluster is first entered, the best cluster changes or exploring ends:
+    while :attr:`exploring`, it heads for the nearest unseen cluster as to a place, ``set_task(w, kind="place")``),
+    so
     ``evaluate_policy(agent, wrapped)`` evaluates the planning agent (one env per agent).
 
     :param model: a trained zero-shot model (:class:`~sb3_sc.sctd3.SCTD3`, :class:`~sb3_sc.fb.FBTD3`,
@@ -154,6 +155,7 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             raise ValueError("online=False: w needs samples=, reward_of= or a goal env (compute_reward and a "
                              "desired_goal)")
         self._counts: np.ndarray | None = None
+        self._patience = (env.spec.max_episode_steps if env.spec is not None else None) or 1000  # see exploring
         self.task = np.zeros(self.task_dim, np.float32)
         self.model_observation = np.zeros(self.model.obs_dim, np.float32)  # the last one, as the model reads it
         if self.mode == "online":
@@ -234,13 +236,14 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         else:
             self.task = np.asarray(self.model.infer_task(next_observations, rewards), np.float32)
 
-    def _observe(self, next_obs: np.ndarray, reward: float) -> None:
-        """Add r(s') to the statistics of the cluster of s'."""
+    def _observe(self, next_obs: np.ndarray, reward: float) -> bool:
+        """Add r(s') to the statistics of the cluster of s'; whether that cluster was entered for the first time."""
         in_cluster = cast(ClusteredModel, self.model).features(next_obs)[0] > 0  # online: SC, phi(s') one-hot
         new = bool((in_cluster & (self.cluster_counts == 0)).any())
         self._since_new_cluster = 0 if new else self._since_new_cluster + 1
         self._counts = self.cluster_counts + in_cluster
         self._reward_sums += in_cluster * reward
+        return new
 
     @property
     def exploring(self) -> bool:
@@ -250,8 +253,7 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         until a cluster is first entered again."""
         if not self.online:
             return False
-        patience = (self.env.spec.max_episode_steps if self.env.spec is not None else None) or 1000
-        return bool((self.cluster_counts == 0).any()) and self._since_new_cluster < patience
+        return self._since_new_cluster < self._patience and bool((self.cluster_counts == 0).any())
 
     def _update_task(self) -> None:
         """w from the online statistics: Eq. (10), with optimism while :attr:`exploring`, normalised."""
@@ -312,12 +314,11 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if self.mode == "goal" and not np.array_equal(goal := self._episode_goal(obs, info), self._goal):
             self._set_goal(goal)  # a continuing task drew a new goal
         if self.online:
-            seen, best, exploring = self.cluster_counts > 0, int(np.argmax(self.task)), self.exploring
-            self._observe(self.model_observation, float(reward))
+            best, exploring = int(np.argmax(self.task)), self.exploring
+            new = self._observe(self.model_observation, float(reward))
             self._update_task()
             if isinstance(self.agent, HierarchicalSC) and (
-                    bool((self.cluster_counts > 0).sum() > seen.sum()) or int(np.argmax(self.task)) != best
-                    or self.exploring != exploring):
+                    new or int(np.argmax(self.task)) != best or self.exploring != exploring):
                 self._plan_online()  # re-plan: a cluster first entered, a new best, or exploring over
         return self.observation(obs), reward, terminated, truncated, info
 
