@@ -73,7 +73,7 @@ def report_md(rows: dict[int, dict[str, Any]], machine: dict[str, Any]) -> str:
     for a in agents:
         goal = [100 * row["scores"][a]["goal_success"] for row in rows.values()]
         spread.append(f"{a}: goals reached {min(goal):.0f}-{max(goal):.0f}% (mean {np.mean(goal):.0f}%)")
-    lines += ["", f"Over the {len(rows)} seeds: " + "; ".join(spread) + ".", "",
+    lines += ["", (f"Over the {len(rows)} seeds: " if len(rows) > 1 else "One seed: ") + "; ".join(spread) + ".", "",
               f"Machine: {machine['cpu']}, {machine['threads']} torch thread(s), torch {machine['torch']}, Python "
               f"{machine['python']}. Other CPUs give other numbers for the same seed (torch picks its kernels by "
               "CPU).", ""]

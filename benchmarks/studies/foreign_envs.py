@@ -113,12 +113,14 @@ def online_per_goal(agent: Any, env_id: str, n_goals: int, seed: int, n_episodes
             "success_within_5": float(np.mean([e is not None for e in first_success]))}
 
 
-def online_results(model: SCTD3, row: Row, seed: int, tiny: bool, revision: dict[str, Any]) -> dict[str, Any]:
+def online_results(planning: HierarchicalSC, row: Row, seed: int, tiny: bool,
+                   revision: dict[str, Any]) -> dict[str, Any]:
     """Online inference on a goal row, for the plain SC policy (``online``) and the planning agent
-    (``online_planning``), with the commit that measured them (``revision``: the tree at the start)."""
+    (``online_planning``, which holds the SC model), with the commit that measured them (``revision``: the
+    tree at the start)."""
     n_goals = TINY["online_goals"] if tiny else 20
-    return {"online": online_per_goal(model, row.env_id, n_goals, seed),
-            "online_planning": online_per_goal(HierarchicalSC(model, seed=seed), row.env_id, n_goals, seed),
+    return {"online": online_per_goal(planning.model, row.env_id, n_goals, seed),
+            "online_planning": online_per_goal(planning, row.env_id, n_goals, seed),
             "online_commit": revision}
 
 
@@ -131,14 +133,15 @@ def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
         return evaluate_on_env(agent, lambda: make_env(row.env_id), reward_of=row.reward, n_episodes=n_episodes,
                                seed=1_000 * (seed + 1))
 
-    agents = {"sc": model, "planning": HierarchicalSC(model, seed=seed), "random": None}
+    planning = HierarchicalSC(model, seed=seed)
+    agents = {"sc": model, "planning": planning, "random": None}
     if not row.goals:
         agents["oracle"] = oracle(row, model, run, name, seed, tiny)
     result = {"row": name, "env_id": row.env_id, "seed": seed, "tiny": tiny, "commit": commit,
               "transitions": len(model.dataset), "gradient_steps": int(model.num_timesteps),
               "agents": {agent_name: evaluate(agent) for agent_name, agent in agents.items()}}
     if row.goals:
-        result.update(online_results(model, row, seed, tiny, commit))
+        result.update(online_results(planning, row, seed, tiny, commit))
     result["wall_s"] = round(time.time() - start, 1)
     return result
 
@@ -267,7 +270,8 @@ def main() -> None:
                 if path.is_file():
                     result = json.loads(path.read_text())
                     model, _ = trained(ROWS[name].env_id, seed, args.tiny)
-                    result.update(online_results(model, ROWS[name], seed, args.tiny, revision))
+                    planning = HierarchicalSC(model, seed=seed)
+                    result.update(online_results(planning, ROWS[name], seed, args.tiny, revision))
                     write_json(path, result)
                     print(f"{name} seed {seed}: online, goals solved within 5 episodes: SC "
                           f"{100 * result['online']['success_within_5']:.0f}%, planning "

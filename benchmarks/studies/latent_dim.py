@@ -49,7 +49,10 @@ def load_returns(jobs: Path) -> tuple[dict[int, dict[int, dict[str, float]]], li
         n = latent_dim_of(record["job"]["algo"])
         if n is None:
             continue
-        returns.setdefault(n, {})[record["job"]["seed"]] = {t: r["return"] for t, r in record["tasks"].items()}
+        seed = record["job"]["seed"]
+        if seed in returns.get(n, {}):
+            raise ValueError(f"{path}: a second job of n = {n}, seed {seed} (keep one result per job in {jobs})")
+        returns.setdefault(n, {})[seed] = {t: r["return"] for t, r in record["tasks"].items()}
         commits.add(record["commit"][:10] + (" (uncommitted changes)" if record.get("dirty") else ""))
     return returns, sorted(commits)
 
@@ -59,7 +62,7 @@ def summarize(returns: dict[int, dict[int, dict[str, float]]], tasks: list[str],
     bootstrap's)."""
     out: dict[str, Any] = {}
     for n in sorted(returns):
-        scores = np.array([[returns[n][seed].get(t, np.nan) for t in tasks] for seed in sorted(returns[n])])
+        scores = np.array([[returns[n][job_seed].get(t, np.nan) for t in tasks] for job_seed in sorted(returns[n])])
         out[str(n)] = {"seeds": sorted(returns[n]),
                        "tasks": {t: stratified_bootstrap(aggregate_mean, scores[:, [i]], seed=seed).as_dict()
                                  for i, t in enumerate(tasks)},
