@@ -67,12 +67,17 @@ def _index(table: Sequence[dict[str, Any]], field: str = "return") -> Index:
     return index
 
 
+def is_foreign(domain: str) -> bool:
+    """An env that is not one of sb3-sc's domains: one task, its own reward, reported as raw returns."""
+    return domain not in sc_envs.DOMAINS
+
+
 def normalisers(index: Index) -> dict[Cell, dict[str, float | None]]:
     """Per task: the oracle's mean return and the best zero-shot agent's mean return (None: undefined, and on
     envs that are not sb3-sc's)."""
     out: dict[Cell, dict[str, float | None]] = {}
     for cell, by_algo in index.items():
-        if cell[0] not in sc_envs.DOMAINS:
+        if is_foreign(cell[0]):
             out[cell] = {"oracle": None, "best": None}
             continue
         means = {a: float(np.mean(list(s.values()))) for a, s in by_algo.items()}
@@ -113,7 +118,7 @@ def _estimate(statistic: Any, *scores: np.ndarray | None, reps: int) -> dict[str
 
 def _groups(domains: Sequence[str]) -> dict[str, list[str]]:
     groups = {d: [d] for d in domains}
-    dmc = [d for d in domains if d in sc_envs.DOMAINS and sc_envs.geometry(d) is None]  # walker, cheetah, quadruped
+    dmc = [d for d in domains if not is_foreign(d) and sc_envs.geometry(d) is None]  # walker, cheetah, quadruped
     if len(dmc) > 1:
         groups["DMC"] = dmc
     if len(domains) > 1 and dmc != list(domains):
@@ -132,7 +137,7 @@ def build_report(results: Sequence[dict[str, Any]], algos: Sequence[str], reps: 
     table = rows(results)
     index, success = _index(table), _index(table, "success")
     norm = normalisers(index)
-    foreign = sorted({d for d, _ in index if d not in sc_envs.DOMAINS})
+    foreign = sorted({d for d, _ in index if is_foreign(d)})
     domains = [d for d in sc_envs.DOMAINS if any(c[0] == d for c in index)] + foreign
     cells = {d: [c for c in index if c[0] == d] if d in foreign else
              [(d, t) for t in sc_envs.tasks(d) if (d, t) in index] for d in domains}
@@ -235,7 +240,7 @@ def _digests_text(runs: Sequence[dict[str, Any]]) -> str:
 def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | None = None) -> str:
     """The report as markdown: aggregates, the comparison, then per domain the per-task tables."""
     algos = settings["algos"]
-    foreign = [d for d in report["tasks"] if d not in sc_envs.DOMAINS]
+    foreign = [d for d in report["tasks"] if is_foreign(d)]
     commits = sorted({(r["commit"] or "unknown")[:10] + (" (uncommitted changes)" if r["dirty"] else "")
                       for r in report["runs"]})
     datasets = "; ".join(f"{domain_name(e)}: {s['steps']:,} `{s['policy']}` transitions"
@@ -335,7 +340,7 @@ def write_report(results: Sequence[dict[str, Any]], out: str | os.PathLike, sett
     report = {"settings": settings, **build_report(results, settings["algos"], settings["reps"]),
               "failed": list(failed)}
     figure = None
-    if any(d in sc_envs.DOMAINS for d in report["tasks"]):  # other envs: raw returns, nothing normalised to plot
+    if not all(is_foreign(d) for d in report["tasks"]):  # other envs: raw returns, nothing normalised to plot
         with contextlib.suppress(ImportError):  # matplotlib is in the `viz` extra
             figure = plot_report(report, out / "zero_shot.png").name
     write_json(out / "zero_shot.json", report)
