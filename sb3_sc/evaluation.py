@@ -185,7 +185,9 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
         and ``"first_reward_episode"`` / ``"first_success_episode"``: the 1-based episode in which a
         reward first rose above the smallest one before it (a sparse reward's first reward) and of the
         first success (None: never); ``"task"``: what the episodes scored, ``"reward_of"``, ``"goals"`` (a goal
-        env's own goal at every reset) or ``"own reward"``
+        env's own goal at every reset) or ``"own reward"``; ``"reward_parts"``: the mean episode sum of each
+        number the env reports as ``info["reward_*"]`` (e.g. MuJoCo's ``reward_dist`` and ``reward_ctrl``:
+        where a zero-shot return falls short, which part of the reward it lost), empty if it reports none
     """
     env = make_env()
     goals = has_goals(env)
@@ -205,10 +207,12 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
     if len(seeds) != n_episodes:
         raise ValueError(f"{len(seeds)} reset seeds for {n_episodes} episodes")
     returns, successes, rewarded = [], [], []
+    parts: list[dict[str, float]] = []  # per episode: the sum of each info["reward_*"]
     lowest = np.inf  # the smallest reward so far, over all episodes
     for episode in tqdm(range(n_episodes), desc="episodes", disable=not progress_bar):
         obs, _ = env.reset(seed=seeds[episode])
         total, success, positive, done, start = 0.0, None, False, False, True
+        parts.append({})
         while not done:
             if agent is None:
                 action = env.action_space.sample()
@@ -222,6 +226,9 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
             total += float(reward)
             positive |= lowest < float(reward)
             lowest = min(lowest, float(reward))
+            for key, value in info.items():
+                if key.startswith("reward_") and isinstance(value, float | int | np.floating | np.integer):
+                    parts[-1][key] = parts[-1].get(key, 0.0) + float(value)
             reported = info.get("success", info.get("is_success"))
             if reported is not None:
                 success = bool(success) or bool(reported)
@@ -233,7 +240,9 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
     return {"return": float(np.mean(returns)), "returns": returns,
             "success": float(np.mean(reported)) if reported else None,
             "first_reward_episode": _first(rewarded), "first_success_episode": _first(successes),
-            "task": "reward_of" if reward_of is not None else "goals" if goals else "own reward"}
+            "task": "reward_of" if reward_of is not None else "goals" if goals else "own reward",
+            "reward_parts": {key: float(np.mean([sums.get(key, 0.0) for sums in parts]))
+                             for key in sorted(set().union(*parts))}}
 
 
 def _first(flags: Sequence[bool | None]) -> int | None:

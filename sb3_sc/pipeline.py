@@ -145,6 +145,12 @@ def evaluate_env(model: ZeroShotModel, env_id: str, out: str | os.PathLike, rewa
         cells = [f"{r['return']:.1f}", "" if r["success"] is None else f"{100 * r['success']:.0f}%",
                  str(r["first_reward_episode"] or "never"), str(r["first_success_episode"] or "never")]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    parts = sorted(set().union(*(r["reward_parts"] for r in results.values())))
+    if parts:  # which part of the env's reward each agent gains or loses
+        lines += ["", "The env's own reward, part by part (mean episode sum of `info[\"reward_*\"]`):", "",
+                  "| agent | " + " | ".join(f"`{part}`" for part in parts) + " |", "|---|" + "---:|" * len(parts)]
+        lines += [f"| {name} | " + " | ".join(f"{r['reward_parts'].get(part, 0.0):.1f}" for part in parts) + " |"
+                  for name, r in results.items()]
     write_text(out / "report.md", "\n".join(lines) + "\n")
     return results
 

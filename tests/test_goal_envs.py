@@ -154,6 +154,14 @@ def test_evaluate_on_env_reports_return_success_and_first_episodes(goal_model: S
     assert (result["task"], random["task"], step_cost["task"]) == ("goals", "goals", "reward_of")
 
 
+def test_evaluate_on_env_sums_the_reward_parts_the_env_reports() -> None:
+    random = evaluate_on_env(None, lambda: make_env("Reacher-v5"), n_episodes=2)
+    assert set(random["reward_parts"]) == {"reward_dist", "reward_ctrl"}
+    assert sum(random["reward_parts"].values()) == pytest.approx(random["return"], rel=1e-5)
+    assert random["reward_parts"]["reward_ctrl"] < 0
+    assert evaluate_on_env(None, lambda: make_env(GOAL_POINT), n_episodes=1)["reward_parts"] == {}
+
+
 def test_env_errors_say_what_is_wrong() -> None:
     with pytest.raises(EnvError, match=r"unknown env id 'Hoper-v5'.*--import MODULE.*Hopper-v5"):
         make_env("Hoper-v5")
