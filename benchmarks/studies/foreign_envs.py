@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from stable_baselines3 import TD3
 
 from sb3_sc import SCTD3, HierarchicalSC, make_env, pipeline
 from sb3_sc.common.io import write_json, write_text
@@ -97,8 +98,12 @@ def oracle(row: Row, model: Any, run: Path, name: str, seed: int, tiny: bool) ->
     rewards = data.relabel(row.reward) if row.reward is not None else data.rewards
     config = oracle_kwargs(pipeline.preset_args(row.env_id, "auto", make_env(row.env_id), len(data)))
     steps = TINY["gradient_steps"] if tiny else config["n_timesteps"]
-    td3 = offline_td3(make_env(row.env_id), data, rewards, config, seed, run / f"oracle_{name}", device="cpu")
+    out = run / f"oracle_{name}"
+    if (out / "model.zip").is_file():
+        return TD3.load(out / "model.zip", device="cpu")
+    td3 = offline_td3(make_env(row.env_id), data, rewards, config, seed, out, device="cpu")
     fit_oracle(td3, steps)
+    td3.save(out / "model.zip")
     return td3
 
 
@@ -200,10 +205,30 @@ def report(tiny: bool) -> str:
                      f"{cell([gain_share(r['agents'], 'sc') for r in runs])} | "
                      f"{cell([gain_share(r['agents'], 'planning') for r in runs])} | {cell(online['online'], True)} | "
                      f"{cell(online['online_planning'], True)} |")
+    lines += reward_parts_table(done)
     text = "\n".join(lines) + "\n"
     write_text(folder / "README.md", text)
     _plot(done, folder / "foreign_envs.png")
     return text
+
+
+def reward_parts_table(done: dict[str, Any]) -> list[str]:
+    """Rows scored by the env's own reward whose env reports its parts (``info["reward_*"]``): each agent's
+    mean episode sum of each part, over seeds (what a zero-shot agent gains or loses, part by part)."""
+    lines = []
+    for name, row in ROWS.items():
+        runs = [r for key, r in done.items() if key.startswith(f"{name}-seed")]
+        parts = sorted({p for r in runs for a in r["agents"].values() for p in a.get("reward_parts", {})})
+        if row.reward is not None or not parts:
+            continue
+        lines += ["", f"{name}, the env's reward part by part (mean episode sum over "
+                  f"{len(runs)} seed{'s' * (len(runs) > 1)}):", "",
+                  "| agent | " + " | ".join(f"`{p}`" for p in parts) + " |", "|---|" + "---:|" * len(parts)]
+        for agent in runs[0]["agents"]:
+            sums = [[r["agents"][agent]["reward_parts"][p] for r in runs if p in r["agents"][agent].get(
+                "reward_parts", {})] for p in parts]
+            lines.append(f"| {agent} | " + " | ".join(f"{np.mean(v):.1f}" if v else "-" for v in sums) + " |")
+    return lines
 
 
 def _plot(done: dict[str, Any], path: Path) -> None:
