@@ -269,6 +269,8 @@ def main() -> None:
     run.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
     run.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     run.add_argument("--tiny", action="store_true", help="tiny data and networks: a smoke run of the path")
+    run.add_argument("--again", action="store_true",
+                     help="rerun jobs whose result exists (their saved data, model and oracle are reused)")
     again = sub.add_parser("online", help="measure online inference again on the goal rows done (saved models)")
     again.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     again.add_argument("--tiny", action="store_true")
@@ -279,7 +281,7 @@ def main() -> None:
         for seed in args.seeds:
             for name in args.rows:
                 path = result_path(name, seed, args.tiny)
-                if path.is_file():
+                if path.is_file() and not args.again:
                     continue
                 result = run_job(name, ROWS[name], seed, args.tiny)
                 write_json(path, result)
