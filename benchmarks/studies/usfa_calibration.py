@@ -15,7 +15,14 @@ gamma^tail of the infinite one):
   fraction of the widest range that one-hot features allow (0: calibrated);
 - for SC, ``occupancy_tv``: half the L1 distance between psi / (sum psi) and the discounted cluster visits
   that follow, normalised the same way (0: psi predicts the clusters the policy visits; 1: disjoint);
-- the episode ``return`` of the task (the grid's number, fewer episodes).
+- the episode ``return`` of the task (the grid's number, fewer episodes);
+- ``start_predicted`` and ``start_achieved``: the same two at the episode's first state; with ``--planning``,
+  ``start_planned``: the discounted phi.w that the planning agent's episodes collect from that state, a better
+  route's value for the same w. Below it, psi's own policy leaves value it could have (``start_achieved``
+  near ``start_predicted``: psi knows; far above: it promises what nobody collects).
+
+``--model PATH --dataset PATH`` measures one saved model (e.g. a learning curve's checkpoint) on ``--envs``' first
+env instead of the grid's jobs.
 
 Writes ``results/usfa_calibration/<--name>.{json,md}`` (default ``usfa_calibration``) after each model. Evaluation
 only: about a minute per model.
@@ -32,9 +39,11 @@ from typing import Any
 import numpy as np
 
 import sc_envs
+from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
+from sb3_sc.planning import HierarchicalSC
 from sb3_sc.sctd3 import SCTD3
 
 RESULTS = Path(__file__).resolve().parents[2] / "results" / "usfa_calibration"
@@ -59,7 +68,8 @@ def episode_calibration(model: SCTD3, observations: np.ndarray, w: np.ndarray, s
     achieved_occupancy = discounted_tail_sums(features, gamma)
     starts = np.arange(0, len(observations) - 1 - tail, stride)
     psi = model.successor_clusters(observations[starts], w)
-    row = {"predicted": psi @ w, "achieved": achieved_occupancy[starts] @ w}
+    row = {"predicted": psi @ w, "achieved": achieved_occupancy[starts] @ w,
+           "start_predicted": psi[:1] @ w, "start_achieved": achieved_occupancy[:1] @ w}
     if model.policy.clustered:
         predicted_share = psi / psi.sum(-1, keepdims=True)
         achieved = achieved_occupancy[starts]
@@ -68,9 +78,12 @@ def episode_calibration(model: SCTD3, observations: np.ndarray, w: np.ndarray, s
 
 
 def model_rows(model: SCTD3, env_id: str, tasks: list[str], episodes: int, seed: int, stride: int,
-               tail: int) -> dict[str, dict[str, float]]:
-    """Per task: mean predicted and achieved values, the normalised gap, SC's occupancy distance, the return."""
+               tail: int, planning: HierarchicalSC | None = None) -> dict[str, dict[str, float]]:
+    """Per task: mean predicted and achieved values, the normalised gap, SC's occupancy distance, the return;
+    with ``planning``, the value its episodes collect from the first state (``start_planned``)."""
     results = evaluate_zero_shot(model, env_id, tasks, n_episodes=episodes, seed=seed, keep_observations=True)
+    planned = {} if planning is None else evaluate_zero_shot(planning, env_id, tasks, n_episodes=episodes, seed=seed,
+                                                             keep_observations=True)
     horizon = 1.0 / (1.0 - float(model.gamma))
     rows = {}
     for task, result in results.items():
@@ -79,7 +92,13 @@ def model_rows(model: SCTD3, env_id: str, tasks: list[str], episodes: int, seed:
         merged = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
         predicted, achieved = merged["predicted"], merged["achieved"]
         rows[task] = {"predicted": float(predicted.mean()), "achieved": float(achieved.mean()),
-                      "corr": float(np.corrcoef(predicted, achieved)[0, 1]), "return": result["return"]}
+                      "corr": float(np.corrcoef(predicted, achieved)[0, 1]), "return": result["return"],
+                      "start_predicted": float(merged["start_predicted"].mean()),
+                      "start_achieved": float(merged["start_achieved"].mean())}
+        if task in planned:
+            route = [discounted_tail_sums(model.features(obs[1:]), float(model.gamma))[0] @ w
+                     for obs in planned[task]["observations"]]
+            rows[task]["start_planned"] = float(np.mean(route))
         if "occupancy_tv" in merged:
             value_range = float(w.max() - w.min()) * horizon
             rows[task]["gap"] = float((predicted - achieved).mean()) / value_range
@@ -98,13 +117,17 @@ def report(rows: dict[str, dict[str, Any]], command: str) -> str:
              "overestimate as a share of the widest range of values; "
              "`occupancy TV` (SC): the total-variation distance between psi's cluster shares and the discounted "
              "cluster visits that follow.", "",
-             "| model | task | return | predicted | achieved | corr | gap | occupancy TV |",
-             "|---|---|---:|---:|---:|---:|---:|---:|"]
+             "At the first state: `start predicted` and `start achieved`, the same two there; `start planned` "
+             "(with `--planning`): the discounted phi.w the planning agent's episodes collect from it.", "",
+             "| model | task | return | predicted | achieved | corr | gap | occupancy TV | start predicted | "
+             "start achieved | start planned |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for name, by_task in rows.items():
         for task, r in by_task.items():
             sc_only = f"{r['gap']:.3f} | {r['occupancy_tv']:.2f}" if "gap" in r else " | "
+            start = [f"{r[k]:.2f}" if k in r else "" for k in ("start_predicted", "start_achieved", "start_planned")]
             lines.append(f"| {name} | {task} | {r['return']:.1f} | {r['predicted']:.2f} | {r['achieved']:.2f} | "
-                         f"{r['corr']:.2f} | {sc_only} |")
+                         f"{r['corr']:.2f} | {sc_only} | " + " | ".join(start) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -119,26 +142,43 @@ def main() -> None:
     parser.add_argument("--grid-runs", type=Path, default=Path("runs/zero_shot"), help="the grid's --runs")
     parser.add_argument("--grid-data", type=Path, default=Path("data/zero_shot"), help="the grid's --data")
     parser.add_argument("--name", default="usfa_calibration", help="results/usfa_calibration/<name>.{json,md}")
+    parser.add_argument("--model", type=Path, help="one saved SCTD3 instead of the grid's jobs (needs --dataset)")
+    parser.add_argument("--dataset", type=Path, help="the --model's dataset")
+    parser.add_argument("--planning", action="store_true", help="also the planning agent's route (start_planned)")
+    parser.add_argument("--tasks", nargs="+", help="these tasks only (default: all of the env's)")
     args = parser.parse_args()
+    if (args.model is None) != (args.dataset is None):
+        parser.error("--model and --dataset go together")
     command = (f"python benchmarks/studies/usfa_calibration.py --name {args.name} --envs {' '.join(args.envs)} "
-               f"--algos {' '.join(args.algos)} "
-               f"--seeds {' '.join(map(str, args.seeds))} --episodes {args.episodes}")
+               + (f"--model {args.model} --dataset {args.dataset} " if args.model else
+                  f"--algos {' '.join(args.algos)} --seeds {' '.join(map(str, args.seeds))} ")
+               + f"--episodes {args.episodes}" + (" --planning" if args.planning else "")
+               + (f" --tasks {' '.join(args.tasks)}" if args.tasks else ""))
     rows: dict[str, dict[str, Any]] = {}
-    for env in args.envs:
-        env_id = sc_envs.env_id(sc_envs.domain_of(env))
-        tasks = list(sc_envs.tasks(sc_envs.domain_of(env)))
-        jobs = make_jobs([env_id], args.algos, args.seeds)
-        (data,) = prepare_datasets(jobs[:1], args.grid_data).values()
-        for job in jobs:
-            path = args.grid_runs / job.name / "model.zip"
-            if not path.exists():
-                print(f"skipped {job.name}: no saved model at {path}")
-                continue
-            model = SCTD3.load(path, dataset=data, device="cpu")
-            rows[job.name.rsplit("-", 1)[0]] = model_rows(model, env_id, tasks, args.episodes, job.seed, args.stride,
-                                                          args.tail)
-            write_json(RESULTS / f"{args.name}.json", {"command": command, "commit": git_revision(), "rows": rows})
-            write_text(RESULTS / f"{args.name}.md", report(rows, command))
+    if args.model is not None:
+        env_id = sc_envs.env_id(sc_envs.domain_of(args.envs[0]))
+        model = SCTD3.load(args.model, dataset=OfflineDataset.load(args.dataset), device="cpu")
+        planning = HierarchicalSC(model, seed=args.seeds[0]) if args.planning else None
+        rows[str(args.model)] = model_rows(model, env_id, args.tasks or list(sc_envs.tasks(sc_envs.domain_of(env_id))),
+                                           args.episodes, args.seeds[0], args.stride, args.tail, planning)
+        write_json(RESULTS / f"{args.name}.json", {"command": command, "commit": git_revision(), "rows": rows})
+        write_text(RESULTS / f"{args.name}.md", report(rows, command))
+    else:
+        for env in args.envs:
+            env_id = sc_envs.env_id(sc_envs.domain_of(env))
+            tasks = list(sc_envs.tasks(sc_envs.domain_of(env)))
+            jobs = make_jobs([env_id], args.algos, args.seeds)
+            (data,) = prepare_datasets(jobs[:1], args.grid_data).values()
+            for job in jobs:
+                path = args.grid_runs / job.name / "model.zip"
+                if not path.exists():
+                    print(f"skipped {job.name}: no saved model at {path}")
+                    continue
+                model = SCTD3.load(path, dataset=data, device="cpu")
+                rows[job.name.rsplit("-", 1)[0]] = model_rows(model, env_id, tasks, args.episodes, job.seed,
+                                                              args.stride, args.tail)
+                write_json(RESULTS / f"{args.name}.json", {"command": command, "commit": git_revision(), "rows": rows})
+                write_text(RESULTS / f"{args.name}.md", report(rows, command))
     print((RESULTS / f"{args.name}.md").read_text())
 
 
