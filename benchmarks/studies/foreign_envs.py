@@ -5,7 +5,8 @@ and starts, their own sparse reward and ``info["success"]``), ``MountainCarConti
 MuJoCo ``Reacher-v5`` (their own reward, as the dataset recorded it), and ``HalfCheetah-v5`` run
 forward and run backward (reward: the torso's x velocity, observation 8, with the sign; one model
 for both). Per env and seed: 200,000 transitions of uniform random actions from the env's own
-resets (``auto_preset``'s data, what ``sb3-sc train`` collects), SCTD3 at ``--preset auto``, then
+resets (``auto_preset``'s data, what ``sb3-sc train`` collects; ``mountaincar_ou``: temporally correlated
+actions, ``--policy ou``, whose data reach the flag where uniform ones never do), SCTD3 at ``--preset auto``, then
 zero-shot episodes (``evaluate_on_env``) of the plain SC policy and the planning agent
 (``HierarchicalSC``, auto mode), beside a random policy and, on the rows with one reward, the
 oracle: SB3's TD3 trained offline on the same data with the true reward for the same gradient steps.
@@ -66,24 +67,31 @@ class Row:
     reward: Callable[[np.ndarray], np.ndarray] | None = None
     goals: bool = False  # a goal env: no single-reward oracle; online inference measured per goal
     episodes: int = 10
+    data_policy: str | None = None  # how the data is collected; None: the auto preset's (uniform random)
 
 
 ROWS = {
     "pointmaze_medium": Row("PointMaze_Medium-v3", goals=True, episodes=20),
     "pointmaze_large": Row("PointMaze_Large-v3", goals=True, episodes=20),
     "mountaincar": Row("MountainCarContinuous-v0"),
+    "mountaincar_ou": Row("MountainCarContinuous-v0", data_policy="ou"),  # data that reach the flag
     "reacher": Row("Reacher-v5", episodes=20),
     "halfcheetah_forward": Row("HalfCheetah-v5", reward=x_velocity(1.0)),
     "halfcheetah_backward": Row("HalfCheetah-v5", reward=x_velocity(-1.0)),
 }
 
 
-def trained(env_id: str, seed: int, tiny: bool) -> tuple[Any, Path]:
-    """The env's SCTD3 at ``--preset auto`` for ``seed`` (data and model in runs/, reused by the rows of one env)."""
-    run = RUNS / ("tiny" if tiny else "full") / f"{env_id}-seed{seed}"
+def trained(row: Row, seed: int, tiny: bool) -> tuple[Any, Path]:
+    """The row's SCTD3 at ``--preset auto`` for ``seed`` (data and model in runs/, reused by the rows of one env
+    and data policy)."""
+    env_id = row.env_id
+    run = RUNS / ("tiny" if tiny else "full") / (f"{env_id}-seed{seed}" if row.data_policy is None else
+                                                 f"{env_id}-{row.data_policy}-seed{seed}")
     preset = auto_preset(make_env(env_id))
     if tiny:
         preset["dataset"]["steps"] = TINY["steps"]
+    if row.data_policy is not None:
+        preset["dataset"]["policy"] = row.data_policy
     data = pipeline.dataset_for(env_id, preset, run / "dataset", seed)
     if (run / "model.zip").is_file():
         return SCTD3.load(run / "model.zip", dataset=data, device="cpu"), run
@@ -131,7 +139,7 @@ def online_results(planning: HierarchicalSC, row: Row, seed: int, tiny: bool,
 
 def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
     start, commit = time.time(), git_revision()  # the code that runs: the tree at the start
-    model, run = trained(row.env_id, seed, tiny)
+    model, run = trained(row, seed, tiny)
     n_episodes = TINY["episodes"] if tiny else row.episodes
 
     def evaluate(agent: Any) -> dict[str, Any]:
@@ -296,7 +304,7 @@ def main() -> None:
                 path = result_path(name, seed, args.tiny)
                 if path.is_file():
                     result = json.loads(path.read_text())
-                    model, _ = trained(ROWS[name].env_id, seed, args.tiny)
+                    model, _ = trained(ROWS[name], seed, args.tiny)
                     planning = HierarchicalSC(model, seed=seed)
                     result.update(online_results(planning, ROWS[name], seed, args.tiny, revision))
                     write_json(path, result)
