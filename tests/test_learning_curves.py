@@ -45,7 +45,10 @@ def test_resumed_run_matches_an_uninterrupted_one(algo: str, data: OfflineDatase
 
     went_on = trainer("a")
     went_on.train_to(20)
-    assert set(lc.evaluate(went_on)) == {"oracle" if algo == "oracle" else algo}
+    evaluated = lc.evaluate(went_on)
+    (agent,) = evaluated
+    assert agent == algo  # the oracle's TD3s report as "oracle"
+    assert ("successor_mass" in evaluated[agent]["goal_00"]) == (algo == "fb")  # FB: F's total mass per task
     went_on.save()
     went_on.train_to(40)
 

@@ -12,7 +12,9 @@ task vectors inferred from 10,000 relabelled transitions). Runs:
 - ``maze-sc``: SC (cpu preset) on the four-room maze, to 300k steps; success on the 20 evaluation goals
   of the plain SC policy and of the planning agent in its ``switch`` and ``plan`` modes.
 - ``walker-sc``, ``walker-fb``, ``walker-oracle``: walker's four tasks to 200k steps (the oracle is one
-  TD3 per task, all four trained side by side to each evaluation step).
+  TD3 per task, all four trained side by side to each evaluation step). FB's points also hold, per task,
+  its successor mass F(s, pi(s, z), z)^T E[B] (``successor_mass``): 1 / (1 - gamma) once F and B have
+  converged, so the curve says whether FB converges with more steps or stays wrong.
 - ``maze-sc-gamma995``: ``maze-sc`` with psi's discount 0.995 (the goal reacher's stays 0.99), to 100k: does
   a longer horizon let the plain policy reach the far rooms (``maze_goal_distance.py``)?
 
@@ -54,9 +56,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+from fb_task_inference import mass_statistics  # the sibling study's measure of F's total mass
 from tqdm.auto import tqdm
 
 from sb3_sc import FBTD3, SCTD3, HierarchicalSC, pipeline
+from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import atomic_path, write_json, write_text
 from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.experiments.algorithms import ALGORITHMS, fit_oracle, oracle_model
@@ -222,8 +226,23 @@ def evaluate(trainer: Trainer) -> dict[str, dict[str, dict[str, Any]]]:
         agents: dict[str, Any] = {curve.algo: model}
         for mode in curve.planning_modes:
             agents[mode] = HierarchicalSC(model, mode=mode, seed=seed)
-        return _summaries({name: evaluate_zero_shot(agent, curve.env_id, list(curve.tasks), n_episodes=EPISODES,
-                                                    seed=seed) for name, agent in agents.items()})
+        summaries = _summaries({name: evaluate_zero_shot(agent, curve.env_id, list(curve.tasks), n_episodes=EPISODES,
+                                                         seed=seed) for name, agent in agents.items()})
+        if isinstance(model, FBTD3):
+            for task, mass in successor_masses(model, curve.tasks, seed).items():
+                summaries[curve.algo][task]["successor_mass"] = mass
+        return summaries
+
+
+def successor_masses(model: FBTD3, tasks: tuple[str, ...], seed: int) -> dict[str, float]:
+    """Per task, F(s, pi(s, z), z)^T E[B] at the z the evaluation infers (10,000 relabelled samples): the
+    successor measure's total mass, 1 / (1 - gamma) once F and B have converged."""
+    masses = {}
+    for task in tasks:
+        next_obs, rewards = reward_samples(model.dataset, task, 10_000, seed)
+        mean_b = torch.as_tensor(model.backward(next_obs).mean(0), device=model.device)
+        masses[task] = mass_statistics(model, next_obs, model.infer_task(next_obs, rewards), mean_b, seed)["mass"]
+    return masses
 
 
 def _summaries(results: dict[str, dict[str, dict[str, Any]]]) -> dict[str, dict[str, dict[str, Any]]]:
@@ -383,8 +402,16 @@ def report(results: Path) -> None:
             machines = sorted({p["machine"] for p in r["points"]})
             lines.append(f"| {r['curve']} s{r['seed']} | {agent} | " + " | ".join(cells) +
                          f" | {', '.join(commits)} | {'; '.join(machines)} | {r['dataset']['digest']} |")
-    lines += ["", "Walker cells: mean return (its share of the oracle at the same step).", "",
-              "![learning curves](curves.png)", ""]
+    lines += ["", "Walker cells: mean return (its share of the oracle at the same step).", ""]
+    for r in runs:  # FB's successor measure: its total mass F^T E[B] is 1 / (1 - gamma) once it has converged
+        fb_points = [p["agents"]["fb"] for p in r["points"]] if r["algo"] == "fb" else []
+        masses = [(p["step"], np.mean([t["successor_mass"] for t in fb.values()]))
+                  for p, fb in zip(r["points"], fb_points) if all("successor_mass" in t for t in fb.values())]
+        if masses:
+            lines += [f"{r['curve']} s{r['seed']}, FB's successor mass F(s, pi(s, z), z)^T E[B] (mean over the "
+                      f"tasks; {1 / (1 - r['config']['gamma']):.0f} when converged): "
+                      + ", ".join(f"{step // 1000}k {mass:.1f}" for step, mass in masses) + ".", ""]
+    lines += ["![learning curves](curves.png)", ""]
     if (results / "goal_distance.md").exists():
         lines += ["Which maze goals the plain SC policy misses, against their distance from the start: "
                   "[goal_distance.md](goal_distance.md) (`benchmarks/studies/maze_goal_distance.py`).", ""]
