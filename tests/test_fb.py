@@ -104,6 +104,12 @@ def test_actor_loss_is_min_over_twins(maze_dataset):
     for i in range(3):  # q_values: the same smaller twin, one task per call
         assert model.q_values(obs[i:i + 1].numpy(), task=z[i].numpy())[0] == pytest.approx(float(q[:, i].min()),
                                                                                             rel=1e-4, abs=1e-6)
+        # successor_mass: the same F, contracted with E_rho[B] (rho: the batch's next states) instead of z
+        with torch.no_grad():
+            mean_b = model.policy.backward_net(batch.next_observations).mean(0)
+            mass = (model.critic(oz[i:i + 1], model.actor(oz[i:i + 1])) @ mean_b).min(0).values
+        got = model.successor_mass(obs[i:i + 1].numpy(), batch.next_observations.numpy(), task=z[i].numpy())
+        assert got.shape == (1,) and got[0] == pytest.approx(float(mass[0]), rel=1e-4, abs=1e-6)
     # a whole gradient step on this batch and these z, F and B held fixed (learning rate 0): its actor loss
     for optimizer in (model.critic.optimizer, model.policy.backward_net.optimizer):
         optimizer.param_groups[0]["lr"] = 0.0

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import gymnasium as gym
+import numpy as np
 import pytest
 import torch
 
@@ -49,6 +50,7 @@ def test_resumed_run_matches_an_uninterrupted_one(algo: str, data: OfflineDatase
     (agent,) = evaluated
     assert agent == algo  # the oracle's TD3s report as "oracle"
     assert ("successor_mass" in evaluated[agent]["goal_00"]) == (algo == "fb")  # FB: F's total mass per task
+    assert algo != "fb" or np.isfinite(evaluated[agent]["goal_00"]["successor_mass"])
     went_on.save()
     went_on.train_to(40)
 

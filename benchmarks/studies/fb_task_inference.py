@@ -44,16 +44,16 @@ N_ACTIONS = 16  # uniform actions per state for the mass's spread
 
 
 @torch.no_grad()
-def mass_statistics(model: FBTD3, states: np.ndarray, z: np.ndarray, mean_b: torch.Tensor,
-                    seed: int) -> dict[str, float]:
-    """F(s, a, z)^T E_rho[B] (the smaller twin) on the first :data:`N_MASS_STATES` of ``states``: its mean at
-    a = pi(s, z), and its standard deviation over :data:`N_ACTIONS` uniform actions, averaged over the states."""
+def mass_statistics(model: FBTD3, states: np.ndarray, z: np.ndarray, seed: int) -> dict[str, float]:
+    """F(s, a, z)^T E_rho[B] (the smaller twin, rho: ``states``) on the first :data:`N_MASS_STATES` of
+    ``states``: its mean at a = pi(s, z) (``FBTD3.successor_mass``), and its standard deviation over
+    :data:`N_ACTIONS` uniform actions, averaged over the states."""
+    at_policy = model.successor_mass(states[:N_MASS_STATES], states, z)
     obs = model.as_states(states[:N_MASS_STATES])
     oz = torch.cat([obs, model._to_tensor(z).expand(len(obs), -1)], -1)
-    policy_actions = model.actor(oz)
-    at_policy = (model.critic(oz, policy_actions) @ mean_b).min(0).values
+    mean_b = torch.as_tensor(model.backward(states).mean(0), device=model.device)
     g = torch.Generator(device=obs.device).manual_seed(seed)
-    actions = torch.rand(N_ACTIONS, *policy_actions.shape, generator=g, device=obs.device) * 2 - 1
+    actions = torch.rand(N_ACTIONS, len(obs), model.action_space.shape[0], generator=g, device=obs.device) * 2 - 1
     spread = torch.stack([(model.critic(oz, a) @ mean_b).min(0).values for a in actions]).std(0)
     return {"mass": float(at_policy.mean()), "mass_action_std": float(spread.mean())}
 
@@ -67,11 +67,10 @@ def seed_row(model: FBTD3, env_id: str, tasks: list[str], episodes: int, seed: i
         next_obs, r = reward_samples(data, task, N_SAMPLES, seed)
         conditions["standard"][task] = model.infer_task(next_obs, r)
         conditions["centred"][task] = model.infer_task(next_obs, r - r.mean())
-        mean_b = torch.as_tensor(model.backward(next_obs).mean(0), device=model.device)
-        raw = model.infer_task(next_obs, r, normalize=False)
-        share = abs(float(raw @ mean_b.cpu().numpy())) / (float(np.linalg.norm(raw)) * float(mean_b.norm()) + 1e-12)
+        raw, mean_b = model.infer_task(next_obs, r, normalize=False), model.backward(next_obs).mean(0)
+        share = abs(float(raw @ mean_b)) / (float(np.linalg.norm(raw)) * float(np.linalg.norm(mean_b)) + 1e-12)
         diagnostics[task] = {"share_mean_direction": share, "reward_mean": float(r.mean()),
-                             **mass_statistics(model, next_obs, conditions["standard"][task], mean_b, seed)}
+                             **mass_statistics(model, next_obs, conditions["standard"][task], seed)}
     returns = {variant: {task: r["return"] for task, r in evaluate_zero_shot(
         model, env_id, tasks, n_episodes=episodes, seed=seed, conditions=conds).items()}
         for variant, conds in conditions.items()}

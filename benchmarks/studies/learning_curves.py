@@ -56,7 +56,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from fb_task_inference import mass_statistics  # the sibling study's measure of F's total mass
 from tqdm.auto import tqdm
 
 from sb3_sc import FBTD3, SCTD3, HierarchicalSC, pipeline
@@ -235,13 +234,13 @@ def evaluate(trainer: Trainer) -> dict[str, dict[str, dict[str, Any]]]:
 
 
 def successor_masses(model: FBTD3, tasks: tuple[str, ...], seed: int) -> dict[str, float]:
-    """Per task, F(s, pi(s, z), z)^T E[B] at the z the evaluation infers (10,000 relabelled samples): the
-    successor measure's total mass, 1 / (1 - gamma) once F and B have converged."""
+    """Per task, the mean over 1,000 of the reward samples' states of ``FBTD3.successor_mass`` (rho: the
+    samples' states) at the z the evaluation infers from them: 1 / (1 - gamma) once F and B have converged."""
     masses = {}
     for task in tasks:
-        next_obs, rewards = reward_samples(model.dataset, task, 10_000, seed)
-        mean_b = torch.as_tensor(model.backward(next_obs).mean(0), device=model.device)
-        masses[task] = mass_statistics(model, next_obs, model.infer_task(next_obs, rewards), mean_b, seed)["mass"]
+        next_obs, rewards = reward_samples(model.dataset, task, seed=seed)  # as many as the evaluation infers from
+        z = model.infer_task(next_obs, rewards)
+        masses[task] = float(model.successor_mass(next_obs[:1_000], next_obs, z).mean())
     return masses
 
 
@@ -410,7 +409,7 @@ def report(results: Path) -> None:
         if masses:
             lines += [f"{r['curve']} s{r['seed']}, FB's successor mass F(s, pi(s, z), z)^T E[B] (mean over the "
                       f"tasks; {1 / (1 - r['config']['gamma']):.0f} when converged): "
-                      + ", ".join(f"{step // 1000}k {mass:.1f}" for step, mass in masses) + ".", ""]
+                      + ", ".join(f"{step:,} {mass:.1f}" for step, mass in masses) + ".", ""]
     lines += ["![learning curves](curves.png)", ""]
     if (results / "goal_distance.md").exists():
         lines += ["Which maze goals the plain SC policy misses, against their distance from the start: "

@@ -195,6 +195,18 @@ class FBTD3(TaskConditionedTD3):
         return self.policy.backward_net(self.as_states(observations)).cpu().numpy()
 
     @torch.no_grad()
+    def successor_mass(self, observations: np.ndarray, states: np.ndarray, task: np.ndarray | None = None
+                       ) -> np.ndarray:
+        """F(s, pi(s, z), z)^T E_rho[B] (n,) of the smaller twin, rho being ``states`` (e.g. the dataset's next
+        observations): the successor measure's total mass, 1 / (1 - gamma) for every s once F and B have
+        converged. Far from it, z's component along E_rho[B] (every reward's mean) moves the greedy action: a
+        check of FB's training, as SC's psi sums to 1 / (1 - gamma) by construction."""
+        obs = self.as_states(observations)
+        mean_b = self.policy.backward_net(self.as_states(states)).mean(0)
+        oz = torch.cat([obs, self._task_tensor(len(obs), task)], -1)
+        return (self.critic(oz, self.actor(oz)) @ mean_b).min(0).values.cpu().numpy()
+
+    @torch.no_grad()
     def q_values(self, observations: np.ndarray, task: np.ndarray | None = None) -> np.ndarray:
         """F(s, pi(s, z), z)^T z (n,) for ``task`` (or the task of :meth:`set_task`): the smaller twin."""
         obs = self.as_states(observations)
