@@ -19,7 +19,7 @@ from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.envs import has_goals
 from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.planning import HierarchicalSC
-from sb3_sc.wrappers import TaskConditionedObservation, ZeroShotWrapper
+from sb3_sc.wrappers import APPROX_REWARD_KEY, TaskConditionedObservation, ZeroShotWrapper
 
 
 def infer_from_dataset(model: ZeroShotModel, task: str | None, n_reward_samples: int = 10_000,
@@ -186,8 +186,9 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
         reward first rose above the smallest one before it (a sparse reward's first reward) and of the
         first success (None: never); ``"task"``: what the episodes scored, ``"reward_of"``, ``"goals"`` (a goal
         env's own goal at every reset) or ``"own reward"``; ``"reward_parts"``: the mean episode sum of each
-        number the env reports as ``info["reward_*"]`` (e.g. MuJoCo's ``reward_dist`` and ``reward_ctrl``:
-        where a zero-shot return falls short, which part of the reward it lost), empty if it reports none
+        number the env reports as ``info["reward_*"]`` (:func:`reward_parts`; e.g. MuJoCo's ``reward_dist``
+        and ``reward_ctrl``: where a zero-shot return falls short, which part of the reward it lost), an
+        episode in which a part never appears counting 0 for it; empty if the env reports none
     """
     env = make_env()
     goals = has_goals(env)
@@ -226,9 +227,8 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
             total += float(reward)
             positive |= lowest < float(reward)
             lowest = min(lowest, float(reward))
-            for key, value in info.items():
-                if key.startswith("reward_") and isinstance(value, float | int | np.floating | np.integer):
-                    parts[-1][key] = parts[-1].get(key, 0.0) + float(value)
+            for key, value in reward_parts(info).items():
+                parts[-1][key] = parts[-1].get(key, 0.0) + value
             reported = info.get("success", info.get("is_success"))
             if reported is not None:
                 success = bool(success) or bool(reported)
@@ -243,6 +243,17 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
             "task": "reward_of" if reward_of is not None else "goals" if goals else "own reward",
             "reward_parts": {key: float(np.mean([sums.get(key, 0.0) for sums in parts]))
                              for key in sorted(set().union(*parts))}}
+
+
+def reward_parts(info: dict[str, Any]) -> dict[str, float]:
+    """The numbers an env reports as ``info["reward_<part>"]`` (MuJoCo's ``reward_dist``, ``reward_ctrl``, ...):
+    numeric scalars only, and not sb3-sc's own ``reward_approx`` (:class:`~sb3_sc.wrappers.ClusterRewardWrapper`)."""
+    parts = {}
+    for key, value in info.items():
+        number = np.asarray(value)
+        if key.startswith("reward_") and key != APPROX_REWARD_KEY and number.ndim == 0 and number.dtype.kind in "fiu":
+            parts[key] = float(number)
+    return parts
 
 
 def _first(flags: Sequence[bool | None]) -> int | None:

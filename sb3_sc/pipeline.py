@@ -145,14 +145,22 @@ def evaluate_env(model: ZeroShotModel, env_id: str, out: str | os.PathLike, rewa
         cells = [f"{r['return']:.1f}", "" if r["success"] is None else f"{100 * r['success']:.0f}%",
                  str(r["first_reward_episode"] or "never"), str(r["first_success_episode"] or "never")]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    parts = sorted(set().union(*(r["reward_parts"] for r in results.values())))
-    if parts:  # which part of the env's reward each agent gains or loses
-        lines += ["", "The env's own reward, part by part (mean episode sum of `info[\"reward_*\"]`):", "",
-                  "| agent | " + " | ".join(f"`{part}`" for part in parts) + " |", "|---|" + "---:|" * len(parts)]
-        lines += [f"| {name} | " + " | ".join(f"{r['reward_parts'].get(part, 0.0):.1f}" for part in parts) + " |"
-                  for name, r in results.items()]
+    if scored == "own reward":  # which part of the env's reward each agent gains or loses
+        lines += reward_parts_markdown({name: r["reward_parts"] for name, r in results.items()})
     write_text(out / "report.md", "\n".join(lines) + "\n")
     return results
+
+
+def reward_parts_markdown(parts: Mapping[str, Mapping[str, float]]) -> list[str]:
+    """Lines of a markdown table, agent by agent, of the env's reward parts (name -> part -> mean episode sum,
+    :func:`~sb3_sc.evaluation.evaluate_on_env`'s ``"reward_parts"``; ``-``: not reported); none without parts."""
+    names = sorted({part for by_part in parts.values() for part in by_part})
+    if not names:
+        return []
+    lines = ["", "The env's own reward, part by part (mean episode sum of `info[\"reward_*\"]`):", "",
+             "| agent | " + " | ".join(f"`{part}`" for part in names) + " |", "|---|" + "---:|" * len(names)]
+    return lines + [f"| {agent} | " + " | ".join(f"{by_part[part]:.1f}" if part in by_part else "-" for part in names)
+                    + " |" for agent, by_part in parts.items()]
 
 
 def report_markdown(env_id: str, results: dict[str, dict[str, dict[str, Any]]], n_episodes: int, seed: int,

@@ -16,6 +16,7 @@ from sb3_sc.common.protocols import ClusteredModel, ZeroShotModel
 from sb3_sc.common.tasks import normalize_task, optimistic_cluster_task
 from sb3_sc.planning import HierarchicalSC
 
+APPROX_REWARD_KEY = "reward_approx"  # ClusterRewardWrapper's info key: phi(s') . w, the model's reward
 
 class TaskConditionedObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """Observation becomes ``[obs, w]``; w is fixed by :meth:`set_task` or resampled on the
@@ -81,9 +82,9 @@ class ClusterRewardWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             info["cluster"] = int(self.model.cluster(obs)[0])
         w = self.task if self.task is not None else self.model.task
         if w is not None:
-            info["reward_approx"] = float(self.model.features(obs)[0] @ w)
+            info[APPROX_REWARD_KEY] = float(self.model.features(obs)[0] @ w)
             if self.task is not None:
-                reward = info["reward_approx"]
+                reward = info[APPROX_REWARD_KEY]
         return obs, reward, terminated, truncated, info
 
 

@@ -83,7 +83,10 @@ def test_any_env_from_the_shell(tmp_path, monkeypatch, env, reward):
     assert set(report["agents"]) == {"SC policy", "planning agent", "random"}
     assert report["task"] == (f"cli_rewards:{reward}" if reward else "the env's goals (compute_reward)")
     assert (report["agents"]["random"]["success"] is None) == (reward is not None)  # PointMaze reports success
-    assert ("`reward_ctrl`" in (tmp_path / "eval" / "report.md").read_text()) == (reward is not None)  # MuJoCo's parts
+    assert "part by part" not in (tmp_path / "eval" / "report.md").read_text()  # scored by another reward
+    if reward is not None:  # on the env's own reward, MuJoCo's parts of it
+        assert main([*argv[:-1], "own"]) == 0
+        assert "| `reward_ctrl` | `reward_forward` |" in (tmp_path / "own" / "report.md").read_text()
     if reward is None:  # the figures that need no named task, on the latent's embedding (t-SNE: slow, once)
         assert main(["viz", "--model", "run/model.zip", "--out", "viz", "--what", "clusters", "latents",
                      "reward", "--embedding", "pca"]) == 0

@@ -18,7 +18,7 @@ from stable_baselines3.common.monitor import Monitor
 from sb3_sc import SCTD3, OfflineDataset, ZeroShotWrapper
 from sb3_sc.common.envs import EnvError, GoalObservation, has_goals, make_env
 from sb3_sc.common.tasks import cluster_mean_task, normalize_task, optimistic_cluster_task
-from sb3_sc.evaluation import evaluate_on_env
+from sb3_sc.evaluation import evaluate_on_env, reward_parts
 from sb3_sc.planning import HierarchicalSC
 
 GOAL_POINT = "SCTest/GoalPoint-v0"  # registered by conftest.py
@@ -160,6 +160,9 @@ def test_evaluate_on_env_sums_the_reward_parts_the_env_reports() -> None:
     assert sum(random["reward_parts"].values()) == pytest.approx(random["return"], rel=1e-5)
     assert random["reward_parts"]["reward_ctrl"] < 0
     assert evaluate_on_env(None, lambda: make_env(GOAL_POINT), n_episodes=1)["reward_parts"] == {}
+    info = {"reward_dist": np.float32(-0.5), "reward_ctrl": np.array(-1.0), "reward_flag": True,
+            "reward_approx": 0.3, "reward_vec": np.zeros(2), "is_success": 1.0}
+    assert reward_parts(info) == {"reward_dist": -0.5, "reward_ctrl": -1.0}  # numbers, not sb3-sc's reward_approx
 
 
 def test_env_errors_say_what_is_wrong() -> None:

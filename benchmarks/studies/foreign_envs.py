@@ -102,13 +102,13 @@ def trained(row: Row, seed: int, tiny: bool) -> tuple[Any, Path]:
 
 def oracle(row: Row, model: Any, run: Path, name: str, seed: int, tiny: bool) -> Any:
     """SB3 TD3 trained offline on the model's data with the row's true reward, the same gradient steps."""
+    out = run / f"oracle_{name}"
+    if (out / "model.zip").is_file():
+        return TD3.load(out / "model.zip", device="cpu")
     data = model.dataset
     rewards = data.relabel(row.reward) if row.reward is not None else data.rewards
     config = oracle_kwargs(pipeline.preset_args(row.env_id, "auto", make_env(row.env_id), len(data)))
     steps = TINY["gradient_steps"] if tiny else config["n_timesteps"]
-    out = run / f"oracle_{name}"
-    if (out / "model.zip").is_file():
-        return TD3.load(out / "model.zip", device="cpu")
     td3 = offline_td3(make_env(row.env_id), data, rewards, config, seed, out, device="cpu")
     fit_oracle(td3, steps)
     td3.save(out / "model.zip")
@@ -222,20 +222,23 @@ def report(tiny: bool) -> str:
 
 def reward_parts_table(done: dict[str, Any]) -> list[str]:
     """Rows scored by the env's own reward whose env reports its parts (``info["reward_*"]``): each agent's
-    mean episode sum of each part, over seeds (what a zero-shot agent gains or loses, part by part)."""
+    mean episode sum of each part, over the seeds that report it (what a zero-shot agent gains or loses, part
+    by part)."""
     lines = []
     for name, row in ROWS.items():
         runs = [r for key, r in done.items() if key.startswith(f"{name}-seed")]
-        parts = sorted({p for r in runs for a in r["agents"].values() for p in a.get("reward_parts", {})})
-        if row.reward is not None or not parts:
+        if row.reward is not None or not runs:
             continue
-        lines += ["", f"{name}, the env's reward part by part (mean episode sum over "
-                  f"{len(runs)} seed{'s' * (len(runs) > 1)}):", "",
-                  "| agent | " + " | ".join(f"`{p}`" for p in parts) + " |", "|---|" + "---:|" * len(parts)]
-        for agent in runs[0]["agents"]:
-            sums = [[r["agents"][agent]["reward_parts"][p] for r in runs if p in r["agents"][agent].get(
-                "reward_parts", {})] for p in parts]
-            lines.append(f"| {agent} | " + " | ".join(f"{np.mean(v):.1f}" if v else "-" for v in sums) + " |")
+        agents = dict.fromkeys(a for r in runs for a in r["agents"])
+        parts: dict[str, dict[str, float]] = {}
+        for agent in agents:
+            reported = [r["agents"][agent].get("reward_parts", {}) for r in runs if agent in r["agents"]]
+            names = {p for by_part in reported for p in by_part}
+            parts[agent] = {p: float(np.mean([by_part[p] for by_part in reported if p in by_part])) for p in names}
+        table = pipeline.reward_parts_markdown(parts)
+        if table:
+            seeds = sum(any(a.get("reward_parts") for a in r["agents"].values()) for r in runs)
+            lines += ["", f"{name} ({seeds} seed{'s' * (seeds > 1)}):", *table[1:]]
     return lines
 
 

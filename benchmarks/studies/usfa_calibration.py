@@ -68,8 +68,9 @@ def episode_calibration(model: SCTD3, observations: np.ndarray, w: np.ndarray, s
     achieved_occupancy = discounted_tail_sums(features, gamma)
     starts = np.arange(0, len(observations) - 1 - tail, stride)
     psi = model.successor_clusters(observations[starts], w)
+    first = model.successor_clusters(observations[:1], w)  # the first state, even in an episode with no starts
     row = {"predicted": psi @ w, "achieved": achieved_occupancy[starts] @ w,
-           "start_predicted": psi[:1] @ w, "start_achieved": achieved_occupancy[:1] @ w}
+           "start_predicted": first @ w, "start_achieved": achieved_occupancy[:1] @ w}
     if model.policy.clustered:
         predicted_share = psi / psi.sum(-1, keepdims=True)
         achieved = achieved_occupancy[starts]
@@ -149,6 +150,10 @@ def main() -> None:
     args = parser.parse_args()
     if (args.model is None) != (args.dataset is None):
         parser.error("--model and --dataset go together")
+    if args.model is None and (args.planning or args.tasks):
+        parser.error("--planning and --tasks measure one --model (the grid's jobs run every task, SC alone)")
+    if args.model is not None and len(args.envs) > 1:
+        parser.error("--model is measured on one env: give --envs that env alone")
     command = (f"python benchmarks/studies/usfa_calibration.py --name {args.name} --envs {' '.join(args.envs)} "
                + (f"--model {args.model} --dataset {args.dataset} " if args.model else
                   f"--algos {' '.join(args.algos)} --seeds {' '.join(map(str, args.seeds))} ")
