@@ -16,6 +16,7 @@ import sc_envs
 from sb3_sc.common.datasets import OfflineDataset, RewardFn
 from sb3_sc.common.envs import make_env
 from sb3_sc.common.io import write_json, write_text
+from sb3_sc.common.machine import describe_machine, machine_line
 from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot
 from sb3_sc.sctd3 import SCTD3
@@ -104,11 +105,12 @@ def evaluate(model: ZeroShotModel, env_id: str, out: str | os.PathLike, tasks: l
     columns = {"SC policy": model, **(agents or {})}
     results = {name: evaluate_zero_shot(agent, env_id, tasks, n_episodes=n_episodes, seed=seed, progress_bar=True)
                for name, agent in columns.items()}
-    write_json(out / "report.json", {"env_id": env_id, "n_episodes": n_episodes, "seed": seed,
+    machine = describe_machine()
+    write_json(out / "report.json", {"env_id": env_id, "n_episodes": n_episodes, "seed": seed, "machine": machine,
                                      "tasks": results["SC policy"],
                                      "agents": {name: r for name, r in results.items() if name != "SC policy"}})
     write_text(out / "report.md", report_markdown(env_id, results, n_episodes, seed,
-                                                  curves=(out / "training_curves.png").exists()))
+                                                  curves=(out / "training_curves.png").exists(), machine=machine))
     return results["SC policy"]
 
 
@@ -164,9 +166,9 @@ def reward_parts_markdown(parts: Mapping[str, Mapping[str, float]]) -> list[str]
 
 
 def report_markdown(env_id: str, results: dict[str, dict[str, dict[str, Any]]], n_episodes: int, seed: int,
-                    curves: bool = False) -> str:
-    """Per-task return and success of each agent (name -> task -> result) as a markdown table
-    (with the training curves when there are some)."""
+                    curves: bool = False, machine: dict[str, Any] | None = None) -> str:
+    """Per-task return and success of each agent (name -> task -> result) as a markdown table (with the
+    training curves when there are some, and the machine that measured them: :func:`describe_machine`)."""
     names = list(results)
     lines = [f"# Zero-shot evaluation on {env_id}", "",
              f"{n_episodes} episodes per task from the standard start, seed {seed}; the task vector is "
@@ -184,6 +186,9 @@ def report_markdown(env_id: str, results: dict[str, dict[str, dict[str, Any]]], 
         if goals:
             lines += ["", f"{name}: success over the {len(goals)} evaluation goal{'s' * (len(goals) > 1)}: "
                       f"**{100 * sum(goals) / len(goals):.0f}%**."]
+    if machine is not None:
+        lines += ["", f"Measured on {machine_line(machine)}. One seed is one draw: other seeds, and other CPUs "
+                  "for the same seed (torch picks its kernels by CPU), give other numbers."]
     if curves:
         lines += ["", "![training curves](training_curves.png)"]
     return "\n".join(lines) + "\n"

@@ -106,6 +106,8 @@ def test_demo_end_to_end(maze_dataset, tmp_path):
     report = json.loads((out / "report.json").read_text())
     assert set(report["tasks"]) == set(report["agents"]["planning agent"]) == {"goal_07"}
     assert "planning agent: success over the 1 evaluation goal:" in (out / "report.md").read_text()
+    assert report["machine"]["threads"] >= 1  # one seed, one machine: the report names it
+    assert f"Measured on {report['machine']['cpu']}, " in (out / "report.md").read_text()
 
 
 def tiny_model(data: Path, out: Path) -> None:

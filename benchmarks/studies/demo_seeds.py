@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import subprocess
 import sys
 import time
@@ -24,9 +22,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from sb3_sc.common.io import write_json, write_text
+from sb3_sc.common.machine import describe_machine, machine_line
 from sb3_sc.experiments.grid import git_revision
 
 
@@ -74,20 +72,9 @@ def report_md(rows: dict[int, dict[str, Any]], machine: dict[str, Any]) -> str:
         goal = [100 * row["scores"][a]["goal_success"] for row in rows.values()]
         spread.append(f"{a}: goals reached {min(goal):.0f}-{max(goal):.0f}% (mean {np.mean(goal):.0f}%)")
     lines += ["", (f"Over the {len(rows)} seeds: " if len(rows) > 1 else "One seed: ") + "; ".join(spread) + ".", "",
-              f"Machine: {machine['cpu']}, {machine['threads']} torch thread(s), torch {machine['torch']}, Python "
-              f"{machine['python']}. Other CPUs give other numbers for the same seed (torch picks its kernels by "
-              "CPU).", ""]
+              f"Machine: {machine_line(machine)}. Other CPUs give other numbers for the same seed (torch picks its "
+              "kernels by CPU).", ""]
     return "\n".join(lines)
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def main() -> None:
@@ -96,8 +83,7 @@ def main() -> None:
     parser.add_argument("--runs", type=Path, default=Path("runs/demo_seeds"))
     parser.add_argument("--out", type=Path, default=Path("results/demo/seeds"), help="writes <out>.json and <out>.md")
     args = parser.parse_args()
-    machine = {"cpu": cpu_name(), "threads": int(os.environ.get("OMP_NUM_THREADS", torch.get_num_threads())),
-               "torch": torch.__version__, "python": platform.python_version()}
+    machine = describe_machine()  # the demo's subprocesses inherit this process's OMP_NUM_THREADS
     rows = {}
     for seed in args.seeds:
         run = run_seed(seed, args.runs)

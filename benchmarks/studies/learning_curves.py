@@ -43,8 +43,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import os
-import platform
 import shutil
 import time
 from collections.abc import Callable, Iterator
@@ -61,6 +59,7 @@ from tqdm.auto import tqdm
 from sb3_sc import FBTD3, SCTD3, HierarchicalSC, pipeline
 from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import atomic_path, write_json, write_text
+from sb3_sc.common.machine import describe_machine
 from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.experiments.algorithms import ALGORITHMS, fit_oracle, oracle_model
 from sb3_sc.experiments.grid import dataset_folder, dataset_spec, git_revision
@@ -257,14 +256,9 @@ def run_name(name: str, seed: int) -> str:
 
 
 def machine() -> str:
-    """The CPU model (other CPUs give other numbers: torch picks its kernels by CPU) and the core count."""
-    model = platform.processor() or platform.machine()
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.exists():
-        names = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
-                 if line.startswith("model name")]
-        model = names[0] if names else model
-    return f"{model}, {os.cpu_count()} cores, {torch.get_num_threads()} torch thread(s)"
+    """The CPU model (other CPUs give other numbers: torch picks its kernels by CPU), cores and torch threads."""
+    described = describe_machine()
+    return f"{described['cpu']}, {described['cores']} cores, {described['threads']} torch thread(s)"
 
 
 def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Path, results: Path) -> Path:
