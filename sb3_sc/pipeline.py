@@ -136,8 +136,9 @@ def evaluate_env(model: ZeroShotModel, env_id: str, out: str | os.PathLike, rewa
     scored = results["random"]["task"]
     task = reward_name or {"reward_of": "reward_of", "goals": "the env's goals (compute_reward)",
                            "own reward": "the env's own reward"}[scored]
+    machine = describe_machine()
     write_json(out / "report.json", {"env_id": env_id, "env_kwargs": env_kwargs or {}, "task": task,
-                                     "n_episodes": n_episodes, "seed": seed, "agents": results})
+                                     "n_episodes": n_episodes, "seed": seed, "machine": machine, "agents": results})
     lines = [f"# Zero-shot evaluation on {env_id}", "",
              f"Task: {task}; {n_episodes} episodes from the env's own resets (seeds {seed} to "
              f"{seed + n_episodes - 1}). Success: the env's `info[\"success\"]`/`info[\"is_success\"]` at "
@@ -149,8 +150,15 @@ def evaluate_env(model: ZeroShotModel, env_id: str, out: str | os.PathLike, rewa
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     if scored == "own reward":  # which part of the env's reward each agent gains or loses
         lines += reward_parts_markdown({name: r["reward_parts"] for name, r in results.items()})
+    lines += ["", machine_note(machine)]
     write_text(out / "report.md", "\n".join(lines) + "\n")
     return results
+
+
+def machine_note(machine: dict[str, Any]) -> str:
+    """A report's last line: what measured it, and that one seed is one draw."""
+    return (f"Measured on {machine_line(machine)}. One seed is one draw: other seeds, and other CPUs for the same "
+            "seed (torch picks its kernels by CPU), give other numbers.")
 
 
 def reward_parts_markdown(parts: Mapping[str, Mapping[str, float]]) -> list[str]:
@@ -187,8 +195,7 @@ def report_markdown(env_id: str, results: dict[str, dict[str, dict[str, Any]]], 
             lines += ["", f"{name}: success over the {len(goals)} evaluation goal{'s' * (len(goals) > 1)}: "
                       f"**{100 * sum(goals) / len(goals):.0f}%**."]
     if machine is not None:
-        lines += ["", f"Measured on {machine_line(machine)}. One seed is one draw: other seeds, and other CPUs "
-                  "for the same seed (torch picks its kernels by CPU), give other numbers."]
+        lines += ["", machine_note(machine)]
     if curves:
         lines += ["", "![training curves](training_curves.png)"]
     return "\n".join(lines) + "\n"

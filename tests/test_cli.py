@@ -81,6 +81,7 @@ def test_any_env_from_the_shell(tmp_path, monkeypatch, env, reward):
     assert main(argv + (["--reward", f"cli_rewards:{reward}"] if reward else [])) == 0
     report = json.loads((tmp_path / "eval" / "report.json").read_text())
     assert set(report["agents"]) == {"SC policy", "planning agent", "random"}
+    assert f"Measured on {report['machine']['cpu']}, " in (tmp_path / "eval" / "report.md").read_text()
     assert report["task"] == (f"cli_rewards:{reward}" if reward else "the env's goals (compute_reward)")
     assert (report["agents"]["random"]["success"] is None) == (reward is not None)  # PointMaze reports success
     assert "part by part" not in (tmp_path / "eval" / "report.md").read_text()  # scored by another reward
