@@ -19,6 +19,7 @@ from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.envs import has_goals
 from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.planning import HierarchicalSC
+from sb3_sc.sctd3 import SCTD3
 from sb3_sc.wrappers import APPROX_REWARD_KEY, TaskConditionedObservation, ZeroShotWrapper
 
 
@@ -188,10 +189,13 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
         env's own goal at every reset) or ``"own reward"``; ``"reward_parts"``: the mean episode sum of each
         number the env reports as ``info["reward_*"]`` (:func:`reward_parts`; e.g. MuJoCo's ``reward_dist``
         and ``reward_ctrl``: where a zero-shot return falls short, which part of the reward it lost), an
-        episode in which a part never appears counting 0 for it; empty if the env reports none
+        episode in which a part never appears counting 0 for it; empty if the env reports none;
+        ``"reward_fit"``: for an SC or SF model on a fixed task (``reward_of`` or the recorded reward), the R^2
+        of its features' fit of the reward samples (:meth:`~sb3_sc.sctd3.SCTD3.reward_fit`), else None
     """
     env = make_env()
     goals = has_goals(env)
+    fit = None  # how much of the task the model's features express (a fixed task only)
     if isinstance(agent, HierarchicalSC) or hasattr(agent, "infer_task"):
         model = cast(ZeroShotModel, agent.model if isinstance(agent, HierarchicalSC) else agent)
         samples = None
@@ -201,6 +205,8 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
                 raise ValueError(f"the dataset recorded the same reward ({samples[1][0]}) for every sampled "
                                  "transition: nothing to infer the env's own reward from; pass a reward function "
                                  "(reward_of=, --reward MODULE:FUNCTION) or infer it online")
+        if isinstance(model, SCTD3) and model.dataset is not None and (samples is not None or reward_of is not None):
+            fit = model.reward_fit(*(samples or reward_samples(model.dataset, reward_of, n_reward_samples, seed)))
         env = ZeroShotWrapper(env, cast(ZeroShotModel | HierarchicalSC, agent), samples=samples, reward_of=reward_of,
                               n_reward_samples=n_reward_samples, online=online, seed=seed)
     env.action_space.seed(seed)
@@ -242,7 +248,8 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
             "first_reward_episode": _first(rewarded), "first_success_episode": _first(successes),
             "task": "reward_of" if reward_of is not None else "goals" if goals else "own reward",
             "reward_parts": {key: float(np.mean([sums.get(key, 0.0) for sums in parts]))
-                             for key in sorted(set().union(*parts))}}
+                             for key in sorted(set().union(*parts))},
+            "reward_fit": fit}
 
 
 def reward_parts(info: dict[str, Any]) -> dict[str, float]:

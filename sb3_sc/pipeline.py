@@ -148,6 +148,11 @@ def evaluate_env(model: ZeroShotModel, env_id: str, out: str | os.PathLike, rewa
         cells = [f"{r['return']:.1f}", "" if r["success"] is None else f"{100 * r['success']:.0f}%",
                  str(r["first_reward_episode"] or "never"), str(r["first_success_episode"] or "never")]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    fit = results["SC policy"]["reward_fit"]
+    if fit is not None:
+        lines += ["", f"The features' fit of the task (R^2 of phi(s') . w on the reward samples): {fit:.2f}. Near 0 "
+                  "the clusters cannot tell the states the task rewards from the others, and no policy over them "
+                  "pursues it (`SCTD3.reward_fit`)."]
     if scored == "own reward":  # which part of the env's reward each agent gains or loses
         lines += reward_parts_markdown({name: r["reward_parts"] for name, r in results.items()})
     lines += ["", machine_note(machine)]

@@ -85,6 +85,7 @@ def test_any_env_from_the_shell(tmp_path, monkeypatch, env, reward):
     assert report["task"] == (f"cli_rewards:{reward}" if reward else "the env's goals (compute_reward)")
     assert (report["agents"]["random"]["success"] is None) == (reward is not None)  # PointMaze reports success
     assert "part by part" not in (tmp_path / "eval" / "report.md").read_text()  # scored by another reward
+    assert ("The features' fit of the task" in (tmp_path / "eval" / "report.md").read_text()) == (reward is not None)
     if reward is not None:  # on the env's own reward, MuJoCo's parts of it
         assert main([*argv[:-1], "own"]) == 0
         assert "| `reward_ctrl` | `reward_forward` |" in (tmp_path / "own" / "report.md").read_text()

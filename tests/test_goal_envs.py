@@ -152,6 +152,7 @@ def test_evaluate_on_env_reports_return_success_and_first_episodes(goal_model: S
     assert step_cost["returns"] == [-20.0, -20.0]  # summed from reward_of, not the env's
     assert step_cost["first_reward_episode"] is None  # never above the smallest reward before it
     assert (result["task"], random["task"], step_cost["task"]) == ("goals", "goals", "reward_of")
+    assert result["reward_fit"] is None and step_cost["reward_fit"] == 1.0  # a fit of a fixed task only
 
 
 def test_evaluate_on_env_sums_the_reward_parts_the_env_reports() -> None:

@@ -99,6 +99,16 @@ def test_infer_task_recovers_cluster_means(tiny_model, maze_dataset, rng):
     np.testing.assert_allclose(w, centred / np.linalg.norm(centred) * 8**0.5, rtol=1e-4, atol=1e-5)
 
 
+def test_reward_fit_is_the_share_of_variance_the_clusters_express(tiny_model, maze_dataset, rng):
+    obs = maze_dataset.next_observations
+    by_cluster = rng.uniform(-1, 1, 8)[tiny_model.cluster(obs)]
+    assert tiny_model.reward_fit(obs, by_cluster) == pytest.approx(1.0, abs=1e-5)  # a reward of clusters: all
+    noise = rng.standard_normal(len(obs))
+    fit = tiny_model.reward_fit(obs, by_cluster + noise)
+    assert fit == pytest.approx(by_cluster.var() / (by_cluster + noise).var(), abs=0.05)  # the noise: none of it
+    assert tiny_model.reward_fit(obs, np.full(len(obs), 0.5)) == 1.0  # constant: nothing left to explain
+
+
 def test_sf_infer_task_is_least_squares(maze_dataset, rng):
     env = gym.make("SC/point_mass_maze-v0")
     model = SCTD3("MlpPolicy", env, dataset=maze_dataset, clustering=None, latent_dim=4, batch_size=64, seed=0,

@@ -16,7 +16,8 @@ Online, both the plain SC policy and the planning agent. ``online`` measures tha
 models of the goal rows done, after a change of the online rule, and records the commit that measured it
 (``online_commit``).
 
-Score per row: the mean return; the success rate where the env reports one; and
+Score per row: the mean return; the success rate where the env reports one; the features' fit of the task
+(``SCTD3.reward_fit``: R^2 of phi(s') . w on the reward samples; rows with a fixed task); and
 (zero-shot - random) / (oracle - random), the share of the oracle's gain, with 95% stratified
 bootstrap intervals over seeds (as the zero-shot grid). One json per (env, seed) in
 ``results/foreign_envs/`` as each finishes (a rerun skips those done), then the table and plot.
@@ -40,6 +41,7 @@ import numpy as np
 from stable_baselines3 import TD3
 
 from sb3_sc import SCTD3, HierarchicalSC, make_env, pipeline
+from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.evaluation import evaluate_on_env
 from sb3_sc.experiments.algorithms import fit_oracle, offline_td3, oracle_kwargs
@@ -137,6 +139,11 @@ def online_results(planning: HierarchicalSC, row: Row, seed: int, tiny: bool,
             "online_commit": revision}
 
 
+def evaluation_seed(seed: int) -> int:
+    """The seed of a job's evaluation (its episodes and its reward samples), apart from training's."""
+    return 1_000 * (seed + 1)
+
+
 def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
     start, commit = time.time(), git_revision()  # the code that runs: the tree at the start
     model, run = trained(row, seed, tiny)
@@ -144,7 +151,7 @@ def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
 
     def evaluate(agent: Any) -> dict[str, Any]:
         return evaluate_on_env(agent, lambda: make_env(row.env_id), reward_of=row.reward, n_episodes=n_episodes,
-                               seed=1_000 * (seed + 1))
+                               seed=evaluation_seed(seed))
 
     planning = HierarchicalSC(model, seed=seed)
     agents = {"sc": model, "planning": planning, "random": None}
@@ -185,8 +192,8 @@ def report(tiny: bool) -> str:
              "env's own, share of episodes. Gain: (zero-shot - random) / (oracle - random).", "",
              "| row | seeds | SC return | planning return | random return | oracle return | SC success | "
              "planning success | SC gain | planning gain | online, goals solved within 5 episodes: SC | "
-             "online: planning |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "online: planning | reward fit (R^2) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for name in ROWS:
         runs = [r for key, r in done.items() if key.startswith(f"{name}-seed")]
         if not runs:
@@ -204,7 +211,7 @@ def report(tiny: bool) -> str:
             return text
 
         def get(agent: str, key: str, runs: list[dict[str, Any]] = runs) -> list[Any]:
-            return [r["agents"][agent][key] if agent in r["agents"] else None for r in runs]
+            return [r["agents"][agent].get(key) if agent in r["agents"] else None for r in runs]
 
         online = {key: [r[key]["success_within_5"] for r in runs if key in r] for key in ("online", "online_planning")}
         lines.append(f"| {name} | {len(runs)} | {cell(get('sc', 'return'))} | {cell(get('planning', 'return'))} | "
@@ -212,12 +219,18 @@ def report(tiny: bool) -> str:
                      f"{cell(get('sc', 'success'), True)} | {cell(get('planning', 'success'), True)} | "
                      f"{cell([gain_share(r['agents'], 'sc') for r in runs])} | "
                      f"{cell([gain_share(r['agents'], 'planning') for r in runs])} | {cell(online['online'], True)} | "
-                     f"{cell(online['online_planning'], True)} |")
+                     f"{cell(online['online_planning'], True)} | {fit_cell(get('sc', 'reward_fit'))} |")
     lines += reward_parts_table(done)
     text = "\n".join(lines) + "\n"
     write_text(folder / "README.md", text)
     _plot(done, folder / "foreign_envs.png")
     return text
+
+
+def fit_cell(values: list[float | None]) -> str:
+    """The features' fit of a row's task (``SCTD3.reward_fit``), mean over the seeds that measured it."""
+    measured = [v for v in values if v is not None]
+    return f"{np.mean(measured):.2f}" if measured else "-"
 
 
 def reward_parts_table(done: dict[str, Any]) -> list[str]:
@@ -285,6 +298,9 @@ def main() -> None:
     again = sub.add_parser("online", help="measure online inference again on the goal rows done (saved models)")
     again.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     again.add_argument("--tiny", action="store_true")
+    fit = sub.add_parser("fit", help="the features' fit of each fixed-task row's task, on its saved model")
+    fit.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    fit.add_argument("--tiny", action="store_true")
     rep = sub.add_parser("report", help="rewrite the table and plot from the jsons")
     rep.add_argument("--tiny", action="store_true")
     args = parser.parse_args()
@@ -314,6 +330,18 @@ def main() -> None:
                     print(f"{name} seed {seed}: online, goals solved within 5 episodes: SC "
                           f"{100 * result['online']['success_within_5']:.0f}%, planning "
                           f"{100 * result['online_planning']['success_within_5']:.0f}%", flush=True)
+    if args.command == "fit":  # evaluate_on_env measures it for rows run since; this fills in the others
+        for seed in args.seeds:
+            for name in (n for n, row in ROWS.items() if not row.goals):
+                path = result_path(name, seed, args.tiny)
+                if path.is_file():
+                    result = json.loads(path.read_text())
+                    model, _ = trained(ROWS[name], seed, args.tiny)
+                    samples = reward_samples(model.dataset, ROWS[name].reward, seed=evaluation_seed(seed))
+                    for agent in ("sc", "planning"):
+                        result["agents"][agent]["reward_fit"] = model.reward_fit(*samples)
+                    write_json(path, result)
+                    print(f"{name} seed {seed}: reward fit {result['agents']['sc']['reward_fit']:.2f}", flush=True)
     print(report(args.tiny))
 
 

@@ -383,6 +383,16 @@ class SCTD3(TaskConditionedTD3):
             w = normalize_task(w, center=self.policy.clustered)
         return w.cpu().numpy()
 
+    def reward_fit(self, next_observations: np.ndarray, rewards: np.ndarray) -> float:
+        """R^2 of Eq. (10)'s fit phi(s') . w of reward samples (w unnormalised): the share of the reward's variance
+        that the features express. Near 1, the reward is one the agent can pursue as it is; near 0, its
+        features cannot tell the states it rewards from the others (e.g. a speed, where clusters hold
+        configurations), and no policy over them can pursue it. 1.0 for a constant reward."""
+        r = np.asarray(rewards, np.float64).reshape(-1)
+        fitted = self.features(next_observations) @ self.infer_task(next_observations, rewards, normalize=False)
+        total = float(((r - r.mean()) ** 2).sum())
+        return 1.0 - float(((r - fitted) ** 2).sum()) / total if total > 0 else 1.0
+
     @torch.no_grad()
     def successor_clusters(self, observations: np.ndarray, task: np.ndarray | None = None) -> np.ndarray:
         """psi(s, pi(s; w); w) (n, d): expected discounted time in each cluster (mean of the twins).
