@@ -150,9 +150,9 @@ def evaluate_env(model: ZeroShotModel, env_id: str, out: str | os.PathLike, rewa
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     fit = results["SC policy"]["reward_fit"]
     if fit is not None:
-        lines += ["", f"The features' fit of the task (R^2 of phi(s') . w on the reward samples): {fit:.2f}. Near 0 "
-                  "the clusters cannot tell the states the task rewards from the others, and no policy over them "
-                  "pursues it (`SCTD3.reward_fit`)."]
+        lines += ["", f"The features' fit of the task (R^2 of phi(s') . w on the reward samples): {fit:.2f}. Low on a "
+                  "dense reward, the clusters cannot tell the states it rewards from the others; a sparse one may "
+                  "still be pursued (`SCTD3.reward_fit`)."]
     if scored == "own reward":  # which part of the env's reward each agent gains or loses
         lines += reward_parts_markdown({name: r["reward_parts"] for name, r in results.items()})
     lines += ["", machine_note(machine)]

@@ -385,9 +385,10 @@ class SCTD3(TaskConditionedTD3):
 
     def reward_fit(self, next_observations: np.ndarray, rewards: np.ndarray) -> float:
         """R^2 of Eq. (10)'s fit phi(s') . w of reward samples (w unnormalised): the share of the reward's variance
-        that the features express. Near 1, the reward is one the agent can pursue as it is; near 0, its
-        features cannot tell the states it rewards from the others (e.g. a speed, where clusters hold
-        configurations), and no policy over them can pursue it. 1.0 for a constant reward."""
+        that the features express, a hint of why an agent fails on a task. A dense reward fitted poorly (e.g. a
+        speed, where clusters hold configurations) is one the clusters cannot tell apart; a sparse one may fit
+        as poorly and still be pursued, its rare states enough to rank their cluster first
+        (``results/foreign_envs/``). 1.0 for a constant reward."""
         r = np.asarray(rewards, np.float64).reshape(-1)
         fitted = self.features(next_observations) @ self.infer_task(next_observations, rewards, normalize=False)
         total = float(((r - r.mean()) ** 2).sum())
