@@ -18,6 +18,7 @@ from sb3_sc.planning import HierarchicalSC
 
 APPROX_REWARD_KEY = "reward_approx"  # ClusterRewardWrapper's info key: phi(s') . w, the model's reward
 
+
 class TaskConditionedObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """Observation becomes ``[obs, w]``; w is fixed by :meth:`set_task` or resampled on the
     sqrt(d) sphere at each reset. With it, SB3's ``evaluate_policy(model, env)`` works for a
@@ -115,8 +116,7 @@ class ZeroShotWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     (a flat Box), and its task is set at each reset (``set_reward`` on the goal's samples, ``set_task``
     online, and again online whenever a cluster is first entered, the best cluster changes or exploring ends:
     while :attr:`exploring`, it heads for the nearest unseen cluster as to a place, ``set_task(w, kind="place")``),
-    so
-    ``evaluate_policy(agent, wrapped)`` evaluates the planning agent (one env per agent).
+    so ``evaluate_policy(agent, wrapped)`` evaluates the planning agent (one env per agent).
 
     :param model: a trained zero-shot model (:class:`~sb3_sc.sctd3.SCTD3`, :class:`~sb3_sc.fb.FBTD3`,
         :class:`~sb3_sc.goal.GoalTD3`, whose condition is a goal) on this env's observations, or a

@@ -97,8 +97,9 @@ def model_rows(model: SCTD3, env_id: str, tasks: list[str], episodes: int, seed:
                       "start_predicted": float(merged["start_predicted"].mean()),
                       "start_achieved": float(merged["start_achieved"].mean())}
         if task in planned:
-            route = [discounted_tail_sums(model.features(obs[1:]), float(model.gamma))[0] @ w
-                     for obs in planned[task]["observations"]]
+            discounts = [float(model.gamma) ** np.arange(len(obs) - 1) for obs in planned[task]["observations"]]
+            route = [discount @ (model.features(obs[1:]) @ w)  # sum_k gamma^k phi(s_{k+1}).w from the first state
+                     for obs, discount in zip(planned[task]["observations"], discounts)]
             rows[task]["start_planned"] = float(np.mean(route))
         if "occupancy_tv" in merged:
             value_range = float(w.max() - w.min()) * horizon
