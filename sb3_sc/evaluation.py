@@ -198,17 +198,18 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
     fit = None  # how much of the task the model's features express (a fixed task only)
     if isinstance(agent, HierarchicalSC) or hasattr(agent, "infer_task"):
         model = cast(ZeroShotModel, agent.model if isinstance(agent, HierarchicalSC) else agent)
-        samples = None
-        if reward_of is None and not online and not goals and model.dataset is not None:
-            samples = reward_samples(model.dataset, None, n_reward_samples, seed)
-            if np.ptp(samples[1]) == 0:
+        samples = None  # a fixed task's reward samples, relabelled once: for the fit and for the wrapper
+        if model.dataset is not None and (reward_of is not None or not (online or goals)):
+            samples = reward_samples(model.dataset, reward_of, n_reward_samples, seed)
+            if reward_of is None and np.ptp(samples[1]) == 0:
                 raise ValueError(f"the dataset recorded the same reward ({samples[1][0]}) for every sampled "
                                  "transition: nothing to infer the env's own reward from; pass a reward function "
                                  "(reward_of=, --reward MODULE:FUNCTION) or infer it online")
-        if isinstance(model, SCTD3) and model.dataset is not None and (samples is not None or reward_of is not None):
-            fit = model.reward_fit(*(samples or reward_samples(model.dataset, reward_of, n_reward_samples, seed)))
-        env = ZeroShotWrapper(env, cast(ZeroShotModel | HierarchicalSC, agent), samples=samples, reward_of=reward_of,
-                              n_reward_samples=n_reward_samples, online=online, seed=seed)
+        if isinstance(model, SCTD3) and samples is not None:
+            fit = model.reward_fit(*samples)
+        env = ZeroShotWrapper(env, cast(ZeroShotModel | HierarchicalSC, agent), samples=samples,
+                              reward_of=reward_of if samples is None else None, n_reward_samples=n_reward_samples,
+                              online=online, seed=seed)
     env.action_space.seed(seed)
     seeds = list(reset_seeds) if reset_seeds is not None else [seed + i for i in range(n_episodes)]
     if len(seeds) != n_episodes:

@@ -147,8 +147,16 @@ def test_evaluate_on_env_reports_return_success_and_first_episodes(goal_model: S
     assert (result["first_success_episode"] is None) == (result["success"] == 0)
     random = evaluate_on_env(None, lambda: make_env(GOAL_POINT), n_episodes=3)
     assert random["return"] == pytest.approx(np.mean(random["returns"]))
-    step_cost = evaluate_on_env(goal_model, lambda: make_env(GOAL_POINT), reward_of=lambda s: -np.ones(len(s)),
-                                n_episodes=2)
+    batches: list[int] = []  # reward_of on more than one observation: the dataset relabelled
+
+    def step_cost_of(next_obs: np.ndarray) -> np.ndarray:
+        if len(next_obs) > 1:
+            batches.append(len(next_obs))
+        return -np.ones(len(next_obs))
+
+    step_cost = evaluate_on_env(goal_model, lambda: make_env(GOAL_POINT), reward_of=step_cost_of, n_episodes=2,
+                                n_reward_samples=500)
+    assert len(batches) == 1  # the dataset relabelled once, for the fit and the task alike
     assert step_cost["returns"] == [-20.0, -20.0]  # summed from reward_of, not the env's
     assert step_cost["first_reward_episode"] is None  # never above the smallest reward before it
     assert (result["task"], random["task"], step_cost["task"]) == ("goals", "goals", "reward_of")

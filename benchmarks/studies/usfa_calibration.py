@@ -161,14 +161,18 @@ def main() -> None:
                + f"--episodes {args.episodes}" + (" --planning" if args.planning else "")
                + (f" --tasks {' '.join(args.tasks)}" if args.tasks else ""))
     rows: dict[str, dict[str, Any]] = {}
+
+    def save() -> None:  # after each model: a long grid keeps what it measured
+        write_json(RESULTS / f"{args.name}.json", {"command": command, "commit": git_revision(), "rows": rows})
+        write_text(RESULTS / f"{args.name}.md", report(rows, command))
+
     if args.model is not None:
         env_id = sc_envs.env_id(sc_envs.domain_of(args.envs[0]))
         model = SCTD3.load(args.model, dataset=OfflineDataset.load(args.dataset), device="cpu")
         planning = HierarchicalSC(model, seed=args.seeds[0]) if args.planning else None
         rows[str(args.model)] = model_rows(model, env_id, args.tasks or list(sc_envs.tasks(sc_envs.domain_of(env_id))),
                                            args.episodes, args.seeds[0], args.stride, args.tail, planning)
-        write_json(RESULTS / f"{args.name}.json", {"command": command, "commit": git_revision(), "rows": rows})
-        write_text(RESULTS / f"{args.name}.md", report(rows, command))
+        save()
     else:
         for env in args.envs:
             env_id = sc_envs.env_id(sc_envs.domain_of(env))
@@ -183,8 +187,7 @@ def main() -> None:
                 model = SCTD3.load(path, dataset=data, device="cpu")
                 rows[job.name.rsplit("-", 1)[0]] = model_rows(model, env_id, tasks, args.episodes, job.seed,
                                                               args.stride, args.tail)
-                write_json(RESULTS / f"{args.name}.json", {"command": command, "commit": git_revision(), "rows": rows})
-                write_text(RESULTS / f"{args.name}.md", report(rows, command))
+                save()
     print((RESULTS / f"{args.name}.md").read_text())
 
 
