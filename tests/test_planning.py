@@ -8,6 +8,7 @@ from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
 from sb3_sc.common.cells import nearest
 from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.planning import TransitionGraph, task_mode, value_iteration
+from sb3_sc.planning.agent import GIVE_UP
 
 MAZE = "SC/point_mass_maze-v0"
 TINY = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
@@ -191,6 +192,26 @@ def test_plan_commits_to_a_waypoint_aims_closer_when_stalled_and_past_a_hop_it_c
     assert state.stalled[0] == 0 and state.waypoint[0] == route[3]
     _, state = agent.predict(start, episode_start=np.array([True]))
     assert state.waypoint[0] == route[3] and state.stalled[0] == 0
+
+
+def test_auto_mode_hands_a_route_without_progress_to_the_sc_policy(model, maze_dataset):
+    goal, start = maze_dataset.next_observations[900], maze_dataset.observations[0]
+    agent = HierarchicalSC(model, n_cells=80, patience=1, min_count=1)
+    agent.set_goal(goal)
+    assert agent.acting_mode == "plan"
+    for _ in range(GIVE_UP + 1):  # the first step sets the destination, then GIVE_UP steps without progress
+        assert agent.plan is None or agent.plan.goal is not None
+        _, state = agent.predict(start)
+    assert state.handed_over[0] and state.unimproved[0] == GIVE_UP and agent.plan.goal is None
+    action, state = agent.predict(start)
+    np.testing.assert_allclose(action, model.predict(start, deterministic=True, task=agent.task)[0], atol=1e-6)
+    _, state = agent.predict(start, episode_start=np.array([True]))
+    assert not state.handed_over[0] and agent.plan.goal is not None  # a new episode plans again
+    planner = HierarchicalSC(model, n_cells=80, patience=1, min_count=1, mode="plan")  # asked to plan: it plans
+    planner.set_goal(goal)
+    for _ in range(2 * GIVE_UP):
+        _, state = planner.predict(start)
+    assert not state.handed_over[0] and planner.plan.goal is not None
 
 
 def test_targets_are_the_mean_of_the_best_samples(model, maze_dataset):

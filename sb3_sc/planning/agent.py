@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import os
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -41,6 +41,7 @@ if TYPE_CHECKING:
 
 MODES = ("auto", "plan", "switch", "sc")
 PLACE_SHARE = 0.1  # auto mode plans for a task whose best clusters are at most this share of all
+GIVE_UP = 10  # auto mode hands an episode to the SC policy after this many patience spans without progress
 _ARRAYS = "graph.npz"
 _SETTINGS = "settings.json"
 
@@ -53,6 +54,9 @@ class AgentState(NamedTuple):
     :param best_cost: plan mode: the lowest cost to go reached towards it
     :param stalled: plan mode: steps since the cost to go last fell (or since the last re-commit)
     :param waypoint: plan mode: the cell the env is committed to drive to (-1: none)
+    :param unimproved: plan mode: steps since the cost to go last fell, not counting those committed to the
+        target's cell (re-commits do not reset it)
+    :param handed_over: auto mode: the plan gave up this episode, the SC policy acts (see :class:`HierarchicalSC`)
     """
 
     switched: np.ndarray
@@ -60,11 +64,13 @@ class AgentState(NamedTuple):
     best_cost: np.ndarray
     stalled: np.ndarray
     waypoint: np.ndarray
+    unimproved: np.ndarray
+    handed_over: np.ndarray
 
     @classmethod
     def fresh(cls, n: int) -> AgentState:
         return cls(np.zeros(n, bool), np.full(n, -1, np.int64), np.full(n, np.inf), np.zeros(n, np.int64),
-                   np.full(n, -1, np.int64))
+                   np.full(n, -1, np.int64), np.zeros(n, np.int64), np.zeros(n, bool))
 
 
 @dataclass(frozen=True)
@@ -92,7 +98,10 @@ class HierarchicalSC:
         and clusters (``clustering`` not None)
     :param dataset: the data whose transitions draw the graphs (default: ``model.dataset``)
     :param mode: ``"plan"``, ``"switch"`` or ``"sc"`` (see the module docstring), or ``"auto"`` (None):
-        each task's own, by :func:`task_mode` (plan for a place to reach, the plain SC policy for a way of moving)
+        each task's own, by :func:`task_mode` (plan for a place to reach, the plain SC policy for a way of
+        moving); an episode it chose to plan goes on with the plain SC policy once its cost to go has not fallen for
+        ``GIVE_UP * patience`` steps on the way to its target's cell (a route whose hops the goal reacher cannot
+        make, e.g. MountainCar's, where each waypoint needs the momentum of a swing)
     :param n_cells: cells of the fine navigation graph, seeded by dataset states drawn at random (so
         cells are dense where the data is): every state belongs to the cell whose seed is nearest in the
         latent, and a cell's state (the goal reacher's waypoint) is the mean of its members
@@ -186,6 +195,7 @@ class HierarchicalSC:
         self._state: AgentState | None = None
         self._last_plan: Plan | None = None
         self._task_mode = "plan"
+        self._may_hand_over = False
 
     # --- tasks -------------------------------------------------------------------------------
 
@@ -217,10 +227,11 @@ class HierarchicalSC:
         """Use the task vector ``w`` directly; each cluster's target is its representative state.
 
         :param kind: ``"place"``: head for the nearest of the clusters tied for the best ``w`` however far,
-            in ``"plan"`` mode whatever :func:`task_mode` says (an explorer's unseen clusters: many tie for
-            best, each a place to reach). Its route is value iteration on the indicator of those clusters,
-            which charges nothing on the way: on ``w`` itself the discount outweighs a place several hundred
-            steps away (gamma^500 = 0.007 at gamma 0.99) against any small difference of ``w`` nearby
+            in ``"plan"`` mode whatever :func:`task_mode` says and without handing over to the SC policy (an
+            explorer's unseen clusters: many tie for best, each a place to reach). Its route is value
+            iteration on the indicator of those clusters, which charges nothing on the way: on ``w`` itself the
+            discount outweighs a place several hundred steps away (gamma^500 = 0.007 at gamma 0.99) against any
+            small difference of ``w`` nearby
         """
         w = np.asarray(w, np.float32).reshape(-1)
         if w.shape != (self.model.task_dim,):
@@ -254,6 +265,7 @@ class HierarchicalSC:
         maximises instead of ``w``."""
         self._task, self._targets = np.asarray(w, np.float32), targets
         self._task_mode = mode or task_mode(self._task)
+        self._may_hand_over = self.mode == "auto" and mode is None  # auto chose to plan: it may change its mind
         self._plan = value_iteration(self.cluster_graph, w if plan_for is None else plan_for, self.model.gamma)
         self._routes = {}
         self.reset()
@@ -301,7 +313,12 @@ class HierarchicalSC:
         mode = self.acting_mode
         if mode == "plan":
             cell = nearest(latent, self._cell_latent)
-            goals = [self._waypoint(envs, i, int(cell[i]), int(cluster[i])) for i in range(len(obs))]
+            goals = [None if envs.handed_over[i] else self._waypoint(envs, i, int(cell[i]), int(cluster[i]))
+                     for i in range(len(obs))]
+            if self._may_hand_over:  # a route the goal reacher cannot follow: the SC policy from here on
+                envs.handed_over[:] |= envs.unimproved >= GIVE_UP * self.patience
+                if envs.handed_over[0] and self._last_plan is not None:
+                    self._last_plan = replace(self._last_plan, goal=None)
         else:  # the SC policy, in switch mode until the cluster that w values most is entered (C.6)
             best = int(np.argmax(self._task)) if mode == "switch" else int(self._plan.destination[cluster[0]])
             if mode == "switch":
@@ -344,10 +361,12 @@ class HierarchicalSC:
         cost = float(routes.cost[cell])
         if destination != envs.destination[i]:
             envs.destination[i], envs.best_cost[i], envs.stalled[i], envs.waypoint[i] = destination, cost, 0, -1
+            envs.unimproved[i] = 0
         elif cost < envs.best_cost[i]:
-            envs.best_cost[i], envs.stalled[i] = cost, 0
+            envs.best_cost[i], envs.stalled[i], envs.unimproved[i] = cost, 0, 0
         else:
             envs.stalled[i] += 1
+            envs.unimproved[i] += int(envs.waypoint[i] != routes.target)  # at the target, staying is the plan
         stuck = envs.stalled[i] >= self.patience
         reached = envs.waypoint[i] < 0 or cost <= routes.cost[envs.waypoint[i]]
         if reached or stuck:
