@@ -195,10 +195,21 @@ def test_plan_commits_to_a_waypoint_aims_closer_when_stalled_and_past_a_hop_it_c
 
 
 def test_auto_mode_hands_a_route_without_progress_to_the_sc_policy(model, maze_dataset):
-    goal, start = maze_dataset.next_observations[900], maze_dataset.observations[0]
+    start = maze_dataset.observations[0]
     agent = HierarchicalSC(model, n_cells=80, patience=1, min_count=1)
+    here = model.cluster(start[None])[0]
+    at_home = maze_dataset.next_observations[model.cluster(maze_dataset.next_observations) == here][-1]
+    agent.set_goal(at_home)  # in its destination's cluster, staying is no stall
+    for _ in range(2 * GIVE_UP):
+        _, state = agent.predict(start)
+    assert not state.handed_over[0] and state.unimproved[0] == 0
+    away = np.flatnonzero(model.cluster(maze_dataset.next_observations) != here)
+    goal = maze_dataset.next_observations[away[len(away) // 2]]
     agent.set_goal(goal)
     assert agent.acting_mode == "plan"
+    # the tiny model's clusters are its episodes, which no edge joins: head from the start for the goal's
+    # cluster, which no route reaches, so the cost to go never falls
+    agent._plan.destination[here] = model.cluster(goal[None])[0]
     for _ in range(GIVE_UP + 1):  # the first step sets the destination, then GIVE_UP steps without progress
         assert agent.plan is None or agent.plan.goal is not None
         _, state = agent.predict(start)
@@ -209,6 +220,7 @@ def test_auto_mode_hands_a_route_without_progress_to_the_sc_policy(model, maze_d
     assert not state.handed_over[0] and agent.plan.goal is not None  # a new episode plans again
     planner = HierarchicalSC(model, n_cells=80, patience=1, min_count=1, mode="plan")  # asked to plan: it plans
     planner.set_goal(goal)
+    planner._plan.destination[here] = model.cluster(goal[None])[0]
     for _ in range(2 * GIVE_UP):
         _, state = planner.predict(start)
     assert not state.handed_over[0] and planner.plan.goal is not None

@@ -41,7 +41,7 @@ if TYPE_CHECKING:
 
 MODES = ("auto", "plan", "switch", "sc")
 PLACE_SHARE = 0.1  # auto mode plans for a task whose best clusters are at most this share of all
-GIVE_UP = 10  # auto mode hands an episode to the SC policy after this many patience spans without progress
+GIVE_UP = 15  # auto mode hands an episode to the SC policy after this many patience spans without progress
 _ARRAYS = "graph.npz"
 _SETTINGS = "settings.json"
 
@@ -54,8 +54,8 @@ class AgentState(NamedTuple):
     :param best_cost: plan mode: the lowest cost to go reached towards it
     :param stalled: plan mode: steps since the cost to go last fell (or since the last re-commit)
     :param waypoint: plan mode: the cell the env is committed to drive to (-1: none)
-    :param unimproved: plan mode: steps since the cost to go last fell, not counting those committed to the
-        target's cell (re-commits do not reset it)
+    :param unimproved: plan mode: steps since the cost to go last fell, not counting those in the destination
+        cluster or committed to the target's cell (re-commits do not reset it)
     :param handed_over: auto mode: the plan gave up this episode, the SC policy acts (see :class:`HierarchicalSC`)
     """
 
@@ -100,7 +100,7 @@ class HierarchicalSC:
     :param mode: ``"plan"``, ``"switch"`` or ``"sc"`` (see the module docstring), or ``"auto"`` (None):
         each task's own, by :func:`task_mode` (plan for a place to reach, the plain SC policy for a way of
         moving); an episode it chose to plan goes on with the plain SC policy once its cost to go has not fallen for
-        ``GIVE_UP * patience`` steps on the way to its target's cell (a route whose hops the goal reacher cannot
+        ``GIVE_UP * patience`` steps on the way to its destination (a route whose hops the goal reacher cannot
         make, e.g. MountainCar's, where each waypoint needs the momentum of a swing)
     :param n_cells: cells of the fine navigation graph, seeded by dataset states drawn at random (so
         cells are dense where the data is): every state belongs to the cell whose seed is nearest in the
@@ -366,7 +366,7 @@ class HierarchicalSC:
             envs.best_cost[i], envs.stalled[i], envs.unimproved[i] = cost, 0, 0
         else:
             envs.stalled[i] += 1
-            envs.unimproved[i] += int(envs.waypoint[i] != routes.target)  # at the target, staying is the plan
+            envs.unimproved[i] += int(cluster != destination and envs.waypoint[i] != routes.target)  # on the way
         stuck = envs.stalled[i] >= self.patience
         reached = envs.waypoint[i] < 0 or cost <= routes.cost[envs.waypoint[i]]
         if reached or stuck:
