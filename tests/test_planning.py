@@ -210,20 +210,27 @@ def test_auto_mode_hands_a_route_without_progress_to_the_sc_policy(model, maze_d
     # the tiny model's clusters are its episodes, which no edge joins: head from the start for the goal's
     # cluster, which no route reaches, so the cost to go never falls
     agent._plan.destination[here] = model.cluster(goal[None])[0]
-    for _ in range(GIVE_UP + 1):  # the first step sets the destination, then GIVE_UP steps without progress
-        assert agent.plan is None or agent.plan.goal is not None
+    for _ in range(GIVE_UP):  # the first step sets the destination, then GIVE_UP - 1 steps without progress
         _, state = agent.predict(start)
+        assert not state.handed_over[0] and agent.plan.goal is not None
+    action, state = agent.predict(start)  # the GIVE_UP-th: handed over, and the SC policy acts at once
     assert state.handed_over[0] and state.unimproved[0] == GIVE_UP and agent.plan.goal is None
-    action, state = agent.predict(start)
     np.testing.assert_allclose(action, model.predict(start, deterministic=True, task=agent.task)[0], atol=1e-6)
     _, state = agent.predict(start, episode_start=np.array([True]))
     assert not state.handed_over[0] and agent.plan.goal is not None  # a new episode plans again
-    planner = HierarchicalSC(model, n_cells=80, patience=1, min_count=1, mode="plan")  # asked to plan: it plans
-    planner.set_goal(goal)
-    planner._plan.destination[here] = model.cluster(goal[None])[0]
-    for _ in range(2 * GIVE_UP):
-        _, state = planner.predict(start)
-    assert not state.handed_over[0] and planner.plan.goal is not None
+
+    def hands_over(agent: HierarchicalSC) -> bool:
+        agent._plan.destination[here] = model.cluster(goal[None])[0]
+        for step in range(2 * GIVE_UP):
+            _, state = agent.predict(start, episode_start=np.array([step == 0]))
+        return bool(state.handed_over[0])
+
+    agent.mode = "plan"  # asked to plan, after the task was set: it plans
+    assert not hands_over(agent)
+    agent.mode = "auto"
+    assert hands_over(agent)
+    agent.set_task(agent.task, kind="place")  # the explorer's place: planned whatever task_mode says
+    assert not hands_over(agent)
 
 
 def test_targets_are_the_mean_of_the_best_samples(model, maze_dataset):

@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import os
 import zipfile
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -56,7 +56,8 @@ class AgentState(NamedTuple):
     :param waypoint: plan mode: the cell the env is committed to drive to (-1: none)
     :param unimproved: plan mode: steps since the cost to go last fell, not counting those in the destination
         cluster or committed to the target's cell (re-commits do not reset it)
-    :param handed_over: auto mode: the plan gave up this episode, the SC policy acts (see :class:`HierarchicalSC`)
+    :param handed_over: auto mode: the plan gave up, the SC policy acts until the episode ends or the task is set
+        again (online inference sets it as it learns; see :class:`HierarchicalSC`)
     """
 
     switched: np.ndarray
@@ -195,7 +196,7 @@ class HierarchicalSC:
         self._state: AgentState | None = None
         self._last_plan: Plan | None = None
         self._task_mode = "plan"
-        self._may_hand_over = False
+        self._auto_chose = True
 
     # --- tasks -------------------------------------------------------------------------------
 
@@ -265,7 +266,7 @@ class HierarchicalSC:
         maximises instead of ``w``."""
         self._task, self._targets = np.asarray(w, np.float32), targets
         self._task_mode = mode or task_mode(self._task)
-        self._may_hand_over = self.mode == "auto" and mode is None  # auto chose to plan: it may change its mind
+        self._auto_chose = mode is None  # the mode is task_mode's: in auto mode, it may hand over (predict)
         self._plan = value_iteration(self.cluster_graph, w if plan_for is None else plan_for, self.model.gamma)
         self._routes = {}
         self.reset()
@@ -315,15 +316,15 @@ class HierarchicalSC:
             cell = nearest(latent, self._cell_latent)
             goals = [None if envs.handed_over[i] else self._waypoint(envs, i, int(cell[i]), int(cluster[i]))
                      for i in range(len(obs))]
-            if self._may_hand_over:  # a route the goal reacher cannot follow: the SC policy from here on
+            if self.mode == "auto" and self._auto_chose:  # a route the goal reacher cannot follow: the SC policy
                 envs.handed_over[:] |= envs.unimproved >= GIVE_UP * self.patience
-                if envs.handed_over[0] and self._last_plan is not None:
-                    self._last_plan = replace(self._last_plan, goal=None)
-        else:  # the SC policy, in switch mode until the cluster that w values most is entered (C.6)
+                goals = [None if handed else goal for goal, handed in zip(goals, envs.handed_over)]
+        elif mode == "switch":  # the SC policy until the cluster that w values most is entered (C.6)
+            best = int(np.argmax(self._task))
+            envs.switched[:] |= cluster == best
+            goals = [self._targets[best] if s else None for s in envs.switched]
+        if mode != "plan" or envs.handed_over[0]:  # the SC policy acts (or the switch's goal reacher)
             best = int(np.argmax(self._task)) if mode == "switch" else int(self._plan.destination[cluster[0]])
-            if mode == "switch":
-                envs.switched[:] |= cluster == best
-                goals = [self._targets[best] if s else None for s in envs.switched]
             self._last_plan = Plan(self._plan.route(int(cluster[0])), [], np.zeros((0, obs.shape[1]), np.float32),
                                    goals[0], self._targets[best])
         self._state = envs
