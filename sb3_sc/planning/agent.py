@@ -312,6 +312,7 @@ class HierarchicalSC:
         cluster = self._clusterer.predict(latent).cpu().numpy()
         goals: list[np.ndarray | None] = [None] * len(obs)
         mode = self.acting_mode
+        best = int(np.argmax(self._task)) if mode == "switch" else int(self._plan.destination[cluster[0]])
         if mode == "plan":
             cell = nearest(latent, self._cell_latent)
             goals = [None if envs.handed_over[i] else self._waypoint(envs, i, int(cell[i]), int(cluster[i]))
@@ -320,11 +321,9 @@ class HierarchicalSC:
                 envs.handed_over[:] |= envs.unimproved >= GIVE_UP * self.patience
                 goals = [None if handed else goal for goal, handed in zip(goals, envs.handed_over)]
         elif mode == "switch":  # the SC policy until the cluster that w values most is entered (C.6)
-            best = int(np.argmax(self._task))
             envs.switched[:] |= cluster == best
             goals = [self._targets[best] if s else None for s in envs.switched]
         if mode != "plan" or envs.handed_over[0]:  # the SC policy acts (or the switch's goal reacher)
-            best = int(np.argmax(self._task)) if mode == "switch" else int(self._plan.destination[cluster[0]])
             self._last_plan = Plan(self._plan.route(int(cluster[0])), [], np.zeros((0, obs.shape[1]), np.float32),
                                    goals[0], self._targets[best])
         self._state = envs

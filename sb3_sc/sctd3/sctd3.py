@@ -370,18 +370,21 @@ class SCTD3(TaskConditionedTD3):
 
         :return: (d,) float32
         """
+        _, w = self._fit_task(next_observations, rewards)
+        if normalize:
+            w = normalize_task(w, center=self.policy.clustered)
+        return w.cpu().numpy()
+
+    def _fit_task(self, next_observations: np.ndarray, rewards: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """phi(s') of the samples and the unnormalised w of :meth:`infer_task` (Eq. 10 for SC)."""
         next_obs = self.as_states(next_observations)
         r = self._to_tensor(rewards).reshape(-1)
         if len(r) != len(next_obs):
             raise ValueError(f"{len(next_obs)} observations but {len(r)} rewards")
         phi = self.policy.reward_features(next_obs)
         if self.policy.clustered:
-            w = cluster_mean_task(phi.sum(0), (phi * r[:, None]).sum(0))
-        else:
-            w = torch.linalg.lstsq(phi, r[:, None]).solution[:, 0]
-        if normalize:
-            w = normalize_task(w, center=self.policy.clustered)
-        return w.cpu().numpy()
+            return phi, cluster_mean_task(phi.sum(0), (phi * r[:, None]).sum(0))
+        return phi, torch.linalg.lstsq(phi, r[:, None]).solution[:, 0]
 
     def reward_fit(self, next_observations: np.ndarray, rewards: np.ndarray) -> float:
         """R^2 of Eq. (10)'s fit phi(s') . w of reward samples (w unnormalised): the share of the reward's variance
@@ -390,7 +393,9 @@ class SCTD3(TaskConditionedTD3):
         as poorly and still be pursued, its rare states enough to rank their cluster first
         (``results/foreign_envs/``). 1.0 for a constant reward."""
         r = np.asarray(rewards, np.float64).reshape(-1)
-        fitted = self.features(next_observations) @ self.infer_task(next_observations, rewards, normalize=False)
+        with torch.no_grad():
+            phi, w = self._fit_task(next_observations, rewards)
+            fitted = (phi @ w).cpu().numpy()
         total = float(((r - r.mean()) ** 2).sum())
         return 1.0 - float(((r - fitted) ** 2).sum()) / total if total > 0 else 1.0
 
