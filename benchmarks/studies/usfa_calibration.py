@@ -95,7 +95,8 @@ def model_rows(model: SCTD3, env_id: str, tasks: list[str], episodes: int, seed:
         rows[task] = {"predicted": float(predicted.mean()), "achieved": float(achieved.mean()),
                       "corr": float(np.corrcoef(predicted, achieved)[0, 1]), "return": result["return"],
                       "start_predicted": float(merged["start_predicted"].mean()),
-                      "start_achieved": float(merged["start_achieved"].mean())}
+                      "start_achieved": float(merged["start_achieved"].mean()),
+                      "gradient_steps": int(model._n_updates)}
         if task in planned:
             discounts = [float(model.gamma) ** np.arange(len(obs) - 1) for obs in planned[task]["observations"]]
             route = [discount @ (model.features(obs[1:]) @ w)  # sum_k gamma^k phi(s_{k+1}).w from the first state
@@ -121,14 +122,16 @@ def report(rows: dict[str, dict[str, Any]], command: str) -> str:
              "cluster visits that follow.", "",
              "At the first state: `start predicted` and `start achieved`, the same two there; `start planned` "
              "(with `--planning`): the discounted phi.w the planning agent's episodes collect from it.", "",
-             "| model | task | return | predicted | achieved | corr | gap | occupancy TV | start predicted | "
+             "`steps`: the model's gradient steps, as it saved them.", "",
+             "| model | steps | task | return | predicted | achieved | corr | gap | occupancy TV | start predicted | "
              "start achieved | start planned |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for name, by_task in rows.items():
         for task, r in by_task.items():
             sc_only = f"{r['gap']:.3f} | {r['occupancy_tv']:.2f}" if "gap" in r else " | "
             start = [f"{r[k]:.2f}" if k in r else "" for k in ("start_predicted", "start_achieved", "start_planned")]
-            lines.append(f"| {name} | {task} | {r['return']:.1f} | {r['predicted']:.2f} | {r['achieved']:.2f} | "
+            lines.append(f"| {name} | {r['gradient_steps']} | {task} | {r['return']:.1f} | {r['predicted']:.2f} | "
+                         f"{r['achieved']:.2f} | "
                          f"{r['corr']:.2f} | {sc_only} | " + " | ".join(start) + " |")
     return "\n".join(lines) + "\n"
 
