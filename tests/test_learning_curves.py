@@ -1,5 +1,6 @@
 """The learning-curve study resumes exactly: a run stopped at a point and resumed in new objects ends with
-the same weights as one that went on, evaluating in between (benchmarks/studies/learning_curves.py)."""
+the same weights as one that went on, evaluating in between; points past an older checkpoint are kept to be
+compared with their rerun (benchmarks/studies/learning_curves.py)."""
 
 from __future__ import annotations
 
@@ -61,3 +62,13 @@ def test_resumed_run_matches_an_uninterrupted_one(algo: str, data: OfflineDatase
     assert ours.keys() == theirs.keys()
     assert all(torch.equal(ours[k], theirs[k]) for k in ours), [k for k in ours if not torch.equal(ours[k], theirs[k])]
     assert not trainer("fresh").load()
+
+
+def test_points_past_the_checkpoint_move_to_previous() -> None:
+    record = {"points": [{"step": s, "agents": s} for s in (10, 20, 30, 40)],
+              "previous": [{"step": 30, "agents": "older"}, {"step": 50, "agents": "older"}]}
+    kept = lc.keep_points_to(record, 20)
+    assert [p["step"] for p in kept] == [10, 20] and record["points"] is kept
+    assert [(p["step"], p["agents"]) for p in record["previous"]] == [(30, 30), (40, 40), (50, "older")]
+    lc.keep_points_to(record, 20)  # nothing past the checkpoint any more: previous stays
+    assert [p["step"] for p in record["previous"]] == [30, 40, 50]

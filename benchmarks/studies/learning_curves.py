@@ -26,7 +26,8 @@ at any time resumes from its last point and gives the same numbers as an uninter
 machine (the evaluation does not touch the training's random streams). A resumed run refuses data whose
 digest differs from the one it started on. A run whose json has points but whose checkpoint is gone (a fresh
 checkout) starts again from step 0, keeping the earlier points under ``previous`` and marking each new point
-that repeats one (``same_as_previous``): the rerun checks the curve's reproducibility.
+that repeats one (``same_as_previous``): the rerun checks the curve's reproducibility. Points past the step of
+an older checkpoint (one left from an earlier copy of the run) rerun from it and are compared the same way.
 
 Run (one torch thread per run, two runs use the two cores)::
 
@@ -292,8 +293,7 @@ def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Pa
         record = {"curve": name, "seed": seed, "env_id": curve.env_id, "algo": curve.algo, "preset": PRESET,
                   "config": config, "episodes": EPISODES, "tasks": list(curve.tasks),
                   "dataset": {**spec, "digest": digest}, "points": []}
-    points = [p for p in record["points"] if p["step"] <= trainer.step]  # a point past the checkpoint reruns
-    record["points"] = points
+    points = keep_points_to(record, trainer.step)
     steps = [s for s in range(curve.eval_every, stop + 1, curve.eval_every) if s > trainer.step]
     if trainer.step > 0 and (not points or points[-1]["step"] != trainer.step):
         steps.insert(0, trainer.step)  # the checkpoint's own point was never written
@@ -315,6 +315,17 @@ def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Pa
     if trainer.step >= curve.steps:  # complete: the curve is the result, the checkpoint is no longer needed
         shutil.rmtree(trainer.folder, ignore_errors=True)
     return out
+
+
+def keep_points_to(record: dict[str, Any], step: int) -> list[dict[str, Any]]:
+    """Keep ``record``'s points up to the checkpoint's ``step``; those past it rerun, so they move to
+    ``previous`` (replacing any there of the same step), where the rerun's points are compared with them."""
+    past = [p for p in record["points"] if p["step"] > step]
+    if past:
+        earlier = {p["step"]: p for p in record.get("previous", [])} | {p["step"]: p for p in past}
+        record["previous"] = [earlier[s] for s in sorted(earlier)]
+    record["points"] = [p for p in record["points"] if p["step"] <= step]
+    return record["points"]
 
 
 def headline(curve: Curve, agents: dict[str, dict[str, dict[str, Any]]]) -> str:
