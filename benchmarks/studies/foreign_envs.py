@@ -83,12 +83,15 @@ ROWS = {
 }
 
 
+def run_folder(row: Row, seed: int, tiny: bool) -> Path:
+    """Where the row's data and model live (shared by the rows of one env and data policy)."""
+    name = f"{row.env_id}-seed{seed}" if row.data_policy is None else f"{row.env_id}-{row.data_policy}-seed{seed}"
+    return RUNS / ("tiny" if tiny else "full") / name
+
+
 def trained(row: Row, seed: int, tiny: bool) -> tuple[Any, Path]:
-    """The row's SCTD3 at ``--preset auto`` for ``seed`` (data and model in runs/, reused by the rows of one env
-    and data policy)."""
-    env_id = row.env_id
-    run = RUNS / ("tiny" if tiny else "full") / (f"{env_id}-seed{seed}" if row.data_policy is None else
-                                                 f"{env_id}-{row.data_policy}-seed{seed}")
+    """The row's SCTD3 at ``--preset auto`` for ``seed`` (data and model in :func:`run_folder`)."""
+    env_id, run = row.env_id, run_folder(row, seed, tiny)
     preset = auto_preset(make_env(env_id))
     if tiny:
         preset["dataset"]["steps"] = TINY["steps"]
