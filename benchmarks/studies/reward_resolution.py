@@ -3,10 +3,12 @@
 Question: on the rows of the foreign-env suite that SC misses (HalfCheetah run, Reacher; its README), does the
 minpath latent varphi(s) not carry the reward, or do its clusters cut it too coarsely? Per row and seed, on the
 suite's saved model (``foreign_envs.py run``; nothing is trained here), the held-out R^2 of the row's reward of
-next states (its reward function, or the env's reward as the dataset recorded it) predicted by:
+next states (its reward function, or the env's reward as the dataset recorded it; ``reacher_distance``: Reacher's
+distance part alone) predicted by:
 
 - ``model clusters``: the model's own clusters, each its mean reward (Eq. 10): what SC acts on;
-- ``K-Means K``: K-Means of the latent at more clusters (``--clusters``), each cluster its mean reward;
+- ``K-Means K``: K-Means of the latent at more clusters (``--clusters``; 20 Lloyd steps from K random states),
+  each cluster its mean reward;
 - ``10-NN latent``: the mean reward of the 10 nearest fitting states in the latent, which any fine enough
   partition of the latent approaches;
 - ``10-NN obs``: the same in the raw observations.
@@ -21,6 +23,7 @@ Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/reward_resolution.py --seeds 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -35,8 +38,23 @@ from sb3_sc.common.machine import describe_machine
 from sb3_sc.experiments.grid import git_revision
 
 RESULTS = ROOT / "results" / "reward_resolution"
-FIXED_TASK_ROWS = ("mountaincar", "mountaincar_ou", "reacher", "halfcheetah_forward")  # backward: forward's R^2
 NEIGHBOURS = 10
+
+
+def reacher_distance(next_obs: np.ndarray) -> np.ndarray:
+    """Reacher's distance part, -||fingertip - target|| (observations 8-9): its reward without the action's cost."""
+    return -np.linalg.norm(next_obs[:, 8:10], axis=1)
+
+
+# task -> (the suite row whose model and data it reads, its reward: None for the row's own); HalfCheetah run
+# backward is forward's reward negated, so its R^2 is forward's
+TASKS: dict[str, tuple[str, Callable[[np.ndarray], np.ndarray] | None]] = {
+    "mountaincar": ("mountaincar", None),
+    "mountaincar_ou": ("mountaincar_ou", None),
+    "reacher": ("reacher", None),
+    "reacher_distance": ("reacher", reacher_distance),
+    "halfcheetah_forward": ("halfcheetah_forward", None),
+}
 
 
 def r2(predicted: np.ndarray, target: np.ndarray) -> float:
@@ -74,7 +92,7 @@ def measure(model: SCTD3, data: OfflineDataset, reward: Any, samples: int, clust
     scores = {"model clusters": r2(cluster_means(model.cluster(states[fit]), model.cluster(states[test]), y[fit],
                                                  own), y[test])}
     for k in clusters:
-        centres, labels = kmeans2(latent_fit.astype(np.float64), k, minit="++", seed=seed)
+        centres, labels = kmeans2(latent_fit.astype(np.float64), k, iter=20, minit="points", seed=seed)
         test_labels = torch.cdist(torch.as_tensor(latent_test, dtype=torch.float32),
                                   torch.as_tensor(centres, dtype=torch.float32)).argmin(-1).numpy()
         scores[f"K-Means {k}"] = r2(cluster_means(labels, test_labels, y[fit], k), y[test])
@@ -92,15 +110,16 @@ def report(results: dict[str, dict[str, Any]], command: str, revision: dict[str,
              "reward, or do its clusters cut it too coarsely (`benchmarks/studies/reward_resolution.py`, its "
              "docstring says how each column predicts)? Held-out R^2 of the row's reward of next states, on the "
              "suite's saved models.", "", f"`{command}`", "",
-             "| row | seed | clusters | " + " | ".join(columns) + " |",
+             "| task | seed | clusters | " + " | ".join(columns) + " |",
              "|---|---:|---:|" + "---:|" * len(columns)]
     for key, r in results.items():
         name, seed = key.rsplit("-seed", 1)
         lines.append(f"| {name} | {seed} | {r['clusters']} | " + " | ".join(f"{r['r2'][c]:.2f}" for c in columns)
                      + " |")
-    lines += ["", f"Fitting and scoring states per row: {next(iter(results.values()))['fit']:,} and "
-              f"{next(iter(results.values()))['test']:,}. Reacher's reward is the env's own, with its control "
-              "cost of the action, which no state-only column can express.", "",
+    first = next(iter(results.values()))
+    lines += ["", f"Fitting and scoring states per task: {first['fit']:,} and {first['test']:,}. `reacher` and the "
+              "MountainCar rows score the env's own reward, with its control cost of the action, which no state-only "
+              "column can express; `reacher_distance` is Reacher's distance part alone.", "",
               "![R^2 per predictor](reward_resolution.png)", "",
               f"Commit: {revision['commit'][:10]}{' (uncommitted changes)' if revision['dirty'] else ''}. "
               f"Machine: {describe_machine()['cpu']}.", ""]
@@ -128,19 +147,20 @@ def plot(results: dict[str, dict[str, Any]], path: Path) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--rows", nargs="+", default=list(FIXED_TASK_ROWS), choices=list(FIXED_TASK_ROWS))
+    parser.add_argument("--tasks", nargs="+", default=list(TASKS), choices=list(TASKS))
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--samples", type=int, default=40_000, help="fitting transitions per row")
     parser.add_argument("--clusters", type=int, nargs="+", default=[400, 1600], help="K-Means sizes of the latent")
     parser.add_argument("--runs", type=Path, help="the suite's run folders (default: foreign_envs.py's)")
     args = parser.parse_args()
-    command = (f"python benchmarks/studies/reward_resolution.py --rows {' '.join(args.rows)} --seeds "
+    command = (f"python benchmarks/studies/reward_resolution.py --tasks {' '.join(args.tasks)} --seeds "
                f"{' '.join(map(str, args.seeds))} --samples {args.samples} --clusters "
                f"{' '.join(map(str, args.clusters))}")
     revision, results = git_revision(), {}
-    for name in args.rows:
+    for name in args.tasks:
+        row, reward = ROWS[TASKS[name][0]], TASKS[name][1]
         for seed in args.seeds:
-            folder = run_folder(ROWS[name], seed, tiny=False)
+            folder = run_folder(row, seed, tiny=False)
             if args.runs is not None:
                 folder = args.runs / folder.name
             if not (folder / "model.zip").is_file():
@@ -148,7 +168,8 @@ def main() -> None:
                 continue
             data = OfflineDataset.load(folder / "dataset")
             model = SCTD3.load(folder / "model.zip", dataset=data, device="cpu")
-            results[f"{name}-seed{seed}"] = measure(model, data, ROWS[name].reward, args.samples, args.clusters, seed)
+            results[f"{name}-seed{seed}"] = measure(model, data, reward or row.reward, args.samples, args.clusters,
+                                                    seed)
             print(name, seed, {k: round(v, 3) for k, v in results[f"{name}-seed{seed}"]["r2"].items()}, flush=True)
     if not results:
         raise SystemExit("no suite model found: run foreign_envs.py run first (or pass --runs)")
