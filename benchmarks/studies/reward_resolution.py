@@ -135,10 +135,11 @@ def plot(results: dict[str, dict[str, Any]], path: Path) -> None:
     width = 0.8 / len(columns)
     for j, column in enumerate(columns):
         ax.bar(np.arange(len(results)) + j * width, [r["r2"][column] for r in results.values()], width, label=column)
-    ax.set_xticks(np.arange(len(results)) + 0.4 - width / 2, list(results), fontsize=8)
+    ax.set_xticks(np.arange(len(results)) + 0.4 - width / 2, [key.replace("-seed", "\nseed ") for key in results],
+                  fontsize=8)
     ax.set_ylabel("held-out R^2 of the reward")
     ax.axhline(0, color="k", lw=0.5)
-    ax.legend(fontsize=7, ncols=2)
+    ax.legend(fontsize=7, ncols=len(columns), loc="upper center", bbox_to_anchor=(0.5, 1.13), frameon=False)
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110)
