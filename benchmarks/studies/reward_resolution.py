@@ -35,6 +35,7 @@ from scipy.cluster.vq import kmeans2
 from sb3_sc import SCTD3, OfflineDataset
 from sb3_sc.common.io import atomic_path, write_json, write_text
 from sb3_sc.common.machine import describe_machine
+from sb3_sc.common.tasks import cluster_mean_task
 from sb3_sc.experiments.grid import git_revision
 
 RESULTS = ROOT / "results" / "reward_resolution"
@@ -63,11 +64,11 @@ def r2(predicted: np.ndarray, target: np.ndarray) -> float:
 
 
 def cluster_means(fit_labels: np.ndarray, test_labels: np.ndarray, fit_y: np.ndarray, k: int) -> np.ndarray:
-    """Eq. (10) per label on the fitting set, read at the test labels (a label no fitting state has: the mean)."""
-    counts = np.bincount(fit_labels, minlength=k)
-    sums = np.bincount(fit_labels, weights=fit_y, minlength=k)
-    means = np.where(counts > 0, sums / np.maximum(counts, 1), fit_y.mean())
-    return means[test_labels]
+    """Eq. (10) per label on the fitting set (:func:`~sb3_sc.common.tasks.cluster_mean_task`), read at the test
+    labels."""
+    counts = torch.as_tensor(np.bincount(fit_labels, minlength=k))
+    sums = torch.as_tensor(np.bincount(fit_labels, weights=fit_y, minlength=k))
+    return cluster_mean_task(counts, sums).numpy()[test_labels]
 
 
 def nearest_mean(fit_x: np.ndarray, test_x: np.ndarray, fit_y: np.ndarray, chunk: int = 1_024) -> np.ndarray:
