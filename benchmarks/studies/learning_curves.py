@@ -71,7 +71,7 @@ ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "learning_curves"
 PRESET = "cpu"
 EPISODES = 10
-STEPS_SHOWN = (10, 20, 30, 40, 50, 60, 70, 80, 100, 150, 200, 300)  # thousands of gradient steps, the columns
+STEPS_SHOWN = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 150, 200, 300)  # thousands of gradient steps, the columns
 MAZE_GOALS = tuple(f"goal_{i:02d}" for i in range(20))
 WALKER_TASKS = ("stand", "walk", "run", "flip")
 
@@ -406,7 +406,8 @@ def report(results: Path) -> None:
             machines = sorted({p["machine"] for p in r["points"]})
             lines.append(f"| {r['curve']} s{r['seed']} | {agent} | " + " | ".join(cells) +
                          f" | {', '.join(commits)} | {'; '.join(machines)} | {r['dataset']['digest']} |")
-    lines += ["", "Walker cells: mean return (its share of the oracle at the same step).", ""]
+    lines += ["", "Walker cells: mean return; in brackets its share of the oracle's at the same step, where the "
+              "walker-oracle curve of that seed has the step.", ""]
     for r in runs:  # FB's successor measure: its total mass F^T E[B] is 1 / (1 - gamma) once it has converged
         fb_points = [p["agents"]["fb"] for p in r["points"]] if r["algo"] == "fb" else []
         masses = [(p["step"], np.mean([t["successor_mass"] for t in fb.values()]))
