@@ -407,6 +407,8 @@ def test_provenance_a_dirty_tree_and_mixed_data_are_refused_and_a_rerun_reproduc
     checked = check_reproduce([MAZE], ["sf-lap"], [0], 1, out=grid["out"], data=grid["data"],
                               overrides=grid["overrides"], tasks=grid["tasks"], episodes=1)
     assert checked["max_abs_difference"] == 0.0 and checked["jobs"][0]["dataset_matches"]
+    (returns,) = checked["jobs"][0]["returns"].values()  # the maze's one task here: stored and rerun agree
+    assert returns["stored"] == returns["rerun"]
     assert json.loads((tmp_path / "out" / "reproduce.json").read_text())["max_abs_difference"] == 0.0
     path = next((tmp_path / "out" / "jobs").rglob("seed0-*.json"))
     record = json.loads(path.read_text())

@@ -265,8 +265,8 @@ def check_reproduce(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[i
     each episode's return with the stored one; writes ``<out>/reproduce.json``. On the machine that ran them,
     from the same commit and data, every difference is 0.
 
-    :return: per job its largest absolute return difference, whether its dataset digest matches the stored
-        one, and the largest difference overall
+    :return: per job its largest absolute return difference, each task's mean return stored and rerun
+        (``returns``), whether its dataset digest matches the stored one, and the largest difference overall
     :raises ValueError: no finished job to rerun
     """
     grid = make_jobs(envs, algos, seeds, preset, overrides, tasks, episodes)
@@ -284,6 +284,8 @@ def check_reproduce(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[i
         gaps = [float(np.max(np.abs(np.subtract(output.tasks[t]["returns"], stored["tasks"][t]["returns"]))))
                 for t in job.tasks]
         rows.append({"job": job.name, "commit": stored.get("commit"), "max_abs_difference": max(gaps),
+                     "returns": {t: {"stored": stored["tasks"][t]["return"], "rerun": output.tasks[t]["return"]}
+                                 for t in job.tasks},
                      "dataset_matches": stored.get("dataset_digest") == datasets[job.env_id].digest()})
     report = {"revision": git_revision(), "jobs": rows,
               "max_abs_difference": max(r["max_abs_difference"] for r in rows)}
