@@ -2,6 +2,7 @@
 
 import json
 import os
+import subprocess
 import time
 from collections import deque
 from concurrent.futures import Future
@@ -419,6 +420,26 @@ def test_provenance_a_dirty_tree_and_mixed_data_are_refused_and_a_rerun_reproduc
     report = run_zero_shot(algos=["sf-lap", "random"], report_only=True, mixed_data=True, **grid)
     markdown = (tmp_path / "out" / "zero_shot.md").read_text()
     assert "**Mixed data**" in markdown and "--mixed-data" in markdown and report["settings"]["mixed_data"]
+
+
+def test_a_tree_is_dirty_for_changed_code_but_not_for_written_results(tmp_path):
+    """The studies write their reports under results/: that alone must not mark the next job's commit dirty."""
+    def git(*args: str) -> None:
+        subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=tmp_path, check=True,
+                       capture_output=True)
+
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "table.md").write_text("old\n")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    git("init", "-q")
+    git("add", ".")
+    git("commit", "-q", "-m", "start")
+    assert grid_module.git_revision(tmp_path)["dirty"] is False
+    (tmp_path / "results" / "table.md").write_text("new\n")
+    assert grid_module.git_revision(tmp_path)["dirty"] is False
+    (tmp_path / "code.py").write_text("x = 2\n")
+    revision = grid_module.git_revision(tmp_path)
+    assert revision["dirty"] is True and len(revision["commit"]) == 40
 
 
 def test_a_sweep_makes_one_variant_per_value_and_the_references_run_once(tmp_path):

@@ -123,17 +123,23 @@ def result_path(out: str | os.PathLike, job: Job) -> Path:
     return Path(out) / "jobs" / f"{job.name}.json"
 
 
-def git_revision() -> dict[str, Any]:
-    """The commit of the sb3_sc checkout (None outside one) and whether tracked files differ from it."""
-    root = Path(__file__).resolve().parents[2]
+def git_revision(root: str | os.PathLike | None = None) -> dict[str, Any]:
+    """The commit of the checkout at ``root`` (default: sb3_sc's own; None outside one) and whether its
+    tracked code differs from it.
+
+    ``results/`` is left out of the comparison: the runner and the studies write their tables there, so a
+    tree is not "dirty" for the next job because the last one updated a report.
+    """
+    cwd = Path(__file__).resolve().parents[2] if root is None else Path(root)
 
     def git(*args: str) -> str | None:
         try:
-            return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+            return subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, check=True).stdout.strip()
         except (OSError, subprocess.CalledProcessError):
             return None
 
-    return {"commit": git("rev-parse", "HEAD"), "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))}
+    changes = git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
+    return {"commit": git("rev-parse", "HEAD"), "dirty": bool(changes)}
 
 
 def store(output: JobOutput, out: str | os.PathLike, runs: str | os.PathLike, revision: dict[str, Any],
