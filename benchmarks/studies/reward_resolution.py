@@ -90,8 +90,13 @@ def measure(model: SCTD3, data: OfflineDataset, reward: Any, samples: int, clust
     states, y = data.next_observations, data.relabel(reward).astype(np.float64)
     latent_fit, latent_test = model.latent(states[fit]), model.latent(states[test])
     own = int(model.task_dim)
-    scores = {"model clusters": r2(cluster_means(model.cluster(states[fit]), model.cluster(states[test]), y[fit],
-                                                 own), y[test])}
+
+    def own_clusters(latent: np.ndarray) -> np.ndarray:  # model.cluster(states), from the latent already encoded
+        with torch.no_grad():
+            return model.policy.clusterer.predict(torch.as_tensor(latent, device=model.device)).cpu().numpy()
+
+    scores = {"model clusters": r2(cluster_means(own_clusters(latent_fit), own_clusters(latent_test), y[fit], own),
+                                   y[test])}
     for k in clusters:
         centres, labels = kmeans2(latent_fit.astype(np.float64), k, iter=20, minit="points", seed=seed)
         test_labels = torch.cdist(torch.as_tensor(latent_test, dtype=torch.float32),
