@@ -179,11 +179,22 @@ def result_path(name: str, seed: int, tiny: bool) -> Path:
 
 
 def gain_share(agents: dict[str, Any], zero_shot: str) -> float | None:
-    """(zero-shot - random) / (oracle - random), None without an oracle."""
+    """(zero-shot - random) / (oracle - random); None without an oracle or with one no better than random (the
+    report lists those)."""
     if "oracle" not in agents:
         return None
     gap = agents["oracle"]["return"] - agents["random"]["return"]
-    return (agents[zero_shot]["return"] - agents["random"]["return"]) / gap if gap > 0 else float("nan")
+    return (agents[zero_shot]["return"] - agents["random"]["return"]) / gap if gap > 0 else None
+
+
+def oracle_below_random(done: dict[str, Any]) -> list[str]:
+    """A line per job whose oracle did no better than random actions: its gain is undefined."""
+    lines = []
+    for key, result in done.items():
+        agents = result["agents"]
+        if "oracle" in agents and agents["oracle"]["return"] <= agents["random"]["return"]:
+            lines.append(f"- {key}: oracle {agents['oracle']['return']:.1f}, random {agents['random']['return']:.1f}")
+    return ["", "Gain undefined, the oracle no better than random actions:", *lines] if lines else []
 
 
 def report(tiny: bool) -> str:
@@ -223,6 +234,7 @@ def report(tiny: bool) -> str:
                      f"{cell([gain_share(r['agents'], 'sc') for r in runs])} | "
                      f"{cell([gain_share(r['agents'], 'planning') for r in runs])} | {cell(online['online'], True)} | "
                      f"{cell(online['online_planning'], True)} | {fit_cell(get('sc', 'reward_fit'))} |")
+    lines += oracle_below_random(done)
     lines += reward_parts_table(done)
     text = "\n".join(lines) + "\n"
     write_text(folder / "README.md", text)
@@ -276,8 +288,10 @@ def _plot(done: dict[str, Any], path: Path) -> None:
             if ROWS[name].goals:
                 values = [r["agents"][agent]["success"] for r in runs if agent in r["agents"]]
             else:
-                values = [1.0 if agent == "oracle" else gain_share(r["agents"], agent) for r in runs]
-            shares.append(float(np.nanmean(values)) if values else np.nan)
+                gains = [gain_share(r["agents"], "sc" if agent == "oracle" else agent) for r in runs]
+                # the oracle's share is 1 by definition; none where the oracle did no better than random
+                values = [1.0 if agent == "oracle" else g for g in gains if g is not None]
+            shares.append(float(np.mean(values)) if values else np.nan)
         ax.bar(np.arange(len(names)) + 0.27 * (j - 1), shares, 0.27, label=agent)
     ax.set_xticks(np.arange(len(names)), names, rotation=20, ha="right")
     ax.set_ylabel("success (mazes)\nshare of the oracle's gain (others)", fontsize=8)
