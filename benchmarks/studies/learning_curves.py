@@ -360,16 +360,17 @@ def mean_return(tasks: dict[str, dict[str, Any]]) -> float:
     return float(np.mean([r["return"] for r in tasks.values()]))
 
 
+def share_of_oracle(tasks: dict[str, dict[str, Any]], oracle: dict[str, dict[str, Any]]) -> float:
+    """% of the oracle: the mean over tasks of return / the oracle's return at the same step (the grid's)."""
+    return float(100 * np.mean([tasks[t]["return"] / oracle[t]["return"] for t in tasks]))
+
+
 def oracle_share(run: dict[str, Any], agent: str, oracle: dict[int, dict[str, dict[str, Any]]]) \
         -> tuple[np.ndarray, np.ndarray]:
-    """% of the oracle at the same step: the mean over tasks of return / the oracle's return (the grid's)."""
-    steps, shares = [], []
-    for p in run["points"]:
-        if agent in p["agents"] and p["step"] in oracle:
-            tasks = p["agents"][agent]
-            shares.append(100 * np.mean([tasks[t]["return"] / oracle[p["step"]][t]["return"] for t in tasks]))
-            steps.append(p["step"])
-    return np.array(steps), np.array(shares)
+    """:func:`share_of_oracle` at every step of ``run`` that the oracle's curve has."""
+    points = [p for p in run["points"] if agent in p["agents"] and p["step"] in oracle]
+    return (np.array([p["step"] for p in points]),
+            np.array([share_of_oracle(p["agents"][agent], oracle[p["step"]]) for p in points]))
 
 
 def report(results: Path) -> None:
@@ -399,8 +400,7 @@ def report(results: Path) -> None:
                     cells.append(f"{goal_success(tasks):.0f}%")
                 else:
                     oracle = oracles.get(r["seed"], {}).get(1000 * k)
-                    share = "" if oracle is None or agent == "oracle" else \
-                        f" ({100 * np.mean([tasks[t]['return'] / oracle[t]['return'] for t in tasks]):.0f}%)"
+                    share = "" if oracle is None or agent == "oracle" else f" ({share_of_oracle(tasks, oracle):.0f}%)"
                     cells.append(f"{mean_return(tasks):.0f}{share}")
             commits = sorted({p["commit"][:7] + ("+dirty" if p["dirty"] else "") for p in r["points"]})
             machines = sorted({p["machine"] for p in r["points"]})
