@@ -6,7 +6,8 @@ at 80k: the USFA's target bootstraps on the actor's own action, which nothing of
 data holds. This study branches the maze learning curve (``learning_curves.py``, ``maze-sc``) at a checkpoint and
 trains on with the USFA's actor by TD3+BC (``bc_alpha``, a study lever of ``levers.py``: -alpha Q / mean|Q| +
 ||pi(s; w) - a||^2), everything else as the curve, evaluating like the curve (the 20 goals; the plain policy,
-the switch and plan modes) every ``--eval-every`` steps. Compare with the curve's own points at the same steps.
+the switch and plan modes) every ``--eval-every`` steps. ``--bc-alpha none`` is the control: the same branch with
+plain TD3, whose points differ from the curve's only by the random stream after the checkpoint.
 
 Resumable: a checkpoint after each point under ``runs/maze_bc_branch/``. Writes
 ``results/maze_bc_branch/<name>.json`` and a README table.
@@ -40,9 +41,9 @@ CURVE = "maze-sc"
 
 
 class BranchTrainer(Trainer):
-    """The curve's trainer with the USFA's actor by TD3+BC."""
+    """The curve's trainer with the USFA's actor by TD3+BC (``bc_alpha`` None: plain TD3, as the curve)."""
 
-    def __init__(self, curve: Curve, data: Any, seed: int, folder: Path, logs: Path, bc_alpha: float) -> None:
+    def __init__(self, curve: Curve, data: Any, seed: int, folder: Path, logs: Path, bc_alpha: float | None) -> None:
         self.bc_alpha = bc_alpha
         super().__init__(curve, data, seed, folder, logs, curve.overrides)
 
@@ -89,7 +90,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--checkpoint", type=Path, required=True, help="the curve's saved model to branch from")
     parser.add_argument("--steps", type=int, required=True, help="train the branch to this gradient step")
-    parser.add_argument("--bc-alpha", type=float, default=2.5)
+    parser.add_argument("--bc-alpha", type=lambda v: None if v == "none" else float(v), default=2.5,
+                        help='TD3+BC\'s alpha; "none": plain TD3, the control branch')
     parser.add_argument("--eval-every", type=int, default=10_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--data", type=Path, default=ROOT / "data" / "zero_shot", help="dataset folders")
@@ -102,7 +104,8 @@ def main() -> None:
     spec = dataset_spec(curve.env_id, "cpu", {})
     data = pipeline.dataset_for(curve.env_id, {"dataset": spec}, dataset_folder(args.data, curve.env_id, spec),
                                 spec["seed"])
-    name = f"bc{args.bc_alpha:g}-from-{args.checkpoint.stem}-seed{args.seed}"
+    alpha = "none" if args.bc_alpha is None else f"{args.bc_alpha:g}"
+    name = f"bc{alpha}-from-{args.checkpoint.stem}-seed{args.seed}"
     folder = ROOT / "runs" / "maze_bc_branch" / name
     trainer = BranchTrainer(curve, data, args.seed, folder / "checkpoint", folder / "logs", args.bc_alpha)
     out = RESULTS / f"{name}.json"
@@ -112,7 +115,7 @@ def main() -> None:
         record = None  # no checkpoint of the branch: it starts again from the curve's
     if record is None:
         record = {"command": f"python benchmarks/studies/maze_bc_branch.py --checkpoint {args.checkpoint} --steps "
-                             f"{args.steps} --bc-alpha {args.bc_alpha:g} --seed {args.seed}",
+                             f"{args.steps} --bc-alpha {alpha} --seed {args.seed}",
                   "branched_at": trainer.step, "bc_alpha": args.bc_alpha, "dataset": data.digest(), "points": []}
     first = trainer.step
     for step in range(first + args.eval_every, args.steps + 1, args.eval_every):
