@@ -19,6 +19,8 @@ from maze_planning import free_goals, named_tasks, success_on_free_goals
 
 from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
+from sb3_sc.common.machine import describe_machine, machine_line
+from sb3_sc.experiments.grid import git_revision
 
 RESULTS = Path(__file__).resolve().parents[2] / "results" / "planner_sweep" / "planner_sweep"
 
@@ -39,6 +41,7 @@ def main() -> None:
     model = SCTD3.load(args.model, dataset=data)
     json_path = args.results.with_suffix(".json")
     done = json.loads(json_path.read_text())["rows"] if json_path.exists() else {}
+    revision, machine = git_revision(), describe_machine()
     goals_xy = free_goals(args.free_goals, args.seed)
     for cells, lookahead, min_count in itertools.product(args.cells, args.lookahead, args.min_count):
         key = f"cells={cells} lookahead={lookahead} min_count={min_count}"
@@ -49,11 +52,14 @@ def main() -> None:
         free = success_on_free_goals(agent, goals_xy, args.episodes, args.seed)
         done[key] = {"cells": cells, "lookahead": lookahead, "min_count": min_count,
                      "goal_success": named["goal_success"], "reach_return": named["reach_return"],
-                     "free_goal_success": float(np.mean(free)), "edges": len(agent.cell_graph.sources)}
+                     "free_goal_success": float(np.mean(free)), "edges": len(agent.cell_graph.sources),
+                     "commit": revision, "machine": machine}
         print(key, done[key], flush=True)
         write_json(json_path, {"model": str(args.model), "seed": args.seed, "episodes": args.episodes, "rows": done})
     lines = ["# Planner settings (plan mode, one model)", "",
-             f"`python benchmarks/studies/planner_sweep.py --model {args.model} --seed {args.seed}`: "
+             f"`python benchmarks/studies/planner_sweep.py --model {args.model} --seed {args.seed} --cells "
+             f"{' '.join(map(str, args.cells))} --lookahead {' '.join(map(str, args.lookahead))} --episodes "
+             f"{args.episodes} --free-goals {args.free_goals}`: "
              f"{args.episodes} episodes "
              f"per goal from the URLB start; {args.free_goals} goals drawn in the free space.", "",
              "| cells | lookahead | min count | edges | 20 goals | free-space goals | reach return |",
@@ -62,6 +68,11 @@ def main() -> None:
         lines.append(f"| {row['cells']} | {row['lookahead']} | {row['min_count']} | {row['edges']} | "
                      f"{100 * row['goal_success']:.0f}% | {100 * row['free_goal_success']:.0f}% | "
                      f"{row['reach_return']:.1f} |")
+    recorded = [row for row in done.values() if "commit" in row]
+    commits = sorted({r["commit"]["commit"][:10] + (" (uncommitted changes)" if r["commit"]["dirty"] else "")
+                      for r in recorded})
+    machines = sorted({machine_line(r["machine"]) for r in recorded})
+    lines += ["", f"Commit: {', '.join(commits) or 'not recorded'}. Machine: {'; '.join(machines) or 'not recorded'}."]
     write_text(args.results.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))
 
