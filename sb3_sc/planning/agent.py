@@ -106,7 +106,9 @@ class HierarchicalSC:
     :param n_cells: cells of the fine navigation graph, seeded by dataset states drawn at random (so
         cells are dense where the data is): every state belongs to the cell whose seed is nearest in the
         latent, and a cell's state (the goal reacher's waypoint) is the mean of its members
-    :param lookahead: the goal reacher commits to the cell this many hops ahead on the route
+    :param lookahead: the goal reacher commits to the cell this many hops ahead on the route; a shorter one
+        (1-2) follows the route's corners more closely, at some speed, where a straight drive to a farther cell
+        cuts a wall's corner and stalls against it (``results/planner_sweep/``)
     :param patience: plan mode: after this many steps without progress along the route (its cost to
         go did not fall), the goal reacher aims at the next cell only, until progress resumes
     :param min_count: an edge needs at least this many dataset transitions
