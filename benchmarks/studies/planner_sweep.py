@@ -59,7 +59,9 @@ def main() -> None:
     lines = ["# Planner settings (plan mode, one model)", "",
              f"`python benchmarks/studies/planner_sweep.py --model {args.model} --seed {args.seed} --cells "
              f"{' '.join(map(str, args.cells))} --lookahead {' '.join(map(str, args.lookahead))} --episodes "
-             f"{args.episodes} --free-goals {args.free_goals}`: "
+             f"{args.episodes} --free-goals {args.free_goals}"
+             + (f" --dataset {args.dataset}" if args.dataset else "")
+             + (f" --results {args.results}" if args.results != RESULTS else "") + "`: "
              f"{args.episodes} episodes "
              f"per goal from the URLB start; {args.free_goals} goals drawn in the free space.", "",
              "| cells | lookahead | min count | edges | 20 goals | free-space goals | reach return |",
