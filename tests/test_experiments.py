@@ -31,6 +31,7 @@ from sb3_sc.experiments import grid as grid_module
 from sb3_sc.experiments.algorithms import ALGORITHMS, Algorithm, UniformRandomAgent, sctd3_config, sweep
 from sb3_sc.experiments.grid import check_reproduce
 from sb3_sc.experiments.grid_report import build_report
+from sb3_sc.experiments.provenance import git_revision, revision_label
 from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.zoo import RUN_KEYS, parse_hyperparams
 
@@ -434,12 +435,14 @@ def test_a_tree_is_dirty_for_changed_code_but_not_for_written_results(tmp_path):
     git("init", "-q")
     git("add", ".")
     git("commit", "-q", "-m", "start")
-    assert grid_module.git_revision(tmp_path)["dirty"] is False
+    assert git_revision(tmp_path)["dirty"] is False
     (tmp_path / "results" / "table.md").write_text("new\n")
-    assert grid_module.git_revision(tmp_path)["dirty"] is False
+    assert git_revision(tmp_path)["dirty"] is False
     (tmp_path / "code.py").write_text("x = 2\n")
-    revision = grid_module.git_revision(tmp_path)
+    revision = git_revision(tmp_path)
     assert revision["dirty"] is True and len(revision["commit"]) == 40
+    assert revision_label(revision) == revision["commit"][:10] + " (uncommitted changes)"
+    assert revision_label({"commit": None, "dirty": False}) == "unknown"
 
 
 def test_a_sweep_makes_one_variant_per_value_and_the_references_run_once(tmp_path):

@@ -282,3 +282,16 @@ def test_task_from_occupancy_matches_visits(tiny_model, maze_dataset):
     err = lambda task: np.abs(tiny_model.successor_clusters(s0, task=task)[0] - desired).sum()  # noqa: E731
     assert err(w) < 0.5 * err(start)
     tiny_model._task = None
+
+
+def test_successor_clusters_of_given_actions(tiny_model, maze_dataset):
+    """psi(s, a; w) of the policy's own actions is psi(s, pi(s; w); w); other actions are valued as given."""
+    obs = maze_dataset.observations[:6]
+    w = normalize_task(torch.ones(8), center=False).numpy()
+    own = tiny_model.predict(obs, deterministic=True, task=w)[0]
+    np.testing.assert_allclose(tiny_model.successor_clusters(obs, task=w, actions=own),
+                               tiny_model.successor_clusters(obs, task=w), rtol=1e-5)
+    other = tiny_model.successor_clusters(obs, task=w, actions=-own)
+    assert other.shape == (6, 8) and not np.allclose(other, tiny_model.successor_clusters(obs, task=w))
+    with pytest.raises(ValueError, match="actions have dim 3, this model's actions have 2"):
+        tiny_model.successor_clusters(obs, task=w, actions=np.zeros((6, 3)))

@@ -34,7 +34,7 @@ from sb3_sc.common.datasets import reward_sample_indices
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.machine import describe_machine, machine_line
 from sb3_sc.common.tasks import cluster_mean_task, normalize_task
-from sb3_sc.experiments.grid import git_revision
+from sb3_sc.experiments.provenance import git_revision, revision_label
 
 RESULTS = ROOT / "results" / "action_cost"
 SCALES = np.linspace(0.0, 1.0, 11)
@@ -61,26 +61,26 @@ class Acting:
         return self.model.predict(obs, deterministic=True, task=self.task.numpy())[0]
 
     def values(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """psi(s, a; w).w (the first critic, w unnormalised: in the reward's units) per candidate action."""
-        with torch.no_grad():
-            states = self.model.as_states(np.repeat(obs[None], len(actions), 0))
-            conditioned = torch.cat([states, self.task.expand(len(actions), -1)], 1)
-            psi = self.model.policy.successor(conditioned, torch.as_tensor(actions, dtype=torch.float32))[0]
-        return psi.double().cpu().numpy() @ self.w
+        """psi(s, a; w).w (w unnormalised: in the reward's units) per candidate action."""
+        states = np.repeat(obs[None], len(actions), 0)
+        psi = self.model.successor_clusters(states, task=self.task.numpy(), actions=actions)
+        return psi.astype(np.float64) @ self.w
 
-    def scaled(self, obs: np.ndarray) -> np.ndarray:
-        return (SCALES[:, None] * self.pi(obs)[None]).astype(np.float32)
+    @staticmethod
+    def scaled(action: np.ndarray) -> np.ndarray:
+        """``action`` scaled by each of SCALES, (len(SCALES), action_dim)."""
+        return (SCALES[:, None] * action[None]).astype(np.float32)
 
     def cost_aware(self, obs: np.ndarray) -> np.ndarray:
         uniform = self.rng.uniform(-1.0, 1.0, (64, self.model.action_space.shape[0])).astype(np.float32)
-        candidates = np.concatenate([self.scaled(obs), uniform])
+        candidates = np.concatenate([self.scaled(self.pi(obs)), uniform])
         scores = self.values(obs, candidates) + self.cost * (candidates.astype(np.float64) ** 2).sum(1)
         return candidates[int(np.argmax(scores))]
 
 
 def episodes(policy: Policy, seed: int, n: int, probe: Acting | None = None) -> dict[str, Any]:
-    """``n`` Reacher episodes: the return and its parts; with ``probe``, the value and cost spreads over the
-    scaled actions at every visited state."""
+    """``n`` Reacher episodes: the return and its parts; with ``probe`` (the Acting whose ``pi`` is ``policy``),
+    the value and cost spreads over the scaled actions at every visited state."""
     env = make_env("Reacher-v5")
     totals: dict[str, list[float]] = {"return": [], "reward_dist": [], "reward_ctrl": []}
     value_spread, cost_spread = [], []
@@ -88,11 +88,12 @@ def episodes(policy: Policy, seed: int, n: int, probe: Acting | None = None) -> 
         obs, _ = env.reset(seed=seed + i)
         sums, done = dict.fromkeys(totals, 0.0), False
         while not done:
+            action = policy(obs)
             if probe is not None:
-                actions = probe.scaled(obs)
+                actions = probe.scaled(action)
                 value_spread.append(float(np.ptp(probe.values(obs, actions))))
                 cost_spread.append(float(np.ptp(probe.cost * (actions.astype(np.float64) ** 2).sum(1))))
-            obs, reward, terminated, truncated, info = env.step(policy(obs))
+            obs, reward, terminated, truncated, info = env.step(action)
             done = terminated or truncated
             for key, value in (("return", reward), ("reward_dist", info["reward_dist"]),
                                ("reward_ctrl", info["reward_ctrl"])):
@@ -126,8 +127,7 @@ def measure(model: SCTD3, data: OfflineDataset, seed: int, n_episodes: int) -> d
 def report(result: dict[str, Any], command: str, revision: dict[str, Any], machine: dict[str, Any]) -> str:
     agents = result["agents"]
     lines = ["# Can SC pay an action cost it cannot see? (Reacher-v5, the suite's seed-0 model)", "",
-             f"`{command}`", "", f"Commit {revision['commit'][:10]}" + (" (uncommitted changes)" if revision["dirty"]
-                                                                       else "") + f"; {machine_line(machine)}.", "",
+             f"`{command}`", "", f"Commit {revision_label(revision)}; {machine_line(machine)}.", "",
              f"Reward fit on the 10,000 reward samples: Eq. (10) alone R^2 {result['plain_fit_r2']:.2f}; with the "
              f"action's cost beside the clusters R^2 {result['joint_fit_r2']:.2f}, cost coefficient "
              f"c = {result['cost']:.4f} (the env's is -1).", "",

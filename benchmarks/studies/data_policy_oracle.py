@@ -29,7 +29,8 @@ import sc_envs
 from sb3_sc.common.envs import resolve_env_id
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.experiments import make_jobs, run_zero_shot
-from sb3_sc.experiments.grid import git_revision, result_path
+from sb3_sc.experiments.grid import result_path
+from sb3_sc.experiments.provenance import git_revision
 from sb3_sc.zoo import load_preset
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -25,7 +25,7 @@ import numpy as np
 
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.machine import describe_machine, machine_line
-from sb3_sc.experiments.grid import git_revision
+from sb3_sc.experiments.provenance import git_revision, revision_label
 
 
 def run_seed(seed: int, runs: Path) -> dict[str, Any]:
@@ -64,8 +64,7 @@ def report_md(rows: dict[int, dict[str, Any]], machine: dict[str, Any]) -> str:
         cells = [f"{100 * row['scores'][a]['goal_success']:.0f}% | {row['scores'][a]['other_return']:.1f}"
                  for a in agents]
         wall = "-" if row["wall_s"] is None else f"{row['wall_s'] / 60:.0f} min"
-        commit = (row["commit"] or "")[:10] or "not recorded"
-        commit += " (uncommitted changes)" if row.get("dirty") else ""
+        commit = revision_label(row) if row["commit"] else "not recorded"
         lines.append(f"| {seed} | " + " | ".join(cells) + f" | {wall} | {commit} |")
     spread = []
     for a in agents:

@@ -28,8 +28,9 @@ import sc_envs
 from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.evaluation import evaluate_zero_shot
-from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets, result_path, store
+from sb3_sc.experiments.grid import make_jobs, prepare_datasets, result_path, store
 from sb3_sc.experiments.job import Job
+from sb3_sc.experiments.provenance import git_revision
 from sb3_sc.experiments.scores import aggregate_mean, stratified_bootstrap
 from sb3_sc.experiments.worker import execute
 

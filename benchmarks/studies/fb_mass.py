@@ -29,7 +29,8 @@ from learning_curves import CURVES, PRESET, ROOT, Trainer, run_name
 from sb3_sc import pipeline
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.networks import smoothed_action
-from sb3_sc.experiments.grid import dataset_folder, dataset_spec, git_revision
+from sb3_sc.experiments.grid import dataset_folder, dataset_spec
+from sb3_sc.experiments.provenance import git_revision
 
 RESULTS = ROOT / "results" / "learning_curves"
 

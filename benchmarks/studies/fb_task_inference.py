@@ -34,7 +34,8 @@ import sc_envs
 from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.evaluation import evaluate_zero_shot
-from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
+from sb3_sc.experiments.grid import make_jobs, prepare_datasets
+from sb3_sc.experiments.provenance import git_revision
 from sb3_sc.fb import FBTD3
 
 RESULTS = Path(__file__).resolve().parents[2] / "results" / "fb_task_inference"

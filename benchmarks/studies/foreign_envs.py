@@ -45,7 +45,7 @@ from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.evaluation import evaluate_on_env
 from sb3_sc.experiments.algorithms import fit_oracle, offline_td3, oracle_kwargs
-from sb3_sc.experiments.grid import git_revision
+from sb3_sc.experiments.provenance import git_revision
 from sb3_sc.experiments.scores import aggregate_mean, stratified_bootstrap
 from sb3_sc.zoo import auto_preset
 

@@ -23,7 +23,8 @@ from sb3_sc import SCTD3, HierarchicalSC
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.experiments import Job, evaluate_job, make_jobs
-from sb3_sc.experiments.grid import git_revision, prepare_datasets, result_path
+from sb3_sc.experiments.grid import prepare_datasets, result_path
+from sb3_sc.experiments.provenance import git_revision
 from sc_envs import point_mass_maze
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -26,6 +26,7 @@ import numpy as np
 import sc_envs
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.experiments.algorithms import SWEEP_SEPARATOR
+from sb3_sc.experiments.provenance import revision_label
 from sb3_sc.experiments.scores import aggregate_mean, stratified_bootstrap
 
 KEY = "latent_dim"
@@ -53,7 +54,7 @@ def load_returns(jobs: Path) -> tuple[dict[int, dict[int, dict[str, float]]], li
         if seed in returns.get(n, {}):
             raise ValueError(f"{path}: a second job of n = {n}, seed {seed} (keep one result per job in {jobs})")
         returns.setdefault(n, {})[seed] = {t: r["return"] for t, r in record["tasks"].items()}
-        commits.add(record["commit"][:10] + (" (uncommitted changes)" if record.get("dirty") else ""))
+        commits.add(revision_label(record))
     return returns, sorted(commits)
 
 

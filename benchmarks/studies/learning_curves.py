@@ -63,7 +63,8 @@ from sb3_sc.common.io import atomic_path, write_json, write_text
 from sb3_sc.common.machine import describe_machine
 from sb3_sc.evaluation import evaluate_zero_shot
 from sb3_sc.experiments.algorithms import ALGORITHMS, fit_oracle, oracle_model
-from sb3_sc.experiments.grid import dataset_folder, dataset_spec, git_revision
+from sb3_sc.experiments.grid import dataset_folder, dataset_spec
+from sb3_sc.experiments.provenance import git_revision
 from sb3_sc.features.clustering import OnlineKMeans
 from sb3_sc.zoo import RUN_KEYS
 
@@ -168,10 +169,13 @@ class Trainer:
         if curve.algo == "oracle":
             return {task: oracle_model(curve.env_id, self.data, task, self.config, seed, self.logs / task)
                     for task in curve.tasks}
-        cls = {"sc": SCTD3, "fb": FBTD3}[curve.algo]
+        return {curve.algo: self._agent({"sc": SCTD3, "fb": FBTD3}[curve.algo])}
+
+    def _agent(self, cls: type, **extra: Any) -> Any:
+        """A ``cls`` agent of the curve's configuration on its data (``extra``: keywords beside it)."""
         kwargs = {k: v for k, v in self.config.items() if k not in (*RUN_KEYS, "policy")}
-        return {curve.algo: cls("MlpPolicy", gym.make(curve.env_id), dataset=self.data, seed=seed, verbose=0,
-                                **kwargs)}
+        return cls("MlpPolicy", gym.make(self.curve.env_id), dataset=self.data, seed=self.seed, verbose=0,
+                   **kwargs, **extra)
 
     @property
     def step(self) -> int:

@@ -22,19 +22,18 @@ import argparse
 import datetime
 import json
 import time
-import zipfile
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import torch
 from learning_curves import CURVES, ROOT, Curve, Trainer, evaluate, goal_success, machine
 from levers import LeverSCTD3
+from stable_baselines3.common.save_util import load_from_zip_file
 
 from sb3_sc import pipeline
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.experiments.grid import dataset_folder, dataset_spec, git_revision
-from sb3_sc.zoo import RUN_KEYS
+from sb3_sc.experiments.grid import dataset_folder, dataset_spec
+from sb3_sc.experiments.provenance import git_revision, revision_label
 
 RESULTS = ROOT / "results" / "maze_bc_branch"
 CURVE = "maze-sc"
@@ -48,22 +47,14 @@ class BranchTrainer(Trainer):
         super().__init__(curve, data, seed, folder, logs, curve.overrides)
 
     def _build(self) -> dict[str, Any]:
-        kwargs = {k: v for k, v in self.config.items() if k not in (*RUN_KEYS, "policy")}
-        return {self.curve.algo: LeverSCTD3("MlpPolicy", gym.make(self.curve.env_id), dataset=self.data,
-                                            seed=self.seed, verbose=0, bc_alpha=self.bc_alpha, **kwargs)}
+        return {self.curve.algo: self._agent(LeverSCTD3, bc_alpha=self.bc_alpha)}
 
     def branch_from(self, checkpoint: Path) -> None:
         """Start from another run's saved model (its parameters and gradient step)."""
         model = self.models[self.curve.algo]
         model.set_parameters(str(checkpoint), exact_match=True)
-        saved = json.loads(_zip_entry(checkpoint, "data"))
+        saved, _, _ = load_from_zip_file(checkpoint, device="cpu")
         model._n_updates = model.num_timesteps = int(saved["_n_updates"])
-
-
-def _zip_entry(path: Path, name: str) -> str:
-    with zipfile.ZipFile(path) as archive:
-        return archive.read(name).decode()
-
 
 def report(runs: dict[str, dict[str, Any]]) -> str:
     curve_file = ROOT / "results" / "learning_curves" / f"{CURVE}-seed0.json"
@@ -80,8 +71,7 @@ def report(runs: dict[str, dict[str, Any]]) -> str:
             cells = [f"{goal_success(agents[a]):.0f}%" for a in ("sc", "switch", "plan")]
             cells += [f"{goal_success(curve[a]):.0f}%" if a in curve else "-" for a in ("sc", "switch", "plan")]
             lines.append(f"| {name} | `{run['command']}` | {point['step']} | " + " | ".join(cells) + " |")
-    commits = sorted({p["commit"][:10] + (" (uncommitted changes)" if p["dirty"] else "")
-                      for run in runs.values() for p in run["points"]})
+    commits = sorted({revision_label(p) for run in runs.values() for p in run["points"]})
     lines += ["", f"Commits: {', '.join(commits)}. Machine: as each point of the json records.", ""]
     return "\n".join(lines)
 

@@ -34,7 +34,8 @@ import sc_envs
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.experiments import ORACLE_POLICIES, evaluate_job, fit_oracle, make_jobs, oracle_model, run_zero_shot
 from sb3_sc.experiments.algorithms import DEFAULT_ORACLE_POLICY, oracle_task
-from sb3_sc.experiments.grid import git_revision, prepare_datasets
+from sb3_sc.experiments.grid import prepare_datasets
+from sb3_sc.experiments.provenance import git_revision
 
 RUNS = Path("runs/oracle_sizing")
 CURVES = RUNS / "curves"

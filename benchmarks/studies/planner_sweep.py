@@ -20,7 +20,7 @@ from maze_planning import free_goals, named_tasks, success_on_free_goals
 from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.machine import describe_machine, machine_line
-from sb3_sc.experiments.grid import git_revision
+from sb3_sc.experiments.provenance import git_revision, revision_label
 
 RESULTS = Path(__file__).resolve().parents[2] / "results" / "planner_sweep" / "planner_sweep"
 
@@ -71,8 +71,7 @@ def main() -> None:
                      f"{100 * row['goal_success']:.0f}% | {100 * row['free_goal_success']:.0f}% | "
                      f"{row['reach_return']:.1f} |")
     recorded = [row for row in done.values() if "commit" in row]
-    commits = sorted({r["commit"]["commit"][:10] + (" (uncommitted changes)" if r["commit"]["dirty"] else "")
-                      for r in recorded})
+    commits = sorted({revision_label(r["commit"]) for r in recorded})
     machines = sorted({machine_line(r["machine"]) for r in recorded})
     lines += ["", f"Commit: {', '.join(commits) or 'not recorded'}. Machine: {'; '.join(machines) or 'not recorded'}."]
     write_text(args.results.with_suffix(".md"), "\n".join(lines) + "\n")

@@ -32,7 +32,8 @@ import numpy as np
 import sc_envs
 from sb3_sc.common.datasets import reward_sample_indices
 from sb3_sc.common.io import write_json, write_text
-from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
+from sb3_sc.experiments.grid import make_jobs, prepare_datasets
+from sb3_sc.experiments.provenance import git_revision
 from sb3_sc.experiments.reward_mse import assign, kmeans
 from sb3_sc.sctd3 import SCTD3
 

@@ -36,7 +36,7 @@ from sb3_sc import SCTD3, OfflineDataset
 from sb3_sc.common.io import atomic_path, write_json, write_text
 from sb3_sc.common.machine import describe_machine
 from sb3_sc.common.tasks import cluster_mean_task
-from sb3_sc.experiments.grid import git_revision
+from sb3_sc.experiments.provenance import git_revision, revision_label
 
 RESULTS = ROOT / "results" / "reward_resolution"
 NEIGHBOURS = 10
@@ -127,7 +127,7 @@ def report(results: dict[str, dict[str, Any]], command: str, revision: dict[str,
               "MountainCar rows score the env's own reward, with its control cost of the action, which no state-only "
               "column can express; `reacher_distance` is Reacher's distance part alone.", "",
               "![R^2 per predictor](reward_resolution.png)", "",
-              f"Commit: {revision['commit'][:10]}{' (uncommitted changes)' if revision['dirty'] else ''}. "
+              f"Commit: {revision_label(revision)}. "
               f"Machine: {describe_machine()['cpu']}.", ""]
     return "\n".join(lines)
 

@@ -24,7 +24,7 @@ from sb3_sc import SCTD3, HierarchicalSC, OfflineDataset, make_env
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.machine import describe_machine, machine_line
 from sb3_sc.evaluation import evaluate_on_env
-from sb3_sc.experiments.grid import git_revision
+from sb3_sc.experiments.provenance import git_revision, revision_label
 
 RESULTS = ROOT / "results" / "planner_sweep" / "suite_lookahead"
 GOAL_ROWS = [name for name, row in ROWS.items() if row.goals]
@@ -39,7 +39,7 @@ def report(done: dict[str, Any]) -> str:
     for key in sorted(done):
         r = done[key]
         lines.append(f"| {r['row']} | {r['seed']} | {r['lookahead']} | {100 * r['success']:.0f}% | {r['return']:.1f} | "
-                     f"{r['commit']['commit'][:10]}{' (uncommitted changes)' if r['commit']['dirty'] else ''} |")
+                     f"{revision_label(r['commit'])} |")
     machines = sorted({machine_line(r["machine"]) for r in done.values() if "machine" in r})
     lines += ["", f"Machine: {'; '.join(machines) or 'not recorded'}.", ""]
     return "\n".join(lines)

@@ -42,7 +42,8 @@ import sc_envs
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.evaluation import evaluate_zero_shot
-from sb3_sc.experiments.grid import git_revision, make_jobs, prepare_datasets
+from sb3_sc.experiments.grid import make_jobs, prepare_datasets
+from sb3_sc.experiments.provenance import git_revision
 from sb3_sc.planning import HierarchicalSC
 from sb3_sc.sctd3 import SCTD3
 

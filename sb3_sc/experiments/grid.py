@@ -14,7 +14,6 @@ import datetime
 import hashlib
 import json
 import os
-import subprocess
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -32,6 +31,7 @@ from sb3_sc.experiments import backends
 from sb3_sc.experiments.algorithms import ALGORITHMS, DEFAULT_ORACLE_POLICY, SWEEP_SEPARATOR, algorithm, grid_preset
 from sb3_sc.experiments.grid_report import write_report
 from sb3_sc.experiments.job import OWN_TASK, Job, domain_name
+from sb3_sc.experiments.provenance import git_revision
 from sb3_sc.experiments.scores import REPS
 from sb3_sc.experiments.worker import ERROR_FILE, JobOutput, execute
 from sb3_sc.zoo import AUTO_PRESET, with_overrides
@@ -121,25 +121,6 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
 def result_path(out: str | os.PathLike, job: Job) -> Path:
     """Where ``job``'s evaluation is stored under ``out`` (its existence marks the job finished)."""
     return Path(out) / "jobs" / f"{job.name}.json"
-
-
-def git_revision(root: str | os.PathLike | None = None) -> dict[str, Any]:
-    """The commit of the checkout at ``root`` (default: sb3_sc's own; None outside one) and whether its
-    tracked code differs from it.
-
-    ``results/`` is left out of the comparison: the runner and the studies write their tables there, so a
-    tree is not "dirty" for the next job because the last one updated a report.
-    """
-    cwd = Path(__file__).resolve().parents[2] if root is None else Path(root)
-
-    def git(*args: str) -> str | None:
-        try:
-            return subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, check=True).stdout.strip()
-        except (OSError, subprocess.CalledProcessError):
-            return None
-
-    changes = git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
-    return {"commit": git("rev-parse", "HEAD"), "dirty": bool(changes)}
 
 
 def store(output: JobOutput, out: str | os.PathLike, runs: str | os.PathLike, revision: dict[str, Any],

@@ -28,6 +28,7 @@ from sb3_sc.common.io import write_json, write_text
 from sb3_sc.experiments.algorithms import algorithm
 from sb3_sc.experiments.job import domain_name
 from sb3_sc.experiments.plots import plot_report
+from sb3_sc.experiments.provenance import revision_label
 from sb3_sc.experiments.scores import (
     REPS,
     aggregate_iqm,
@@ -241,8 +242,7 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
     """The report as markdown: aggregates, the comparison, then per domain the per-task tables."""
     algos = settings["algos"]
     foreign = [d for d in report["tasks"] if is_foreign(d)]
-    commits = sorted({(r["commit"] or "unknown")[:10] + (" (uncommitted changes)" if r["dirty"] else "")
-                      for r in report["runs"]})
+    commits = sorted({revision_label(r) for r in report["runs"]})
     datasets = "; ".join(f"{domain_name(e)}: {s['steps']:,} `{s['policy']}` transitions"
                          for e, s in settings["datasets"].items())
     steps = "; ".join(f"{domain_name(e)}: {_steps_text(by_algo)}"

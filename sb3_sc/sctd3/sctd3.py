@@ -400,14 +400,24 @@ class SCTD3(TaskConditionedTD3):
         return 1.0 - float(((r - fitted) ** 2).sum()) / total if total > 0 else 1.0
 
     @torch.no_grad()
-    def successor_clusters(self, observations: np.ndarray, task: np.ndarray | None = None) -> np.ndarray:
+    def successor_clusters(self, observations: np.ndarray, task: np.ndarray | None = None,
+                           actions: np.ndarray | None = None) -> np.ndarray:
         """psi(s, pi(s; w); w) (n, d): expected discounted time in each cluster (mean of the twins).
 
-        For SC every row is >= 0 and sums to 1/(1 - gamma).
+        For SC every row is >= 0 and sums to 1/(1 - gamma). With ``actions`` (n, action_dim), psi(s, a; w) of
+        those actions instead, then following pi: what each of several candidate actions is worth on a task is
+        ``successor_clusters(states, task, actions) @ w``.
         """
         obs = self.as_states(observations)
         sw = torch.cat([obs, self._task_tensor(len(obs), task)], -1)
-        return self.policy.successor(sw, self.actor(sw)).mean(0).cpu().numpy()
+        if actions is None:
+            chosen = self.actor(sw)
+        else:
+            chosen = self._to_tensor(actions).reshape(len(obs), -1)
+            if chosen.shape[1] != self.action_space.shape[0]:
+                raise ValueError(f"actions have dim {chosen.shape[1]}, this model's actions have "
+                                 f"{self.action_space.shape[0]}")
+        return self.policy.successor(sw, chosen).mean(0).cpu().numpy()
 
     @property
     def clustered(self) -> bool:
