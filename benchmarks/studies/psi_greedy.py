@@ -5,14 +5,15 @@ policy does not get there (``results/usfa_calibration/``, maze_80k), and keeping
 actions does not help (``results/maze_bc_branch/``). Two causes remain: the actor does not climb psi (TD3's
 actor follows dQ/da from where it is and may stop at a local maximum), or psi itself values the wrong actions
 off the data. This study tells them apart on saved checkpoints of the curve: at every step it acts by the
-candidate action that maximises psi(s, a; w).w, the candidates being pi(s; w), ``--candidates`` / 2 of pi(s; w)
-plus Gaussian noise (``--sigma``, clipped to the action bounds) and as many uniform actions. Beside it, pi(s; w)
+candidate action that maximises psi(s, a; w).w, the candidates being pi(s; w) and ``--candidates`` more: a share
+``--uniform`` of them uniform actions, the others pi(s; w) plus Gaussian noise (``--sigma``, clipped to the action
+bounds). Beside it, pi(s; w)
 on the same goals and episodes. If the greedy agent reaches many more goals, the actor is what stops plain SC;
 if it reaches as few, psi's values are wrong where the policy goes.
 
 The tasks are inferred as the evaluation infers them (10,000 reward samples of each goal), the episodes are the
-evaluation's (``evaluate_zero_shot``, the URLB start). Writes ``results/psi_greedy/<checkpoint>.json`` and
-``results/psi_greedy/README.md`` (one row per checkpoint).
+evaluation's (``evaluate_zero_shot``, the URLB start). Writes one json per checkpoint and setting under
+``results/psi_greedy/`` and its README (one row each).
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/psi_greedy.py --model runs/maze_ckpt/sc_80k.zip
 --dataset data/zero_shot/point_mass_maze_ou_200000-70b0da60`` (about 15 minutes per checkpoint on one core).
@@ -43,19 +44,22 @@ GOALS = tuple(f"goal_{i:02d}" for i in range(20))
 class PsiGreedy:
     """Acts on [obs, w] by the candidate action of highest psi(s, a; w).w (module docstring)."""
 
-    def __init__(self, model: SCTD3, candidates: int, sigma: float, seed: int) -> None:
-        self.model, self.candidates, self.sigma = model, candidates, sigma
+    def __init__(self, model: SCTD3, candidates: int, sigma: float, uniform: float, seed: int) -> None:
+        self.model, self.sigma = model, sigma
+        self.n_uniform = round(uniform * candidates)
+        self.n_noisy = candidates - self.n_uniform
         self.low, self.high = model.action_space.low, model.action_space.high
         self.rng = np.random.default_rng(seed)
-        self.chose_own: list[float] = []  # per step: the share of envs whose best candidate was pi's own action
+        # per step, the share of envs whose best candidate was pi's own action / a uniform one
+        self.chose: dict[str, list[float]] = {"own": [], "uniform": []}
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
         n, dim = len(observation), self.model.obs_dim
         own = self.model.predict(observation, deterministic=True)[0]
-        half = self.candidates // 2
-        noisy = np.clip(own[:, None] + self.rng.normal(0.0, self.sigma, (n, half, own.shape[1])), self.low, self.high)
-        uniform = self.rng.uniform(self.low, self.high, (n, self.candidates - half, own.shape[1]))
+        noise = self.rng.normal(0.0, self.sigma, (n, self.n_noisy, own.shape[1]))
+        noisy = np.clip(own[:, None] + noise, self.low, self.high)
+        uniform = self.rng.uniform(self.low, self.high, (n, self.n_uniform, own.shape[1]))
         actions = np.concatenate([own[:, None], noisy, uniform], 1).astype(np.float32)  # (n, K + 1, action_dim)
         k = actions.shape[1]
         rows = np.repeat(observation, k, 0)
@@ -63,18 +67,20 @@ class PsiGreedy:
         # w as the networks take it: a centred w shifts every psi.w by one constant (psi sums to 1/(1 - gamma))
         values = (psi * rows[:, dim:]).sum(-1).reshape(n, k)
         best = values.argmax(1)
-        self.chose_own.append(float(np.mean(best == 0)))
+        self.chose["own"].append(float(np.mean(best == 0)))
+        self.chose["uniform"].append(float(np.mean(best > self.n_noisy)))
         return actions[np.arange(n), best], state
 
 
-def measure(model: SCTD3, episodes: int, candidates: int, sigma: float, seed: int) -> dict[str, Any]:
-    """Goal success and return per agent over the 20 goals, and how often the greedy agent kept pi's action."""
+def measure(model: SCTD3, episodes: int, greedy: PsiGreedy, seed: int) -> dict[str, Any]:
+    """Goal success and return per agent over the 20 goals, and which candidates the greedy agent chose."""
     tasks = {goal: infer_from_dataset(model, goal, seed=seed) for goal in GOALS}
-    greedy = PsiGreedy(model, candidates, sigma, seed)
     agents = {"pi": evaluate_zero_shot(model, ENV, list(GOALS), n_episodes=episodes, seed=seed, conditions=tasks),
               "psi-greedy": evaluate_zero_shot(greedy, ENV, list(GOALS), n_episodes=episodes, seed=seed,
                                                conditions=tasks)}
-    out: dict[str, Any] = {"gradient_steps": int(model._n_updates), "kept_pi_action": float(np.mean(greedy.chose_own))}
+    out: dict[str, Any] = {"gradient_steps": int(model._n_updates),
+                           "kept_pi_action": float(np.mean(greedy.chose["own"])),
+                           "chose_uniform": float(np.mean(greedy.chose["uniform"]))}
     for name, results in agents.items():
         out[name] = {"success": float(np.mean([r["success"] for r in results.values()])),
                      "return": float(np.mean([r["return"] for r in results.values()])),
@@ -87,16 +93,19 @@ def report(rows: dict[str, dict[str, Any]]) -> str:
              "psi-greedy: the candidate action of highest psi(s, a; w).w at every step (pi(s; w), pi(s; w) plus "
              "Gaussian noise, uniform actions; `benchmarks/studies/psi_greedy.py` says why). Success: the share of "
              "(goal, episode) pairs that reached the goal.", "",
-             "| checkpoint | gradient steps | candidates | sigma | episodes per goal | pi: success | pi: return "
-             "| psi-greedy: success | psi-greedy: return | psi-greedy kept pi's action | commit |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
-    for name, row in sorted(rows.items(), key=lambda item: item[1]["gradient_steps"]):
-        lines.append(f"| {name} | {row['gradient_steps']:,} | {row['candidates']} | {row['sigma']:g} | "
+             "| checkpoint | gradient steps | candidates | uniform | sigma | episodes per goal | pi: success "
+             "| pi: return | psi-greedy: success | psi-greedy: return | chose pi's action | chose a uniform one "
+             "| commit |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for _, row in sorted(rows.items(), key=lambda item: (item[1]["gradient_steps"], item[0])):
+        lines.append(f"| {row['checkpoint']} | {row['gradient_steps']:,} | {row['candidates']} | "
+                     f"{100 * row['uniform']:.0f}% | {row['sigma']:g} | "
                      f"{row['episodes']} | {100 * row['pi']['success']:.0f}% | {row['pi']['return']:.1f} | "
                      f"{100 * row['psi-greedy']['success']:.0f}% | {row['psi-greedy']['return']:.1f} | "
-                     f"{100 * row['kept_pi_action']:.0f}% | {revision_label(row['commit'])} |")
+                     f"{100 * row['kept_pi_action']:.0f}% | {100 * row['chose_uniform']:.0f}% | "
+                     f"{revision_label(row['commit'])} |")
     lines += ["", "Commands and machines:", ""]
-    lines += [f"- {name}: `{row['command']}`; {machine_line(row['machine'])}" for name, row in sorted(rows.items())]
+    lines += [f"- `{row['command']}`; {machine_line(row['machine'])}" for row in rows.values()]
     return "\n".join(lines) + "\n"
 
 
@@ -105,20 +114,24 @@ def main() -> None:
     parser.add_argument("--model", type=Path, required=True, help="a saved SCTD3 of the maze")
     parser.add_argument("--dataset", type=Path, required=True, help="the dataset folder it trained on")
     parser.add_argument("--candidates", type=int, default=64)
-    parser.add_argument("--sigma", type=float, default=0.3, help="the noise around pi(s; w) of half the candidates")
+    parser.add_argument("--sigma", type=float, default=0.3, help="the noise around pi(s; w) of the noisy candidates")
+    parser.add_argument("--uniform", type=float, default=0.5, help="the share of uniform candidates")
     parser.add_argument("--episodes", type=int, default=5, help="episodes per goal")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    if args.candidates < 2:
-        parser.error("--candidates must be at least 2")
+    if args.candidates < 1 or not 0.0 <= args.uniform <= 1.0:
+        parser.error("--candidates must be at least 1 and --uniform a share in [0, 1]")
     torch.manual_seed(args.seed)
     model = SCTD3.load(args.model, dataset=OfflineDataset.load(args.dataset), device="cpu")
     command = (f"python benchmarks/studies/psi_greedy.py --model {args.model} --dataset {args.dataset} --candidates "
-               f"{args.candidates} --sigma {args.sigma:g} --episodes {args.episodes} --seed {args.seed}")
-    row = {"command": command, "commit": git_revision(), "machine": describe_machine(), "candidates": args.candidates,
-           "sigma": args.sigma, "episodes": args.episodes,
-           **measure(model, args.episodes, args.candidates, args.sigma, args.seed)}
-    write_json(RESULTS / f"{args.model.stem}.json", row)
+               f"{args.candidates} --uniform {args.uniform:g} --sigma {args.sigma:g} --episodes {args.episodes} "
+               f"--seed {args.seed}")
+    greedy = PsiGreedy(model, args.candidates, args.sigma, args.uniform, args.seed)
+    row = {"command": command, "commit": git_revision(), "machine": describe_machine(), "checkpoint": args.model.stem,
+           "candidates": args.candidates, "uniform": args.uniform, "sigma": args.sigma, "episodes": args.episodes,
+           **measure(model, args.episodes, greedy, args.seed)}
+    name = f"{args.model.stem}-k{args.candidates}-u{args.uniform:g}-s{args.sigma:g}"
+    write_json(RESULTS / f"{name}.json", row)
     rows = {path.stem: json.loads(path.read_text()) for path in sorted(RESULTS.glob("*.json"))}
     write_text(RESULTS / "README.md", report(rows))
     print((RESULTS / "README.md").read_text())
