@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 import torch
+from levers import LeverSCTD3
+from stable_baselines3.common.save_util import load_from_zip_file
 
 from sb3_sc import SCTD3, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
@@ -111,26 +113,30 @@ def report(rows: dict[str, dict[str, Any]]) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--model", type=Path, required=True, help="a saved SCTD3 of the maze")
+    parser.add_argument("--model", type=Path, required=True, help="a saved SCTD3 (or LeverSCTD3) of the maze")
     parser.add_argument("--dataset", type=Path, required=True, help="the dataset folder it trained on")
     parser.add_argument("--candidates", type=int, default=64)
     parser.add_argument("--sigma", type=float, default=0.3, help="the noise around pi(s; w) of the noisy candidates")
     parser.add_argument("--uniform", type=float, default=0.5, help="the share of uniform candidates")
     parser.add_argument("--episodes", type=int, default=5, help="episodes per goal")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--label", help="the checkpoint's name in the table (default: the file's stem)")
     args = parser.parse_args()
+    label = args.label or args.model.stem
     if args.candidates < 1 or not 0.0 <= args.uniform <= 1.0:
         parser.error("--candidates must be at least 1 and --uniform a share in [0, 1]")
     torch.manual_seed(args.seed)
-    model = SCTD3.load(args.model, dataset=OfflineDataset.load(args.dataset), device="cpu")
+    saved, _, _ = load_from_zip_file(args.model, device="cpu")
+    cls = LeverSCTD3 if "levers" in saved else SCTD3  # a study branch's checkpoint (maze_bc_branch.py)
+    model = cls.load(args.model, dataset=OfflineDataset.load(args.dataset), device="cpu")
     command = (f"python benchmarks/studies/psi_greedy.py --model {args.model} --dataset {args.dataset} --candidates "
                f"{args.candidates} --uniform {args.uniform:g} --sigma {args.sigma:g} --episodes {args.episodes} "
-               f"--seed {args.seed}")
+               f"--seed {args.seed}" + (f" --label {args.label}" if args.label else ""))
     greedy = PsiGreedy(model, args.candidates, args.sigma, args.uniform, args.seed)
-    row = {"command": command, "commit": git_revision(), "machine": describe_machine(), "checkpoint": args.model.stem,
+    row = {"command": command, "commit": git_revision(), "machine": describe_machine(), "checkpoint": label,
            "candidates": args.candidates, "uniform": args.uniform, "sigma": args.sigma, "episodes": args.episodes,
            **measure(model, args.episodes, greedy, args.seed)}
-    name = f"{args.model.stem}-k{args.candidates}-u{args.uniform:g}-s{args.sigma:g}"
+    name = f"{label}-k{args.candidates}-u{args.uniform:g}-s{args.sigma:g}"
     write_json(RESULTS / f"{name}.json", row)
     rows = {path.stem: json.loads(path.read_text()) for path in sorted(RESULTS.glob("*.json"))}
     write_text(RESULTS / "README.md", report(rows))
