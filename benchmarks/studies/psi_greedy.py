@@ -74,6 +74,27 @@ class PsiGreedy:
         return actions[np.arange(n), best], state
 
 
+@torch.no_grad()
+def action_gap(model: SCTD3, tasks: dict[str, np.ndarray], states: int, candidates: int) -> dict[str, float]:
+    """At ``states`` dataset transitions per goal task: how far Q(s, a; w) = psi(s, a; w).w spreads over actions
+    (max - min over the data's action and ``candidates`` uniform ones) against psi's own error in the same units,
+    |Q(s, a; w) - (phi(s') + gamma psi'(s', pi(s'); w)).w| at the data's action (Eq. 7's TD error); both the mean
+    of the twins, averaged over states and goals."""
+    usfa, spread, error = model.policy.usfa, [], []
+    for w in tasks.values():
+        batch = model._sample_batch(states)
+        task = torch.as_tensor(w, dtype=torch.float32).expand(states, -1)
+        sw = torch.cat([batch.observations, task], -1)
+        uniform = torch.rand(candidates, *batch.actions.shape) * 2.0 - 1.0
+        actions = torch.cat([batch.actions[None], uniform])  # (K + 1, B, action_dim)
+        q = usfa.q_values(sw.repeat(candidates + 1, 1), actions.reshape(-1, actions.shape[-1])).mean(0)
+        q = q.reshape(candidates + 1, states)
+        spread.append(float((q.max(0).values - q.min(0).values).mean()))
+        target = usfa.td_target(batch, task, model.policy.reward_features(batch.next_observations))
+        error.append(float((q[0] - (target * task).sum(-1)).abs().mean()))
+    return {"q_spread_over_actions": float(np.mean(spread)), "td_error": float(np.mean(error))}
+
+
 def measure(model: SCTD3, episodes: int, greedy: PsiGreedy, seed: int) -> dict[str, Any]:
     """Goal success and return per agent over the 20 goals, and which candidates the greedy agent chose."""
     tasks = {goal: infer_from_dataset(model, goal, seed=seed) for goal in GOALS}
@@ -82,7 +103,8 @@ def measure(model: SCTD3, episodes: int, greedy: PsiGreedy, seed: int) -> dict[s
                                                conditions=tasks)}
     out: dict[str, Any] = {"gradient_steps": int(model._n_updates),
                            "kept_pi_action": float(np.mean(greedy.chose["own"])),
-                           "chose_uniform": float(np.mean(greedy.chose["uniform"]))}
+                           "chose_uniform": float(np.mean(greedy.chose["uniform"])),
+                           **action_gap(model, tasks, 256, 64)}
     for name, results in agents.items():
         out[name] = {"success": float(np.mean([r["success"] for r in results.values()])),
                      "return": float(np.mean([r["return"] for r in results.values()])),
@@ -94,17 +116,20 @@ def report(rows: dict[str, dict[str, Any]]) -> str:
     lines = ["# Does the USFA's actor find psi's best action? (the maze's 20 goals)", "",
              "psi-greedy: the candidate action of highest psi(s, a; w).w at every step (pi(s; w), pi(s; w) plus "
              "Gaussian noise, uniform actions; `benchmarks/studies/psi_greedy.py` says why). Success: the share of "
-             "(goal, episode) pairs that reached the goal.", "",
+             "(goal, episode) pairs that reached the goal. Q's spread over actions and its TD error (`action_gap`): "
+             "at 256 dataset transitions per goal, max - min of psi(s, a; w).w over the data's action and 64 uniform "
+             "ones, and |Q - Eq. (7)'s target . w| at the data's action, in the same units.", "",
              "| checkpoint | gradient steps | candidates | uniform | sigma | episodes per goal | pi: success "
              "| pi: return | psi-greedy: success | psi-greedy: return | chose pi's action | chose a uniform one "
-             "| commit |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+             "| Q's spread over actions | Q's TD error | commit |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for _, row in sorted(rows.items(), key=lambda item: (item[1]["gradient_steps"], item[0])):
         lines.append(f"| {row['checkpoint']} | {row['gradient_steps']:,} | {row['candidates']} | "
                      f"{100 * row['uniform']:.0f}% | {row['sigma']:g} | "
                      f"{row['episodes']} | {100 * row['pi']['success']:.0f}% | {row['pi']['return']:.1f} | "
                      f"{100 * row['psi-greedy']['success']:.0f}% | {row['psi-greedy']['return']:.1f} | "
                      f"{100 * row['kept_pi_action']:.0f}% | {100 * row['chose_uniform']:.0f}% | "
+                     f"{row['q_spread_over_actions']:.2f} | {row['td_error']:.2f} | "
                      f"{revision_label(row['commit'])} |")
     lines += ["", "Commands and machines:", ""]
     lines += [f"- `{row['command']}`; {machine_line(row['machine'])}" for row in rows.values()]
