@@ -24,7 +24,7 @@ from sb3_sc.common.tasks import normalize_task
 from sb3_sc.goal import GoalReacher
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks" / "studies"))
-from levers import BehaviourCloningUSFA, LeverSCTD3
+from levers import LeverSCTD3, LeverUSFA
 
 S = 5  # ring states
 GAMMA = 0.8
@@ -267,8 +267,8 @@ def test_td3_bc_actor_loss_is_the_normalised_q_plus_behaviour_cloning(tmp_path: 
     states, data_actions = torch.eye(8), torch.rand(8, 2) * 1.6 - 0.8
     batch = TransitionBatch(states, data_actions, states, torch.ones(8), states)
 
-    def usfa(alpha: float) -> BehaviourCloningUSFA:
-        return BehaviourCloningUSFA(obs_dim=8, task_dim=2, action_dim=2, hidden_dim=8, branch_dim=4, bc_alpha=alpha)
+    def usfa(alpha: float) -> LeverUSFA:
+        return LeverUSFA(obs_dim=8, task_dim=2, action_dim=2, hidden_dim=8, branch_dim=4, bc_alpha=alpha)
 
     def loss_of(alpha: float) -> torch.Tensor:
         mu, q = policy_q(actor, critic, states, lambda actions: critic(actions).T, (0.0, 0.0))
@@ -288,3 +288,36 @@ def test_td3_bc_actor_loss_is_the_normalised_q_plus_behaviour_cloning(tmp_path: 
     assert model.policy.usfa.bc_alpha == 2.5
     model.save(tmp_path / "bc")
     assert LeverSCTD3.load(tmp_path / "bc", dataset=ring_dataset()).policy.usfa.bc_alpha == 2.5
+
+
+def test_conservative_psi_penalty_is_cql_on_psi_dot_w(tmp_path: Any) -> None:
+    """CQL(H) on Q = psi.w: log(2n) per twin for a psi that ignores the action (the logsumexp of 2n equal
+    values); training on it lowers Q away from the data's action; the study's ``cql_alpha`` survives save/load."""
+    torch.manual_seed(0)
+    usfa = LeverUSFA(obs_dim=8, task_dim=2, action_dim=2, hidden_dim=8, branch_dim=4, cql_alpha=1.0, cql_actions=3)
+    states = torch.eye(8)
+    tasks = torch.tensor([[1.0, 0.0]]).expand(8, -1)
+    sw = torch.cat([states, tasks], -1)
+    batch = TransitionBatch(states, torch.zeros(8, 2), states, torch.ones(8), states)
+    with torch.no_grad():
+        for twin in usfa.critic.parameters():
+            twin.zero_()  # psi uniform over the two clusters whatever the action: Q = 0.5 / (1 - gamma) everywhere
+    q = 0.5 / (1.0 - usfa.gamma)
+    assert float(usfa.conservative_penalty(sw, batch)) == pytest.approx(2 * np.log(6) / q, rel=1e-5)
+    torch.manual_seed(0)
+    usfa = LeverUSFA(obs_dim=8, task_dim=2, action_dim=2, hidden_dim=16, branch_dim=8, cql_alpha=1.0, cql_actions=8)
+    away = torch.full((64, 2), 0.9)
+
+    def gap() -> float:
+        with torch.no_grad():
+            return float((usfa.q_values(sw.repeat(8, 1), away) - usfa.q_values(sw, batch.actions).repeat(1, 8)).mean())
+
+    before = gap()
+    for _ in range(200):
+        optimize(usfa.conservative_penalty(sw, batch), usfa.critic.optimizer)
+    assert gap() < before - 1.0
+    model = ring_model(list(range(S)), cql_alpha=0.5)
+    model.learn(4)
+    assert model.policy.usfa.cql_alpha == 0.5
+    model.save(tmp_path / "cql")
+    assert LeverSCTD3.load(tmp_path / "cql", dataset=ring_dataset()).policy.usfa.cql_alpha == 0.5

@@ -1,12 +1,15 @@
 """Study levers: SCTD3 options that studies measured and found to give nothing, kept here for those studies.
 
-``LeverSCTD3`` is SCTD3 with four more options; the library's SCTD3 behaves as each at its neutral value.
+``LeverSCTD3`` is SCTD3 with five more options; the library's SCTD3 behaves as each at its neutral value.
 What each lever was measured to do is in the CHANGELOG (0.2.0, "Removed") and the study's results folder:
 
 - ``goal_max_steps``: the goal reacher's distances capped at this many steps (neutral: 1,000);
   results/goal_max_steps_cheetah.
 - ``bc_alpha``: the USFA's actor by TD3+BC (Fujimoto & Gu, 2021): -alpha Q / mean|Q| + ||pi(s; w) - a||^2
-  (neutral: None, plain TD3); results/bc_alpha_cheetah.
+  (neutral: None, plain TD3); results/bc_alpha_cheetah, results/maze_bc_branch.
+- ``cql_alpha``: psi by conservative Q-learning (CQL(H), Kumar et al., 2020) on Q = psi.w: Eq. (7)'s loss plus
+  alpha (logsumexp_a Q(s, a; w) - Q(s, a_data; w)) / mean|Q| over uniform actions and pi's (neutral: None);
+  results/maze_bc_branch.
 - ``feature_steps``: the goal reacher, encoder and clusters freeze after this many gradient steps
   (neutral: None, never).
 - ``phase_steps``: (g, e, c), the sequential schedule: the goal reacher alone for g gradient steps, then the
@@ -26,20 +29,42 @@ from typing import Any, ClassVar
 import torch
 
 from sb3_sc import SCTD3
+from sb3_sc.common.networks import smoothed_action
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.sctd3.policies import SCTD3Policy
 from sb3_sc.sctd3.usfa import USFA
 
 
-class BehaviourCloningUSFA(USFA):
-    """The USFA whose actor learns by TD3+BC (Fujimoto & Gu, 2021) when ``bc_alpha`` is set.
+class LeverUSFA(USFA):
+    """The USFA whose actor learns by TD3+BC (Fujimoto & Gu, 2021) when ``bc_alpha`` is set, and whose psi is
+    conservative (CQL(H), Kumar et al., 2020) when ``cql_alpha`` is.
 
     :param bc_alpha: alpha of -alpha Q / mean|Q| + ||pi(s; w) - a||^2 (2.5 is theirs); None: plain TD3
+    :param cql_alpha: the weight of :meth:`conservative_penalty` beside Eq. (7)'s loss; None: none
+    :param cql_actions: uniform actions, and as many of pi(s; w) with TD3's smoothing noise, per state
     """
 
-    def __init__(self, *args: Any, bc_alpha: float | None = None, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, bc_alpha: float | None = None, cql_alpha: float | None = None,
+                 cql_actions: int = 5, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self.bc_alpha = bc_alpha
+        self.bc_alpha, self.cql_alpha, self.cql_actions = bc_alpha, cql_alpha, cql_actions
+
+    def successor_loss(self, obs_task: torch.Tensor, batch: TransitionBatch, target: torch.Tensor) -> torch.Tensor:
+        loss = super().successor_loss(obs_task, batch, target)
+        return loss if self.cql_alpha is None else loss + self.cql_alpha * self.conservative_penalty(obs_task, batch)
+
+    def conservative_penalty(self, obs_task: torch.Tensor, batch: TransitionBatch) -> torch.Tensor:
+        """Per twin, logsumexp of Q(s, a; w) over the sampled actions minus Q(s, a_data; w), mean over states,
+        summed over twins, divided by mean|Q(s, a_data; w)| (no gradient: alpha does not scale with the reward)."""
+        n, (b, action_dim) = self.cql_actions, batch.actions.shape
+        with torch.no_grad():
+            uniform = torch.rand(n, b, action_dim, device=obs_task.device) * 2.0 - 1.0
+            own = smoothed_action(self.actor(obs_task).expand(n, b, action_dim), *self.smoothing)
+        actions = torch.cat([uniform, own]).reshape(2 * n * b, action_dim)
+        q = self.q_values(obs_task.repeat(2 * n, 1), actions).reshape(2, 2 * n, b)
+        q_data = self.q_values(obs_task, batch.actions)
+        gap = torch.logsumexp(q, 1) - q_data
+        return gap.mean(1).sum() / q_data.abs().mean().detach().clamp_min(1e-6)
 
     def actor_loss(self, q: torch.Tensor, actions: torch.Tensor, batch: TransitionBatch) -> torch.Tensor:
         if self.bc_alpha is None:
@@ -49,7 +74,7 @@ class BehaviourCloningUSFA(USFA):
 
 
 class LeverSCTD3Policy(SCTD3Policy):
-    usfa_class: ClassVar[type[USFA]] = BehaviourCloningUSFA
+    usfa_class: ClassVar[type[USFA]] = LeverUSFA
 
 
 class LeverSCTD3(SCTD3):
@@ -57,6 +82,7 @@ class LeverSCTD3(SCTD3):
 
     :param goal_max_steps: the goal reacher's step cap
     :param bc_alpha: TD3+BC's alpha for the USFA's actor (None: plain TD3)
+    :param cql_alpha: CQL's alpha for psi (None: plain Eq. 7)
     :param feature_steps: freeze the goal reacher, encoder and clusters after this many gradient steps
     :param phase_steps: (g, e, c) of the sequential schedule
     """
@@ -64,8 +90,8 @@ class LeverSCTD3(SCTD3):
     policy_aliases: ClassVar[dict[str, type]] = {"MlpPolicy": LeverSCTD3Policy}
 
     def __init__(self, *args: Any, goal_max_steps: int = 1000, bc_alpha: float | None = None,
-                 feature_steps: int | None = None, phase_steps: tuple[int, int, int] | None = None,
-                 **kwargs: Any) -> None:
+                 cql_alpha: float | None = None, feature_steps: int | None = None,
+                 phase_steps: tuple[int, int, int] | None = None, **kwargs: Any) -> None:
         if phase_steps is not None:
             phase_steps = tuple(phase_steps)  # type: ignore[assignment]
             if len(phase_steps) != 3 or min(phase_steps) < 0:
@@ -74,8 +100,8 @@ class LeverSCTD3(SCTD3):
                 raise ValueError("feature_steps does nothing under phase_steps (the phases decide what trains): "
                                  "pass one of them")
         # one attribute: saved and loaded with the model, apart from the names SCTD3 itself refuses
-        self.levers = {"goal_max_steps": goal_max_steps, "bc_alpha": bc_alpha, "feature_steps": feature_steps,
-                       "phase_steps": phase_steps}
+        self.levers = {"goal_max_steps": goal_max_steps, "bc_alpha": bc_alpha, "cql_alpha": cql_alpha,
+                       "feature_steps": feature_steps, "phase_steps": phase_steps}
         super().__init__(*args, **kwargs)
 
     def _goal_reacher_options(self) -> dict[str, Any] | None:
@@ -83,7 +109,8 @@ class LeverSCTD3(SCTD3):
         return None if options is None else {**options, "max_steps": self.levers["goal_max_steps"]}
 
     def _usfa_options(self) -> dict[str, Any]:
-        return {**super()._usfa_options(), "bc_alpha": self.levers["bc_alpha"]}
+        return {**super()._usfa_options(), "bc_alpha": self.levers["bc_alpha"],
+                "cql_alpha": self.levers.get("cql_alpha")}  # .get: branches saved before the lever load
 
     def _phases(self) -> tuple[bool, bool, bool, bool]:
         n, feature_steps, phase_steps = self._n_updates, self.levers["feature_steps"], self.levers["phase_steps"]

@@ -7,7 +7,10 @@ data holds. This study branches the maze learning curve (``learning_curves.py``,
 trains on with the USFA's actor by TD3+BC (``bc_alpha``, a study lever of ``levers.py``: -alpha Q / mean|Q| +
 ||pi(s; w) - a||^2), everything else as the curve, evaluating like the curve (the 20 goals; the plain policy,
 the switch and plan modes) every ``--eval-every`` steps. ``--bc-alpha none`` is the control: the same branch with
-plain TD3, whose points differ from the curve's only by the random stream after the checkpoint.
+plain TD3, whose points differ from the curve's only by the random stream after the checkpoint. ``--cql-alpha``
+makes psi conservative instead (``cql_alpha``, the other lever of ``levers.py``: Eq. (7)'s loss plus alpha
+(logsumexp_a Q - Q(s, a_data)) / mean|Q|), for ``results/psi_greedy/``'s finding that psi overvalues actions
+away from the policy's.
 
 Resumable: a checkpoint after each point under ``runs/maze_bc_branch/``. Writes
 ``results/maze_bc_branch/<name>.json`` and a README table.
@@ -40,14 +43,15 @@ CURVE = "maze-sc"
 
 
 class BranchTrainer(Trainer):
-    """The curve's trainer with the USFA's actor by TD3+BC (``bc_alpha`` None: plain TD3, as the curve)."""
+    """The curve's trainer with the USFA's levers (``bc_alpha``, ``cql_alpha``; None: plain TD3, as the curve)."""
 
-    def __init__(self, curve: Curve, data: Any, seed: int, folder: Path, logs: Path, bc_alpha: float | None) -> None:
-        self.bc_alpha = bc_alpha
+    def __init__(self, curve: Curve, data: Any, seed: int, folder: Path, logs: Path,
+                 levers: dict[str, float | None]) -> None:
+        self.levers = levers
         super().__init__(curve, data, seed, folder, logs, curve.overrides)
 
     def _build(self) -> dict[str, Any]:
-        return {self.curve.algo: self._agent(LeverSCTD3, bc_alpha=self.bc_alpha)}
+        return {self.curve.algo: self._agent(LeverSCTD3, **self.levers)}
 
     def branch_from(self, checkpoint: Path) -> None:
         """Start from another run's saved model (its parameters and gradient step)."""
@@ -82,6 +86,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, required=True, help="train the branch to this gradient step")
     parser.add_argument("--bc-alpha", type=lambda v: None if v == "none" else float(v), default=2.5,
                         help='TD3+BC\'s alpha; "none": plain TD3, the control branch')
+    parser.add_argument("--cql-alpha", type=float, default=None, help="CQL's alpha for psi (default: none)")
     parser.add_argument("--eval-every", type=int, default=10_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--data", type=Path, default=ROOT / "data" / "zero_shot", help="dataset folders")
@@ -95,9 +100,11 @@ def main() -> None:
     data = pipeline.dataset_for(curve.env_id, {"dataset": spec}, dataset_folder(args.data, curve.env_id, spec),
                                 spec["seed"])
     alpha = "none" if args.bc_alpha is None else f"{args.bc_alpha:g}"
-    name = f"bc{alpha}-from-{args.checkpoint.stem}-seed{args.seed}"
+    conservative = "" if args.cql_alpha is None else f"-cql{args.cql_alpha:g}"
+    name = f"bc{alpha}{conservative}-from-{args.checkpoint.stem}-seed{args.seed}"
     folder = ROOT / "runs" / "maze_bc_branch" / name
-    trainer = BranchTrainer(curve, data, args.seed, folder / "checkpoint", folder / "logs", args.bc_alpha)
+    trainer = BranchTrainer(curve, data, args.seed, folder / "checkpoint", folder / "logs",
+                            {"bc_alpha": args.bc_alpha, "cql_alpha": args.cql_alpha})
     out = RESULTS / f"{name}.json"
     record = json.loads(out.read_text()) if out.exists() else None
     if not trainer.load():
@@ -105,8 +112,11 @@ def main() -> None:
         record = None  # no checkpoint of the branch: it starts again from the curve's
     if record is None:
         record = {"command": f"python benchmarks/studies/maze_bc_branch.py --checkpoint {args.checkpoint} --steps "
-                             f"{args.steps} --bc-alpha {alpha} --seed {args.seed}",
-                  "branched_at": trainer.step, "bc_alpha": args.bc_alpha, "dataset": data.digest(), "points": []}
+                             f"{args.steps} --bc-alpha {alpha}"
+                             + ("" if args.cql_alpha is None else f" --cql-alpha {args.cql_alpha:g}")
+                             + f" --seed {args.seed}",
+                  "branched_at": trainer.step, "bc_alpha": args.bc_alpha, "cql_alpha": args.cql_alpha,
+                  "dataset": data.digest(), "points": []}
     first = trainer.step
     for step in range(first + args.eval_every, args.steps + 1, args.eval_every):
         start = time.perf_counter()

@@ -88,9 +88,7 @@ class USFA(nn.Module):
         :param next_features: (B, d) phi(s'), the reward features of the next states
         """
         sw = torch.cat([batch.observations, tasks], -1)
-        # psi: both twins regress on Eq. (7)'s target (squared error summed over twins, mean over samples and d)
-        target = self.td_target(batch, tasks, next_features)
-        psi_loss = (self.successor(sw, batch.actions) - target).pow(2).mean((1, 2)).sum()
+        psi_loss = self.successor_loss(sw, batch, self.td_target(batch, tasks, next_features))
         optimize(psi_loss, self.critic.optimizer)
         logs = {"psi_loss": psi_loss.detach()}
         if update_actor:
@@ -101,6 +99,11 @@ class USFA(nn.Module):
             soft_update(self.critic, self.critic_target, self.tau)
             logs.update(actor_loss=actor_loss.detach(), q=q.detach().mean())
         return logs
+
+    def successor_loss(self, obs_task: torch.Tensor, batch: TransitionBatch, target: torch.Tensor) -> torch.Tensor:
+        """Eq. (7)'s regression: both twins' psi(s, a; w) at the data's actions on ``target`` (B, d) (squared
+        error summed over twins, mean over samples and d)."""
+        return (self.successor(obs_task, batch.actions) - target).pow(2).mean((1, 2)).sum()
 
     def actor_loss(self, q: torch.Tensor, actions: torch.Tensor, batch: TransitionBatch) -> torch.Tensor:
         """TD3's actor loss -mean Q(s, pi(s; w); w) of the lower twin ``q`` (B,); ``actions`` are pi(s; w)."""
