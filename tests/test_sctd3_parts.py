@@ -285,13 +285,20 @@ def test_task_from_occupancy_matches_visits(tiny_model, maze_dataset):
 
 
 def test_successor_clusters_of_given_actions(tiny_model, maze_dataset):
-    """psi(s, a; w) of the policy's own actions is psi(s, pi(s; w); w); other actions are valued as given."""
+    """psi(s, a; w) of the policy's own actions is psi(s, pi(s; w); w); other actions are valued as given, with
+    one task per row as row by row, and one observation alone; a wrong number of actions is refused."""
     obs = maze_dataset.observations[:6]
-    w = normalize_task(torch.ones(8), center=False).numpy()
+    tasks = normalize_task(torch.randn(6, 8, generator=torch.Generator().manual_seed(1)), center=True).numpy()
+    w = tasks[0]
     own = tiny_model.predict(obs, deterministic=True, task=w)[0]
     np.testing.assert_allclose(tiny_model.successor_clusters(obs, task=w, actions=own),
                                tiny_model.successor_clusters(obs, task=w), rtol=1e-5)
     other = tiny_model.successor_clusters(obs, task=w, actions=-own)
-    assert other.shape == (6, 8) and not np.allclose(other, tiny_model.successor_clusters(obs, task=w))
-    with pytest.raises(ValueError, match="actions have dim 3, this model's actions have 2"):
-        tiny_model.successor_clusters(obs, task=w, actions=np.zeros((6, 3)))
+    assert other.shape == (6, 8) and not np.allclose(other @ w, tiny_model.successor_clusters(obs, task=w) @ w)
+    per_row = tiny_model.successor_clusters(obs, task=tasks, actions=-own)
+    for i in range(6):
+        np.testing.assert_allclose(per_row[i], tiny_model.successor_clusters(obs[i], task=tasks[i], actions=-own[i])[0],
+                                   rtol=1e-5)
+    for wrong in (np.zeros((6, 3)), np.zeros((3, 2)), np.zeros((12, 1))):
+        with pytest.raises(ValueError, match=r"actions have shape .*: expected one action of dim 2 per observation"):
+            tiny_model.successor_clusters(obs, task=w, actions=wrong)

@@ -76,16 +76,18 @@ class PsiGreedy:
 
 @torch.no_grad()
 def action_gap(model: SCTD3, tasks: dict[str, np.ndarray], states: int, candidates: int) -> dict[str, float]:
-    """At ``states`` dataset transitions per goal task: how far Q(s, a; w) = psi(s, a; w).w spreads over actions
-    (max - min over the data's action and ``candidates`` uniform ones) against psi's own error in the same units,
-    |Q(s, a; w) - (phi(s') + gamma psi'(s', pi(s'); w)).w| at the data's action (Eq. 7's TD error); both the mean
-    of the twins, averaged over states and goals."""
+    """At ``states`` dataset transitions per goal task: how far Q(s, a; w) = psi(s, a; w).w (the twins' mean)
+    spreads over actions (max - min over the data's action and ``candidates`` uniform ones) against psi's own error
+    in the same units, |Q(s, a_data; w) - y.w| with y Eq. (7)'s training target (the target heads at pi(s'; w)
+    with TD3's smoothing noise, of the twin whose psi'.w is lower); averaged over states and goals."""
     usfa, spread, error = model.policy.usfa, [], []
     for w in tasks.values():
         batch = model._sample_batch(states)
         task = torch.as_tensor(w, dtype=torch.float32).expand(states, -1)
         sw = torch.cat([batch.observations, task], -1)
-        uniform = torch.rand(candidates, *batch.actions.shape) * 2.0 - 1.0
+        low, high = (torch.as_tensor(b, dtype=torch.float32, device=batch.actions.device)
+                     for b in (model.action_space.low, model.action_space.high))
+        uniform = low + (high - low) * torch.rand(candidates, *batch.actions.shape, device=batch.actions.device)
         actions = torch.cat([batch.actions[None], uniform])  # (K + 1, B, action_dim)
         q = usfa.q_values(sw.repeat(candidates + 1, 1), actions.reshape(-1, actions.shape[-1])).mean(0)
         q = q.reshape(candidates + 1, states)
@@ -150,10 +152,11 @@ def main() -> None:
     label = args.label or args.model.stem
     if args.candidates < 1 or not 0.0 <= args.uniform <= 1.0:
         parser.error("--candidates must be at least 1 and --uniform a share in [0, 1]")
-    torch.manual_seed(args.seed)
     saved, _, _ = load_from_zip_file(args.model, device="cpu")
     cls = LeverSCTD3 if "levers" in saved else SCTD3  # a study branch's checkpoint (maze_bc_branch.py)
     model = cls.load(args.model, dataset=OfflineDataset.load(args.dataset), device="cpu")
+    model.set_random_seed(args.seed)  # after loading, which seeds torch with the saved seed
+    model.sampler.generator.manual_seed(args.seed)  # action_gap's batches
     command = (f"python benchmarks/studies/psi_greedy.py --model {args.model} --dataset {args.dataset} --candidates "
                f"{args.candidates} --uniform {args.uniform:g} --sigma {args.sigma:g} --episodes {args.episodes} "
                f"--seed {args.seed}" + (f" --label {args.label}" if args.label else ""))
@@ -161,7 +164,7 @@ def main() -> None:
     row = {"command": command, "commit": git_revision(), "machine": describe_machine(), "checkpoint": label,
            "candidates": args.candidates, "uniform": args.uniform, "sigma": args.sigma, "episodes": args.episodes,
            **measure(model, args.episodes, greedy, args.seed)}
-    name = f"{label}-k{args.candidates}-u{args.uniform:g}-s{args.sigma:g}"
+    name = f"{label}-k{args.candidates}-u{args.uniform:g}-s{args.sigma:g}-e{args.episodes}-seed{args.seed}"
     write_json(RESULTS / f"{name}.json", row)
     rows = {path.stem: json.loads(path.read_text()) for path in sorted(RESULTS.glob("*.json"))}
     write_text(RESULTS / "README.md", report(rows))

@@ -413,10 +413,12 @@ class SCTD3(TaskConditionedTD3):
         if actions is None:
             chosen = self.actor(sw)
         else:
-            chosen = self._to_tensor(actions).reshape(len(obs), -1)
-            if chosen.shape[1] != self.action_space.shape[0]:
-                raise ValueError(f"actions have dim {chosen.shape[1]}, this model's actions have "
-                                 f"{self.action_space.shape[0]}")
+            chosen = self._to_tensor(actions)
+            action_dim = self.action_space.shape[0]
+            if chosen.shape[-1] != action_dim or chosen.numel() != len(obs) * action_dim:
+                raise ValueError(f"actions have shape {tuple(chosen.shape)}: expected one action of dim {action_dim} "
+                                 f"per observation ({len(obs)})")
+            chosen = chosen.reshape(len(obs), action_dim)
         return self.policy.successor(sw, chosen).mean(0).cpu().numpy()
 
     @property
