@@ -64,7 +64,7 @@ def report(runs: dict[str, dict[str, Any]]) -> str:
     curve_file = ROOT / "results" / "learning_curves" / f"{CURVE}-seed0.json"
     curve_points = {p["step"]: p["agents"] for p in json.loads(curve_file.read_text())["points"]} \
         if curve_file.exists() else {}
-    lines = ["# The maze curve branched with the USFA's actor by TD3+BC", "",
+    lines = ["# The maze curve branched with the USFA's levers: its actor by TD3+BC, or a conservative psi (CQL)", "",
              "Goal success of the 20 maze goals (10 episodes each), the branch beside the curve (`maze-sc`, seed 0, "
              "plain TD3) at the same gradient steps. `benchmarks/studies/maze_bc_branch.py`.", "",
              "| run | command | step | sc | switch | plan | curve: sc | curve: switch | curve: plan |",
