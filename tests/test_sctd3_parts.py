@@ -299,6 +299,8 @@ def test_successor_clusters_of_given_actions(tiny_model, maze_dataset):
     for i in range(6):
         np.testing.assert_allclose(per_row[i], tiny_model.successor_clusters(obs[i], task=tasks[i], actions=-own[i])[0],
                                    rtol=1e-5)
+    with pytest.raises(ValueError, match=r"task has shape \(3, 8\): expected one task, or one per observation \(6\)"):
+        tiny_model.successor_clusters(obs, task=tasks[:3])
     for wrong in (np.zeros((6, 3)), np.zeros((3, 2)), np.zeros((12, 1))):
         with pytest.raises(ValueError, match=r"actions have shape .*: expected one action of dim 2 per observation"):
             tiny_model.successor_clusters(obs, task=w, actions=wrong)

@@ -478,10 +478,12 @@ class TaskConditionedTD3(ConditionedTD3):
                                deterministic)
 
     def _task_tensor(self, n: int, task: np.ndarray | None) -> torch.Tensor:
-        """(n, d): ``task`` (or the task of :meth:`set_task`) repeated for ``n`` states."""
+        """(n, d): ``task`` (or the task of :meth:`set_task`) repeated for ``n`` states, or one task per state."""
         w = self._to_tensor(task) if task is not None else self._task
         if w is None:
             raise ValueError("no task: pass task= or call set_task() first")
         if w.shape[-1] != self.task_dim:
             raise ValueError(f"task has dim {w.shape[-1]}, this model needs {self.task_dim}")
-        return w.expand(n, self.task_dim)
+        if w.dim() > 1 and w.reshape(-1, self.task_dim).shape[0] not in (1, n):
+            raise ValueError(f"task has shape {tuple(w.shape)}: expected one task, or one per observation ({n})")
+        return w.reshape(-1, self.task_dim).expand(n, self.task_dim)

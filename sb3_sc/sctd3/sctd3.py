@@ -404,8 +404,9 @@ class SCTD3(TaskConditionedTD3):
                            actions: np.ndarray | None = None) -> np.ndarray:
         """psi(s, pi(s; w); w) (n, d): expected discounted time in each cluster (mean of the twins).
 
-        For SC every row is >= 0 and sums to 1/(1 - gamma). With ``actions`` (n, action_dim), psi(s, a; w) of
-        those actions instead, then following pi: what each of several candidate actions is worth on a task is
+        For SC every row is >= 0 and sums to 1/(1 - gamma). ``task``: one w for every observation, or one per
+        observation (n, d). With ``actions`` (n, action_dim), psi(s, a; w) of those actions instead, then
+        following pi: what each of several candidate actions is worth on a task is
         ``successor_clusters(states, task, actions) @ w``.
         """
         obs = self.as_states(observations)
