@@ -303,7 +303,7 @@ def test_conservative_psi_penalty_is_cql_on_psi_dot_w(tmp_path: Any) -> None:
         for twin in usfa.critic.parameters():
             twin.zero_()  # psi uniform over the two clusters whatever the action: Q = 0.5 / (1 - gamma) everywhere
     q = 0.5 / (1.0 - usfa.gamma)
-    assert float(usfa.conservative_penalty(sw, batch)) == pytest.approx(2 * np.log(6) / q, rel=1e-5)
+    assert float(usfa.conservative_penalty(sw, batch).detach()) == pytest.approx(2 * np.log(6) / q, rel=1e-5)
     torch.manual_seed(0)
     usfa = LeverUSFA(obs_dim=8, task_dim=2, action_dim=2, hidden_dim=16, branch_dim=8, cql_alpha=1.0, cql_actions=8)
     away = torch.full((64, 2), 0.9)
