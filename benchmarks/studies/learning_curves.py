@@ -72,7 +72,8 @@ ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "learning_curves"
 PRESET = "cpu"
 EPISODES = 10
-STEPS_SHOWN = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 150, 200, 300)  # thousands of gradient steps, the columns
+STEPS_SHOWN = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 150, 200, 300)  # thousands of gradient steps: the columns,
+# with each run's last point beside them
 MAZE_GOALS = tuple(f"goal_{i:02d}" for i in range(20))
 WALKER_TASKS = ("stand", "walk", "run", "flip")
 
@@ -390,13 +391,14 @@ def report(results: Path) -> None:
              ""]
     oracles = {r["seed"]: {p["step"]: p["agents"]["oracle"] for p in r["points"]}
                for r in runs if r["curve"] == "walker-oracle"}
-    lines += ["| run | agent | " + " | ".join(f"{k}k" for k in STEPS_SHOWN) + " | commits | "
-              "machine | dataset |", "|---|---|" + "---:|" * len(STEPS_SHOWN) + "---|---|---|"]
+    shown = sorted(set(STEPS_SHOWN) | {r["points"][-1]["step"] // 1000 for r in runs if r["points"]})
+    lines += ["| run | agent | " + " | ".join(f"{k}k" for k in shown) + " | commits | "
+              "machine | dataset |", "|---|---|" + "---:|" * len(shown) + "---|---|---|"]
     for r in runs:
         for agent in r["points"][0]["agents"] if r["points"] else []:
             by_step = {p["step"]: p["agents"][agent] for p in r["points"] if agent in p["agents"]}
             cells = []
-            for k in STEPS_SHOWN:
+            for k in shown:
                 tasks = by_step.get(1000 * k)
                 if tasks is None:
                     cells.append("")
