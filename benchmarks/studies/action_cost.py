@@ -3,8 +3,8 @@
 SC's reward features are clusters of next states, so Eq. (10) fits Reacher's reward poorly on random-action data,
 where the action's cost is most of the reward's variance (``results/reward_resolution/``). Fitting the cost beside
 the clusters, r ~ phi(s').w + c ||a||^2 by least squares on the reward samples (their actions are in the dataset),
-gives w the reward's state part and c its action part. This study acts on the foreign-env suite's seed-0 Reacher
-model in three ways, 10 episodes each from the suite's evaluation seeds:
+gives w the reward's state part and c its action part. This study acts on a foreign-env suite's Reacher
+model (one seed) in three ways, 10 episodes each from the suite's evaluation seeds:
 
 - ``plain w``: Eq. (10) on the env's reward, pi(s; w) (the suite's row);
 - ``state w``: w of the joint fit, pi(s; w);
@@ -14,13 +14,15 @@ model in three ways, 10 episodes each from the suite's evaluation seeds:
 It also reports, at the states the ``state w`` policy visits, the spread of psi(s, alpha pi(s; w); w).w over the
 scales alpha in [0, 1], beside the spread of the cost over the same actions: how much the USFA values moving.
 
-Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/action_cost.py`` (minutes; needs the suite's seed-0 Reacher run,
-``foreign_envs.py run --rows reacher --seeds 0``). Writes ``results/action_cost/`` (README.md and json).
+Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/action_cost.py --seed <k>`` (minutes; needs the suite's Reacher
+run of that seed, ``foreign_envs.py run --rows reacher --seeds <k>``). Writes ``results/action_cost/``: a json per
+seed, and README.md over every seed measured, with the share of the suite oracle's gain over random actions.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -38,6 +40,7 @@ from sb3_sc.experiments.provenance import git_revision, revision_label
 
 RESULTS = ROOT / "results" / "action_cost"
 SCALES = np.linspace(0.0, 1.0, 11)
+AGENTS = ("plain w", "state w", "state w, cost-aware", "random")  # the ways of acting, in the report's order
 Policy = Callable[[np.ndarray], np.ndarray]
 
 
@@ -124,21 +127,44 @@ def measure(model: SCTD3, data: OfflineDataset, seed: int, n_episodes: int) -> d
                        "random": episodes(lambda _: model.action_space.sample(), first, n_episodes)}}
 
 
-def report(result: dict[str, Any], command: str, revision: dict[str, Any], machine: dict[str, Any]) -> str:
-    agents = result["agents"]
-    lines = ["# Can SC pay an action cost it cannot see? (Reacher-v5, the suite's seed-0 model)", "",
-             f"`{command}`", "", f"Commit {revision_label(revision)}; {machine_line(machine)}.", "",
-             f"Reward fit on the 10,000 reward samples: Eq. (10) alone R^2 {result['plain_fit_r2']:.2f}; with the "
-             f"action's cost beside the clusters R^2 {result['joint_fit_r2']:.2f}, cost coefficient "
-             f"c = {result['cost']:.4f} (the env's is -1).", "",
-             "| agent | return | reward_dist | reward_ctrl |", "|---|---:|---:|---:|"]
-    for name, row in agents.items():
-        lines.append(f"| {name} | {row['return']:.1f} | {row['reward_dist']:.1f} | {row['reward_ctrl']:.1f} |")
-    probe = agents["state w"]
-    lines += ["", f"At the states the `state w` policy visits, psi(s, alpha pi(s; w); w).w over alpha in [0, 1] spans "
-              f"{probe['value_spread']:.3f} on average; the cost c ||a||^2 over the same actions spans "
-              f"{probe['cost_spread']:.3f}.", ""]
-    return "\n".join(lines)
+def suite_oracle(seed: int) -> float | None:
+    """The suite's oracle return on Reacher for ``seed`` (``results/foreign_envs/``), None where it has none."""
+    path = ROOT / "results" / "foreign_envs" / f"reacher-seed{seed}.json"
+    return json.loads(path.read_text())["agents"]["oracle"]["return"] if path.is_file() else None
+
+
+def report(results: list[dict[str, Any]]) -> str:
+    """README.md over every seed measured: per seed the fits and each way of acting, with the share of the
+    suite oracle's gain over random actions, (return - random) / (oracle - random); then the mean over seeds."""
+    lines = ["# Can SC pay an action cost it cannot see? (Reacher-v5, the suite's models)", "",
+             "`OMP_NUM_THREADS=1 python benchmarks/studies/action_cost.py --seed <k> --episodes 10` per seed "
+             "(the suite's model and data of that seed).", "",
+             "| seed | agent | return | reward_dist | reward_ctrl | gain |", "|---:|---|---:|---:|---:|---:|"]
+    gains: dict[str, list[float]] = {}
+    returns: dict[str, list[float]] = {}
+    for result in results:
+        oracle, agents = suite_oracle(result["seed"]), result["agents"]
+        for name in AGENTS:
+            row = agents[name]
+            gain = None if oracle is None else (row["return"] - agents["random"]["return"]) / (
+                oracle - agents["random"]["return"])
+            if gain is not None:
+                gains.setdefault(name, []).append(gain)
+            returns.setdefault(name, []).append(row["return"])
+            lines.append(f"| {result['seed']} | {name} | {row['return']:.1f} | {row['reward_dist']:.1f} | "
+                         f"{row['reward_ctrl']:.1f} | {'-' if gain is None else f'{gain:.2f}'} |")
+    lines += ["", "Mean over the seeds: " + "; ".join(
+        f"{name} {np.mean(values):.1f}" + (f" (gain {np.mean(gains[name]):.2f})" if name in gains else "")
+        for name, values in returns.items()) + ".", "", "Per seed:", ""]
+    for result in results:
+        probe = result["agents"]["state w"]
+        lines.append(f"- seed {result['seed']} (commit {revision_label(result['commit'])}; "
+                     f"{machine_line(result['machine'])}): Eq. (10) alone R^2 {result['plain_fit_r2']:.2f}; with the "
+                     f"action's cost beside the clusters R^2 {result['joint_fit_r2']:.2f}, cost coefficient "
+                     f"c = {result['cost']:.4f} (the env's is -1). At the states the `state w` policy visits, "
+                     f"psi(s, alpha pi(s; w); w).w over alpha in [0, 1] spans {probe['value_spread']:.3f} on average; "
+                     f"the cost c ||a||^2 over the same actions spans {probe['cost_spread']:.3f}.")
+    return "\n".join([*lines, ""])
 
 
 def main() -> None:
@@ -159,9 +185,10 @@ def main() -> None:
     model.action_space.seed(args.seed)
     torch.manual_seed(args.seed)
     result = measure(model, data, args.seed, args.episodes)
-    write_json(RESULTS / "action_cost.json", {"command": command, "commit": revision, "machine": machine,
-                                              **result})
-    write_text(RESULTS / "README.md", report(result, command, revision, machine))
+    write_json(RESULTS / f"action_cost-seed{args.seed}.json", {"command": command, "seed": args.seed,
+                                                             "commit": revision, "machine": machine, **result})
+    results = [json.loads(p.read_text()) for p in sorted(RESULTS.glob("action_cost-seed*.json"))]
+    write_text(RESULTS / "README.md", report(results))
     print((RESULTS / "README.md").read_text())
 
 
