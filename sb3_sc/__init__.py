@@ -12,11 +12,12 @@ from sb3_sc.common.envs import GoalObservation, make_env
 from sb3_sc.fb import FBTD3
 from sb3_sc.goal import GoalTD3
 from sb3_sc.planning import HierarchicalSC
-from sb3_sc.sctd3 import SCTD3
+from sb3_sc.sctd3 import SCTD3, CostAwareSC
 from sb3_sc.wrappers import ClusterRewardWrapper, TaskConditionedObservation, ZeroShotWrapper
 
 __version__ = (Path(__file__).parent / "version.txt").read_text().strip()
 sc_envs.register()
 
-__all__ = ["FBTD3", "SCTD3", "ClusterRewardWrapper", "DatasetError", "GoalObservation", "GoalTD3", "HierarchicalSC",
-           "OfflineDataset", "TaskConditionedObservation", "ZeroShotWrapper", "__version__", "make_env"]
+__all__ = ["FBTD3", "SCTD3", "ClusterRewardWrapper", "CostAwareSC", "DatasetError", "GoalObservation", "GoalTD3",
+           "HierarchicalSC", "OfflineDataset", "TaskConditionedObservation", "ZeroShotWrapper", "__version__",
+           "make_env"]

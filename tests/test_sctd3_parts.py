@@ -4,8 +4,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
 
-from sb3_sc import SCTD3, GoalTD3, OfflineDataset
+from sb3_sc import SCTD3, CostAwareSC, GoalTD3, OfflineDataset
 from sb3_sc.common.buffers import OfflineReplayBuffer
 from sb3_sc.common.networks import ConditionedCritic, EnsembleLinear
 from sb3_sc.common.sampler import TransitionBatch, TransitionSampler
@@ -304,3 +306,44 @@ def test_successor_clusters_of_given_actions(tiny_model, maze_dataset):
     for wrong in (np.zeros((6, 3)), np.zeros((3, 2)), np.zeros((12, 1))):
         with pytest.raises(ValueError, match=r"actions have shape .*: expected one action of dim 2 per observation"):
             tiny_model.successor_clusters(obs, task=w, actions=wrong)
+
+
+def test_cost_aware_fit_recovers_the_control_cost(tiny_model, maze_dataset):
+    """On rewards phi(s') . w + c ||a||^2, set_reward finds c, and w is Eq. (10) on what the cost leaves."""
+    next_obs, actions = maze_dataset.next_observations[:2000], maze_dataset.actions[:2000]
+    w_true = np.random.default_rng(0).normal(size=8)
+    rewards = tiny_model.features(next_obs) @ w_true - 0.7 * (actions ** 2).sum(1)
+    agent = CostAwareSC(tiny_model, seed=0)
+    task = agent.set_reward(next_obs, rewards, actions)
+    assert agent.cost == pytest.approx(-0.7, abs=1e-6)
+    np.testing.assert_allclose(task, tiny_model.infer_task(next_obs, rewards + 0.7 * (actions ** 2).sum(1)),
+                               atol=1e-5)
+    seen = tiny_model.features(next_obs).sum(0) > 0
+    np.testing.assert_allclose(agent.w[seen], w_true[seen], atol=1e-5)
+
+
+def test_cost_aware_acting(tiny_model, maze_dataset):
+    """A cost that outweighs every value stops the agent; without one it takes a candidate worth at least
+    pi(s; w); SB3's evaluate_policy runs it on the plain env; bad input is refused."""
+    next_obs, actions = maze_dataset.next_observations[:500], maze_dataset.actions[:500]
+    obs = maze_dataset.observations[:4]
+    agent = CostAwareSC(tiny_model, n_uniform=8, seed=0)
+    with pytest.raises(ValueError, match="no task: call set_reward"):
+        agent.predict(obs)
+    agent.set_reward(next_obs, -1e4 * (actions ** 2).sum(1), actions)
+    np.testing.assert_array_equal(agent.predict(obs)[0], np.zeros((4, 2), np.float32))
+    assert agent.predict(obs[0])[0].shape == (2,)
+    agent.set_reward(next_obs, tiny_model.features(next_obs) @ np.arange(8.0), actions)
+    assert abs(agent.cost) < 1e-6
+    chosen, own = agent.predict(obs)[0], tiny_model.predict(obs, deterministic=True, task=agent.task)[0]
+    for s, a, a_pi in zip(obs, chosen, own, strict=True):
+        assert agent.values(s, a[None])[0] >= agent.values(s, a_pi[None])[0] - 1e-4  # float32 batches
+    env = Monitor(gym.make("SC/point_mass_maze-v0", max_episode_steps=5))
+    mean, _ = evaluate_policy(agent, env, n_eval_episodes=1)
+    assert np.isfinite(mean)
+    with pytest.raises(ValueError, match=r"actions have shape \(500, 3\): expected one action of dim 2 per reward"):
+        agent.set_reward(next_obs, np.zeros(500), np.zeros((500, 3)))
+    with pytest.raises(ValueError, match="499 next observations but 500 rewards"):
+        agent.set_reward(next_obs[:499], np.zeros(500), actions)
+    with pytest.raises(ValueError, match="n_uniform must be >= 0"):
+        CostAwareSC(tiny_model, n_uniform=-1)

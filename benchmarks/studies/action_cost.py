@@ -3,13 +3,13 @@
 SC's reward features are clusters of next states, so Eq. (10) fits Reacher's reward poorly on random-action data,
 where the action's cost is most of the reward's variance (``results/reward_resolution/``). Fitting the cost beside
 the clusters, r ~ phi(s').w + c ||a||^2 by least squares on the reward samples (their actions are in the dataset),
-gives w the reward's state part and c its action part. This study acts on a foreign-env suite's Reacher
-model (one seed) in three ways, 10 episodes each from the suite's evaluation seeds:
+gives w the reward's state part and c its action part (``sb3_sc.CostAwareSC``). This study acts on a foreign-env
+suite's Reacher model (one seed) in three ways, 10 episodes each from the suite's evaluation seeds:
 
 - ``plain w``: Eq. (10) on the env's reward, pi(s; w) (the suite's row);
 - ``state w``: w of the joint fit, pi(s; w);
-- ``state w, cost-aware``: the action among pi(s; w) scaled by 0, 0.1, ..., 1 and 64 uniform ones that maximises
-  psi(s, a; w).w + c ||a||^2, the cost paid now on top of the USFA's value.
+- ``state w, cost-aware``: ``CostAwareSC``, the action among pi(s; w) scaled by 0, 0.1, ..., 1 and 64 uniform ones
+  that maximises psi(s, a; w).w + c ||a||^2, the cost paid now on top of the USFA's value.
 
 It also reports, at the states the ``state w`` policy visits, the spread of psi(s, alpha pi(s; w); w).w over the
 scales alpha in [0, 1], beside the spread of the cost over the same actions: how much the USFA values moving.
@@ -31,59 +31,30 @@ import numpy as np
 import torch
 from foreign_envs import ROOT, ROWS, evaluation_seed, run_folder
 
-from sb3_sc import SCTD3, OfflineDataset, make_env
+from sb3_sc import SCTD3, CostAwareSC, OfflineDataset, make_env
 from sb3_sc.common.datasets import reward_sample_indices
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.machine import describe_machine, machine_line
-from sb3_sc.common.tasks import cluster_mean_task, normalize_task
 from sb3_sc.experiments.provenance import git_revision, revision_label
+from sb3_sc.sctd3.cost_aware import SCALES
 
 RESULTS = ROOT / "results" / "action_cost"
-SCALES = np.linspace(0.0, 1.0, 11)
 AGENTS = ("plain w", "state w", "state w, cost-aware", "random")  # the ways of acting, in the report's order
 Policy = Callable[[np.ndarray], np.ndarray]
 
 
-def joint_fit(phi: np.ndarray, cost: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """Least squares r ~ phi.w + c cost (phi one-hot, so w is Eq. 10 on r - c cost): (w, c, R^2)."""
-    design = np.concatenate([phi, cost[:, None]], 1)
-    solution = np.linalg.lstsq(design, r, rcond=None)[0]
-    residual = r - design @ solution
-    return solution[:-1], float(solution[-1]), float(1.0 - residual.var() / r.var())
+def scaled(action: np.ndarray) -> np.ndarray:
+    """``action`` scaled by each of SCALES, (len(SCALES), action_dim)."""
+    return (SCALES[:, None] * action[None]).astype(np.float32)
 
 
-class Acting:
-    """The model acting on one task: pi(s; w), or the cost-aware choice among candidate actions."""
-
-    def __init__(self, model: SCTD3, w: np.ndarray, cost: float, seed: int) -> None:
-        self.model, self.w = model, w
-        self.task = normalize_task(torch.as_tensor(w, dtype=torch.float32), center=True)
-        self.cost, self.rng = cost, np.random.default_rng(seed)
-
-    def pi(self, obs: np.ndarray) -> np.ndarray:
-        return self.model.predict(obs, deterministic=True, task=self.task.numpy())[0]
-
-    def values(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """psi(s, a; w).w (w unnormalised: in the reward's units) per candidate action."""
-        states = np.repeat(obs[None], len(actions), 0)
-        psi = self.model.successor_clusters(states, task=self.task.numpy(), actions=actions)
-        return psi.astype(np.float64) @ self.w
-
-    @staticmethod
-    def scaled(action: np.ndarray) -> np.ndarray:
-        """``action`` scaled by each of SCALES, (len(SCALES), action_dim)."""
-        return (SCALES[:, None] * action[None]).astype(np.float32)
-
-    def cost_aware(self, obs: np.ndarray) -> np.ndarray:
-        uniform = self.rng.uniform(-1.0, 1.0, (64, self.model.action_space.shape[0])).astype(np.float32)
-        candidates = np.concatenate([self.scaled(self.pi(obs)), uniform])
-        scores = self.values(obs, candidates) + self.cost * (candidates.astype(np.float64) ** 2).sum(1)
-        return candidates[int(np.argmax(scores))]
+def squared(actions: np.ndarray) -> np.ndarray:
+    return (actions.astype(np.float64) ** 2).sum(-1)
 
 
-def episodes(policy: Policy, seed: int, n: int, probe: Acting | None = None) -> dict[str, Any]:
-    """``n`` Reacher episodes: the return and its parts; with ``probe`` (the Acting whose ``pi`` is ``policy``),
-    the value and cost spreads over the scaled actions at every visited state."""
+def episodes(policy: Policy, seed: int, n: int, probe: CostAwareSC | None = None) -> dict[str, Any]:
+    """``n`` Reacher episodes: the return and its parts; with ``probe`` (the agent whose task ``policy`` acts on),
+    the spreads of psi(s, a; w).w and of the cost over ``policy``'s action scaled, at every visited state."""
     env = make_env("Reacher-v5")
     totals: dict[str, list[float]] = {"return": [], "reward_dist": [], "reward_ctrl": []}
     value_spread, cost_spread = [], []
@@ -93,9 +64,10 @@ def episodes(policy: Policy, seed: int, n: int, probe: Acting | None = None) -> 
         while not done:
             action = policy(obs)
             if probe is not None:
-                actions = probe.scaled(action)
-                value_spread.append(float(np.ptp(probe.values(obs, actions))))
-                cost_spread.append(float(np.ptp(probe.cost * (actions.astype(np.float64) ** 2).sum(1))))
+                actions = scaled(action)
+                cost = probe.cost * squared(actions)
+                value_spread.append(float(np.ptp(probe.values(obs, actions) - cost)))
+                cost_spread.append(float(np.ptp(cost)))
             obs, reward, terminated, truncated, info = env.step(action)
             done = terminated or truncated
             for key, value in (("return", reward), ("reward_dist", info["reward_dist"]),
@@ -112,18 +84,21 @@ def episodes(policy: Policy, seed: int, n: int, probe: Acting | None = None) -> 
 def measure(model: SCTD3, data: OfflineDataset, seed: int, n_episodes: int) -> dict[str, Any]:
     """The fits and the three ways of acting (module docstring) for one suite model."""
     idx = reward_sample_indices(len(data), 10_000, evaluation_seed(seed))
-    r = data.rewards[idx].astype(np.float64)
-    squared_action = (data.actions[idx].astype(np.float64) ** 2).sum(1)
-    phi = model.features(data.next_observations[idx]).astype(np.float64)
-    counts, sums = torch.as_tensor(phi.sum(0)), torch.as_tensor((phi * r[:, None]).sum(0))
-    plain = cluster_mean_task(counts, sums).numpy()
-    state_w, cost, joint_r2 = joint_fit(phi, squared_action, r)
-    plain_act, state_act = Acting(model, plain, 0.0, seed), Acting(model, state_w, cost, seed)
+    next_obs, r, actions = data.next_observations[idx], data.rewards[idx].astype(np.float64), data.actions[idx]
+    plain = model.infer_task(next_obs, r)
+    agent = CostAwareSC(model, seed=seed)
+    agent.set_reward(next_obs, r, actions)
+    fitted = model.features(next_obs).astype(np.float64) @ agent.w + agent.cost * squared(actions)
     first = evaluation_seed(seed)
-    return {"cost": cost, "joint_fit_r2": joint_r2, "plain_fit_r2": model.reward_fit(data.next_observations[idx], r),
-            "agents": {"plain w": episodes(plain_act.pi, first, n_episodes),
-                       "state w": episodes(state_act.pi, first, n_episodes, probe=state_act),
-                       "state w, cost-aware": episodes(state_act.cost_aware, first, n_episodes),
+
+    def acting_on(task: np.ndarray) -> Policy:
+        return lambda obs: model.predict(obs, deterministic=True, task=task)[0]
+
+    return {"cost": agent.cost, "joint_fit_r2": float(1.0 - (r - fitted).var() / r.var()),
+            "plain_fit_r2": model.reward_fit(next_obs, r),
+            "agents": {"plain w": episodes(acting_on(plain), first, n_episodes),
+                       "state w": episodes(acting_on(agent.task), first, n_episodes, probe=agent),
+                       "state w, cost-aware": episodes(lambda obs: agent.predict(obs)[0], first, n_episodes),
                        "random": episodes(lambda _: model.action_space.sample(), first, n_episodes)}}
 
 
