@@ -10,6 +10,8 @@ actions, ``--policy ou``, whose data reach the flag where uniform ones never do)
 zero-shot episodes (``evaluate_on_env``) of the plain SC policy and the planning agent
 (``HierarchicalSC``, auto mode), beside a random policy and, on the rows with one reward, the
 oracle: SB3's TD3 trained offline on the same data with the true reward for the same gradient steps.
+On the rows scored by the env's own reward (MountainCar, Reacher), also ``CostAwareSC`` (``cost_aware``):
+the same model paying the control cost it fits beside the clusters on the same reward samples.
 On the PointMaze rows, also online inference (no samples: only the rewards the env returns, with the
 optimistic start): per goal, 5 episodes from the same reset (seed), statistics carried over.
 Online, both the plain SC policy and the planning agent. ``online`` measures that part again on the saved
@@ -40,8 +42,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3 import TD3
 
-from sb3_sc import SCTD3, HierarchicalSC, make_env, pipeline
-from sb3_sc.common.datasets import reward_samples
+from sb3_sc import SCTD3, CostAwareSC, HierarchicalSC, make_env, pipeline
+from sb3_sc.common.datasets import reward_sample_indices, reward_samples
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.evaluation import evaluate_on_env
 from sb3_sc.experiments.algorithms import fit_oracle, offline_td3, oracle_kwargs
@@ -147,6 +149,15 @@ def evaluation_seed(seed: int) -> int:
     return 1_000 * (seed + 1)
 
 
+def cost_aware(model: SCTD3, seed: int) -> CostAwareSC:
+    """``CostAwareSC`` fitted on the reward samples the other agents infer their task from, with their actions."""
+    data = model.dataset
+    idx = reward_sample_indices(len(data), 10_000, evaluation_seed(seed))
+    agent = CostAwareSC(model, seed=seed)
+    agent.set_reward(data.next_observations[idx], data.rewards[idx], data.actions[idx])
+    return agent
+
+
 def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
     start, commit = time.time(), git_revision()  # the code that runs: the tree at the start
     model, run = trained(row, seed, tiny)
@@ -158,6 +169,8 @@ def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
 
     planning = HierarchicalSC(model, seed=seed)
     agents = {"sc": model, "planning": planning, "random": None}
+    if row.reward is None and not row.goals:  # the env's own reward, which may charge the actions
+        agents["cost_aware"] = cost_aware(model, seed)
     if not row.goals:
         agents["oracle"] = oracle(row, model, run, name, seed, tiny)
     result = {"row": name, "env_id": row.env_id, "seed": seed, "tiny": tiny, "commit": commit,
@@ -181,7 +194,7 @@ def result_path(name: str, seed: int, tiny: bool) -> Path:
 def gain_share(agents: dict[str, Any], zero_shot: str) -> float | None:
     """(zero-shot - random) / (oracle - random); None without an oracle or with one no better than random (the
     report lists those)."""
-    if "oracle" not in agents:
+    if "oracle" not in agents or zero_shot not in agents:
         return None
     gap = agents["oracle"]["return"] - agents["random"]["return"]
     return (agents[zero_shot]["return"] - agents["random"]["return"]) / gap if gap > 0 else None
@@ -204,10 +217,10 @@ def report(tiny: bool) -> str:
              "--seeds 0 1 2`", "",
              "Mean over seeds, 95% bootstrap interval over seeds in brackets (one seed: no interval). Success: the "
              "env's own, share of episodes. Gain: (zero-shot - random) / (oracle - random).", "",
-             "| row | seeds | SC return | planning return | random return | oracle return | SC success | "
-             "planning success | SC gain | planning gain | online, goals solved within 5 episodes: SC | "
-             "online: planning | reward fit (R^2) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "| row | seeds | SC return | planning return | cost-aware return | random return | oracle return | "
+             "SC success | planning success | SC gain | planning gain | cost-aware gain | online, goals solved "
+             "within 5 episodes: SC | online: planning | reward fit (R^2) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for name in ROWS:
         runs = [r for key, r in done.items() if key.startswith(f"{name}-seed")]
         if not runs:
@@ -229,11 +242,14 @@ def report(tiny: bool) -> str:
 
         online = {key: [r[key]["success_within_5"] for r in runs if key in r] for key in ("online", "online_planning")}
         lines.append(f"| {name} | {len(runs)} | {cell(get('sc', 'return'))} | {cell(get('planning', 'return'))} | "
-                     f"{cell(get('random', 'return'))} | {cell(get('oracle', 'return'))} | "
+                     f"{cell(get('cost_aware', 'return'))} | {cell(get('random', 'return'))} | "
+                     f"{cell(get('oracle', 'return'))} | "
                      f"{cell(get('sc', 'success'), True)} | {cell(get('planning', 'success'), True)} | "
                      f"{cell([gain_share(r['agents'], 'sc') for r in runs])} | "
-                     f"{cell([gain_share(r['agents'], 'planning') for r in runs])} | {cell(online['online'], True)} | "
-                     f"{cell(online['online_planning'], True)} | {fit_cell(get('sc', 'reward_fit'))} |")
+                     f"{cell([gain_share(r['agents'], 'planning') for r in runs])} | "
+                     f"{cell([gain_share(r['agents'], 'cost_aware') for r in runs])} | "
+                     f"{cell(online['online'], True)} | {cell(online['online_planning'], True)} | "
+                     f"{fit_cell(get('sc', 'reward_fit'))} |")
     lines += oracle_below_random(done)
     lines += reward_parts_table(done)
     text = "\n".join(lines) + "\n"
