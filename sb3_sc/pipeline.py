@@ -14,12 +14,12 @@ from stable_baselines3.common.logger import configure
 
 import sc_envs
 from sb3_sc.common.datasets import OfflineDataset, RewardFn
-from sb3_sc.common.envs import make_env
+from sb3_sc.common.envs import has_goals, make_env
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.machine import describe_machine, machine_line
 from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot
-from sb3_sc.sctd3 import SCTD3
+from sb3_sc.sctd3 import SCTD3, CostAwareSC
 from sb3_sc.zoo import AUTO_PRESET, DEFAULT_PRESET, RUN_KEYS, auto_preset, has_preset, load_preset, with_overrides
 
 if TYPE_CHECKING:
@@ -122,7 +122,9 @@ def evaluate_env(model: ZeroShotModel, env_id: str, out: str | os.PathLike, rewa
     """Zero-shot return and success on any Gymnasium env, beside a random policy; writes ``report.md``/``.json``.
 
     The task is ``reward_of`` (a reward function of next observations) where given, else the env's own:
-    a goal env's goal at every reset, or the reward the dataset recorded (:func:`evaluate_on_env`).
+    a goal env's goal at every reset, or the reward the dataset recorded (:func:`evaluate_on_env`). On that
+    recorded reward an SCTD3 is also evaluated as :class:`~sb3_sc.CostAwareSC` (``"cost-aware SC"``), which pays
+    the control cost the reward may charge.
 
     :param reward_name: how the report names ``reward_of`` (e.g. its ``MODULE:FUNCTION``)
     :param agents: more agents beside ``model`` (name -> agent, e.g. a :class:`~sb3_sc.planning.HierarchicalSC`)
@@ -130,7 +132,12 @@ def evaluate_env(model: ZeroShotModel, env_id: str, out: str | os.PathLike, rewa
     """
     out = Path(out)
     make = lambda: make_env(env_id, env_kwargs, obs_keys)  # noqa: E731
-    columns = {"SC policy": model, **(agents or {}), "random": None}
+    columns: dict[str, Any] = {"SC policy": model, **(agents or {})}
+    probe = make()
+    if reward_of is None and isinstance(model, SCTD3) and model.dataset is not None and not has_goals(probe):
+        columns["cost-aware SC"] = CostAwareSC.from_dataset(model, seed=seed)  # the recorded reward may charge actions
+    probe.close()
+    columns["random"] = None
     results = {name: evaluate_on_env(agent, make, reward_of=reward_of, n_episodes=n_episodes, seed=seed,
                                      progress_bar=True) for name, agent in columns.items()}
     scored = results["random"]["task"]

@@ -89,6 +89,8 @@ def test_any_env_from_the_shell(tmp_path, monkeypatch, env, reward):
     if reward is not None:  # on the env's own reward, MuJoCo's parts of it
         assert main([*argv[:-1], "own"]) == 0
         assert "| `reward_ctrl` | `reward_forward` |" in (tmp_path / "own" / "report.md").read_text()
+        own = json.loads((tmp_path / "own" / "report.json").read_text())  # the recorded reward: CostAwareSC too
+        assert set(own["agents"]) == {"SC policy", "planning agent", "cost-aware SC", "random"}
     if reward is None:  # the figures that need no named task, on the latent's embedding (t-SNE: slow, once)
         assert main(["viz", "--model", "run/model.zip", "--out", "viz", "--what", "clusters", "latents",
                      "reward", "--embedding", "pca"]) == 0

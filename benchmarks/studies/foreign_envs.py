@@ -43,7 +43,7 @@ import numpy as np
 from stable_baselines3 import TD3
 
 from sb3_sc import SCTD3, CostAwareSC, HierarchicalSC, make_env, pipeline
-from sb3_sc.common.datasets import reward_sample_indices, reward_samples
+from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.evaluation import evaluate_on_env
 from sb3_sc.experiments.algorithms import fit_oracle, offline_td3, oracle_kwargs
@@ -149,15 +149,6 @@ def evaluation_seed(seed: int) -> int:
     return 1_000 * (seed + 1)
 
 
-def cost_aware(model: SCTD3, seed: int) -> CostAwareSC:
-    """``CostAwareSC`` fitted on the reward samples the other agents infer their task from, with their actions."""
-    data = model.dataset
-    idx = reward_sample_indices(len(data), 10_000, evaluation_seed(seed))
-    agent = CostAwareSC(model, seed=seed)
-    agent.set_reward(data.next_observations[idx], data.rewards[idx], data.actions[idx])
-    return agent
-
-
 def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
     start, commit = time.time(), git_revision()  # the code that runs: the tree at the start
     model, run = trained(row, seed, tiny)
@@ -170,7 +161,7 @@ def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
     planning = HierarchicalSC(model, seed=seed)
     agents = {"sc": model, "planning": planning, "random": None}
     if row.reward is None and not row.goals:  # the env's own reward, which may charge the actions
-        agents["cost_aware"] = cost_aware(model, seed)
+        agents["cost_aware"] = CostAwareSC.from_dataset(model, seed=evaluation_seed(seed))
     if not row.goals:
         agents["oracle"] = oracle(row, model, run, name, seed, tiny)
     result = {"row": name, "env_id": row.env_id, "seed": seed, "tiny": tiny, "commit": commit,

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_sc.common.datasets import reward_sample_indices
 from sb3_sc.common.tasks import normalize_task
 from sb3_sc.sctd3.sctd3 import SCTD3
 
@@ -39,6 +40,18 @@ class CostAwareSC:
         self.task: np.ndarray | None = None
         self.w: np.ndarray | None = None
         self.cost = 0.0
+
+    @classmethod
+    def from_dataset(cls, model: SCTD3, n_reward_samples: int = 10_000, seed: int = 0, **kwargs: Any) -> CostAwareSC:
+        """The agent on the reward the model's dataset recorded: :meth:`set_reward` on the transitions that
+        :func:`~sb3_sc.common.datasets.reward_samples` draws for ``seed`` (those the plain policy infers w from)."""
+        data = model.dataset
+        if data is None:
+            raise ValueError("the model has no dataset: pass dataset= to SCTD3 or to load, or call set_reward")
+        idx = reward_sample_indices(len(data), n_reward_samples, seed)
+        agent = cls(model, seed=seed, **kwargs)
+        agent.set_reward(data.next_observations[idx], data.rewards[idx], data.actions[idx])
+        return agent
 
     def set_reward(self, next_observations: np.ndarray, rewards: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Fit c and w to reward samples (r_i of a_i, s'_i), as the class docstring says.
