@@ -343,6 +343,8 @@ def test_cost_aware_acting(tiny_model, maze_dataset):
     assert np.isfinite(mean)
     with pytest.raises(ValueError, match=r"actions have shape \(500, 3\): expected one action of dim 2 per reward"):
         agent.set_reward(next_obs, np.zeros(500), np.zeros((500, 3)))
+    with pytest.raises(ValueError, match=r"actions have shape \(499, 2\): expected one action of dim 2 per reward"):
+        agent.set_reward(next_obs, np.zeros(500), actions[:499])
     with pytest.raises(ValueError, match="499 next observations but 500 rewards"):
         agent.set_reward(next_obs[:499], np.zeros(500), actions)
     with pytest.raises(ValueError, match="n_uniform must be >= 0"):

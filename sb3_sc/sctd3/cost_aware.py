@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import torch
 
 from sb3_sc.common.datasets import reward_sample_indices
 from sb3_sc.common.tasks import normalize_task
@@ -18,13 +19,13 @@ class CostAwareSC:
     MountainCarContinuous', most MuJoCo tasks'), evaluated by SB3's ``evaluate_policy`` on the plain env.
 
     SC's reward features are of next states (Eq. 10), so w cannot see what an action costs: pi(s; w) pays it in
-    full, often with saturated actions, and may do worse than random actions (Reacher: -97 against -43). This agent
+    full, often with saturated actions, and may do worse than random actions. This agent
     fits c beside the features by least squares on reward samples with their actions, w by Eq. (10) on what the
     cost leaves (r - c ||a||^2), and at each step takes, among pi(s; w) scaled by 0, 0.1, ..., 1 and ``n_uniform``
     uniform actions, the one that maximises c ||a||^2 + psi(s, a; w) . w: the cost paid now on top of the USFA's
-    value. Where psi values motion less than it costs, it stands still (Reacher: -12, the oracle -5.5;
-    ``results/action_cost/``). Use it where the reward charges the actions; on one that does not, c is about 0
-    and the choice among candidates only adds psi's errors to pi(s; w).
+    value. Where psi values motion less than it costs, it stands still (Reacher: ``results/action_cost/``). Use it
+    where the reward charges the actions; on one that does not, c is about 0 and the choice among candidates only
+    adds psi's errors to pi(s; w).
 
     :param model: a trained SCTD3 (SC or SF features)
     :param n_uniform: uniform candidate actions per step, beside the scaled pi(s; w)
@@ -59,18 +60,20 @@ class CostAwareSC:
         :return: the task w (on the sphere, as :meth:`SCTD3.infer_task` returns it)
         """
         r = np.asarray(rewards, np.float64).reshape(-1)
-        a = np.asarray(actions, np.float64).reshape(len(r), -1) if np.size(actions) else np.zeros((len(r), 0))
-        if a.shape != (len(r), self.low.shape[0]):
-            raise ValueError(f"actions have shape {np.shape(actions)}: expected one action of dim {self.low.shape[0]} "
-                             f"per reward ({len(r)})")
+        a, action_dim = np.asarray(actions, np.float64), self.low.shape[0]
+        if a.ndim == 1 and action_dim == 1:
+            a = a[:, None]
+        if a.shape != (len(r), action_dim):
+            raise ValueError(f"actions have shape {a.shape}: expected one action of dim {action_dim} per reward "
+                             f"({len(r)})")
         phi = self.model.features(next_observations).astype(np.float64)
         if len(phi) != len(r):
             raise ValueError(f"{len(phi)} next observations but {len(r)} rewards")
         squared = (a ** 2).sum(1)
         self.cost = float(np.linalg.lstsq(np.concatenate([phi, squared[:, None]], 1), r, rcond=None)[0][-1])
-        _, w = self.model._fit_task(next_observations, r - self.cost * squared)
-        self.w = w.double().cpu().numpy()
-        self.task = normalize_task(w, center=self.model.policy.clustered).cpu().numpy()
+        self.w = self.model.infer_task(next_observations, r - self.cost * squared, normalize=False).astype(np.float64)
+        self.task = normalize_task(torch.as_tensor(self.w, dtype=torch.float32),
+                                   center=self.model.policy.clustered).numpy()
         return self.task
 
     def values(self, observation: np.ndarray, actions: np.ndarray) -> np.ndarray:
