@@ -45,6 +45,7 @@ from stable_baselines3 import TD3
 from sb3_sc import SCTD3, CostAwareSC, HierarchicalSC, make_env, pipeline
 from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import write_json, write_text
+from sb3_sc.common.machine import describe_machine
 from sb3_sc.evaluation import evaluate_on_env
 from sb3_sc.experiments.algorithms import fit_oracle, offline_td3, oracle_kwargs
 from sb3_sc.experiments.provenance import git_revision
@@ -165,7 +166,8 @@ def run_job(name: str, row: Row, seed: int, tiny: bool) -> dict[str, Any]:
     if not row.goals:
         agents["oracle"] = oracle(row, model, run, name, seed, tiny)
     result = {"row": name, "env_id": row.env_id, "seed": seed, "tiny": tiny, "commit": commit,
-              "transitions": len(model.dataset), "gradient_steps": int(model.num_timesteps),
+              "machine": describe_machine(), "transitions": len(model.dataset),
+              "gradient_steps": int(model.num_timesteps),
               "agents": {agent_name: evaluate(agent) for agent_name, agent in agents.items()}}
     if row.goals:
         result.update(online_results(planning, row, seed, tiny, commit))
