@@ -14,7 +14,7 @@ from stable_baselines3.common.logger import configure
 
 import sc_envs
 from sb3_sc.common.datasets import OfflineDataset, RewardFn
-from sb3_sc.common.envs import has_goals, make_env
+from sb3_sc.common.envs import make_env
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.machine import describe_machine, machine_line
 from sb3_sc.common.protocols import Predictor, ZeroShotModel
@@ -132,15 +132,13 @@ def evaluate_env(model: ZeroShotModel, env_id: str, out: str | os.PathLike, rewa
     """
     out = Path(out)
     make = lambda: make_env(env_id, env_kwargs, obs_keys)  # noqa: E731
-    columns: dict[str, Any] = {"SC policy": model, **(agents or {})}
-    probe = make()
-    if reward_of is None and isinstance(model, SCTD3) and model.dataset is not None and not has_goals(probe):
-        columns["cost-aware SC"] = CostAwareSC.from_dataset(model, seed=seed)  # the recorded reward may charge actions
-    probe.close()
-    columns["random"] = None
+    columns: dict[str, Any] = {"SC policy": model, **(agents or {}), "random": None}
     results = {name: evaluate_on_env(agent, make, reward_of=reward_of, n_episodes=n_episodes, seed=seed,
                                      progress_bar=True) for name, agent in columns.items()}
     scored = results["random"]["task"]
+    if scored == "own reward" and isinstance(model, SCTD3) and model.dataset is not None:  # may charge actions
+        results["cost-aware SC"] = evaluate_on_env(CostAwareSC.from_dataset(model, seed=seed), make,
+                                                   n_episodes=n_episodes, seed=seed, progress_bar=True)
     task = reward_name or {"reward_of": "reward_of", "goals": "the env's goals (compute_reward)",
                            "own reward": "the env's own reward"}[scored]
     machine = describe_machine()

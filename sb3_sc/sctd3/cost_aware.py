@@ -78,12 +78,15 @@ class CostAwareSC:
 
     def values(self, observation: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """c ||a||^2 + psi(s, a; w) . w (in the reward's units) of each of ``actions`` (k, action_dim) at one
-        observation."""
+        observation, or of (n, k, action_dim) candidates at each of n observations: (k,) or (n, k)."""
         if self.task is None or self.w is None:
             raise ValueError("no task: call set_reward(next_observations, rewards, actions) first")
-        states = np.repeat(np.asarray(observation, np.float32).reshape(1, -1), len(actions), 0)
-        psi = self.model.successor_clusters(states, task=self.task, actions=actions).astype(np.float64)
-        return psi @ self.w + self.cost * (np.asarray(actions, np.float64) ** 2).sum(1)
+        candidates = np.asarray(actions, np.float32)
+        per_obs = candidates.reshape(-1, candidates.shape[-2], candidates.shape[-1])
+        states = np.repeat(np.asarray(observation, np.float32).reshape(len(per_obs), -1), per_obs.shape[1], 0)
+        psi = self.model.successor_clusters(states, task=self.task, actions=per_obs.reshape(-1, per_obs.shape[-1]))
+        value = psi.astype(np.float64) @ self.w + self.cost * (per_obs.astype(np.float64) ** 2).sum(-1).reshape(-1)
+        return value.reshape(candidates.shape[:-1])
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: np.ndarray | None = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
@@ -93,10 +96,7 @@ class CostAwareSC:
         obs = np.asarray(observation, np.float32)
         batch = obs.reshape(-1, self.model.obs_dim)
         pi = self.model.predict(batch, deterministic=True, task=self.task)[0]
-        chosen = []
-        for s, own in zip(batch, pi, strict=True):
-            uniform = self.rng.uniform(self.low, self.high, (self.n_uniform, len(self.low)))
-            candidates = np.concatenate([SCALES[:, None] * own[None], uniform]).astype(np.float32)
-            chosen.append(candidates[int(np.argmax(self.values(s, candidates)))])
-        actions = np.stack(chosen)
+        uniform = self.rng.uniform(self.low, self.high, (len(batch), self.n_uniform, len(self.low)))
+        candidates = np.concatenate([SCALES[None, :, None] * pi[:, None], uniform], 1).astype(np.float32)
+        actions = candidates[np.arange(len(batch)), np.argmax(self.values(batch, candidates), 1)]
         return (actions[0] if obs.ndim == 1 else actions), None
