@@ -15,7 +15,16 @@ import yaml
 import sc_envs
 from sb3_sc import FBTD3, SCTD3, GoalTD3, OfflineDataset, pipeline
 from sb3_sc.common.conditioned import ConditionedTD3
-from sb3_sc.zoo import RUN_KEYS, goal_td3_kwargs, load_preset, parse_hyperparams, preset_file, presets, with_overrides
+from sb3_sc.zoo import (
+    RUN_KEYS,
+    auto_preset,
+    goal_td3_kwargs,
+    load_preset,
+    parse_hyperparams,
+    preset_file,
+    presets,
+    with_overrides,
+)
 
 MAZE = "SC/point_mass_maze-v0"
 MAZES = [spec.env_id for name, spec in sc_envs.DOMAINS.items() if sc_envs.geometry(name) is not None]
@@ -106,6 +115,17 @@ def test_hyperparams_parse_as_yaml():
                       "clustering": None, "features": "laplacian"}
     with pytest.raises(ValueError, match="expected key:value"):
         parse_hyperparams(["goal_n_step=5"])
+
+
+def test_swapping_a_component_drops_the_arguments_of_the_one_it_replaces():
+    preset = {"clustering": "kmeans", "clustering_kwargs": {"alpha": 0.1}, "features": "minpath"}
+    assert with_overrides(preset, {"clustering": None}) == {"clustering": None, "features": "minpath"}
+    assert with_overrides(preset, {"clustering": "kcenters", "clustering_kwargs": {"refit_every": 5}})[
+        "clustering_kwargs"] == {"refit_every": 5}
+    assert with_overrides(preset, {"clustering": "kmeans"})["clustering_kwargs"] == {"alpha": 0.1}  # not a swap
+    sf = with_overrides(auto_preset(gym.make(MAZE)), {"clustering": None})  # SF from the auto preset of k-means
+    data = OfflineDataset.collect(gym.make(MAZE), 300, seed=0, progress_bar=False)
+    assert SCTD3("MlpPolicy", MAZE, dataset=data, **{k: v for k, v in sf.items() if k not in RUN_KEYS}).task_dim == 50
 
 
 def test_goal_td3_matches_the_presets_goal_reacher():

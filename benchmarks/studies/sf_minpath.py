@@ -42,8 +42,7 @@ def trained_sf(env_id: str, data: OfflineDataset, steps: int, seed: int) -> SCTD
     out = RUNS / f"{env_id}-seed{seed}"
     if (out / "model.zip").is_file():
         return SCTD3.load(out / "model.zip", dataset=data, device="cpu")
-    return pipeline.train(env_id, data, out, preset="auto", steps=steps, seed=seed, device="cpu", clustering=None,
-                          clustering_kwargs=None)
+    return pipeline.train(env_id, data, out, preset="auto", steps=steps, seed=seed, device="cpu", clustering=None)
 
 
 def held_out_fit(model: SCTD3, data: OfflineDataset, reward: Any, seed: int) -> float:

@@ -49,7 +49,7 @@ ORACLE_POLICIES: dict[str, str | type[TD3Policy]] = {DEFAULT_ORACLE_POLICY: "Mlp
 TEMPORAL_KWARGS = {"gamma": 0.999, "tau": 0.05}
 # a variant's options that drop the preset's goal reacher (a latent learned without one) or its clustering (SF)
 NO_GOAL_REACHER: dict[str, Any] = {"goal_reacher_kwargs": None}
-NO_CLUSTERS: dict[str, Any] = {"clustering": None, "clustering_kwargs": None}
+NO_CLUSTERS: dict[str, Any] = {"clustering": None}
 
 
 @dataclass(frozen=True)

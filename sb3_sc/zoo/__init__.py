@@ -9,6 +9,7 @@ reads them. :func:`load_preset` reads the same files, and ``python -m sb3_sc.zoo
 
 from __future__ import annotations
 
+import inspect
 from importlib.resources import files
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -18,6 +19,7 @@ import numpy as np
 import yaml
 
 from sb3_sc.common.options import rename_policy_kwargs
+from sb3_sc.sctd3 import SCTD3
 
 if TYPE_CHECKING:
     from importlib.abc import Traversable
@@ -106,15 +108,25 @@ def auto_preset(env: gym.Env, n_transitions: int | None = None) -> dict[str, Any
             "goal_reacher_kwargs": {}}
 
 
+COMPONENT_KWARGS = {"clustering": "clustering_kwargs", "features": "features_kwargs"}
+"""SCTD3's swappable components -> the option that holds their arguments."""
+COMPONENT_DEFAULTS = {name: inspect.signature(SCTD3).parameters[name].default for name in COMPONENT_KWARGS}
+
+
 def with_overrides(preset: dict[str, Any], *overrides: dict[str, Any] | None) -> dict[str, Any]:
     """``preset`` with each of ``overrides`` applied in turn; a dict option (``*_kwargs``) is updated key by key,
     so that ``policy_kwargs: {hidden_dim: 64}`` keeps the preset's other network sizes. ``policy_kwargs`` keys
-    under an old name (:data:`~sb3_sc.common.options.RENAMED_POLICY_KWARGS`) take their new one, with a warning."""
+    under an old name (:data:`~sb3_sc.common.options.RENAMED_POLICY_KWARGS`) take their new one, with a warning.
+    An override that swaps a component (:data:`COMPONENT_KWARGS`, e.g. ``clustering: None`` for SF) drops the
+    arguments of the component it replaces: only the override's own apply."""
     merged: dict[str, Any] = {}
     for given in (preset, *overrides):
         layer = dict(given or {})
         if isinstance(layer.get("policy_kwargs"), dict):
             layer["policy_kwargs"] = rename_policy_kwargs("preset", layer["policy_kwargs"], stacklevel=3)
+        for component, kwargs in COMPONENT_KWARGS.items():
+            if component in layer and layer[component] != merged.get(component, COMPONENT_DEFAULTS[component]):
+                merged.pop(kwargs, None)
         for key, value in layer.items():
             if key.endswith("_kwargs") and isinstance(value, dict) and isinstance(merged.get(key), dict):
                 merged[key] = {**merged[key], **value}
