@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3 import TD3
 
-from sb3_sc import SCTD3, CostAwareSC, HierarchicalSC, make_env, pipeline
+from sb3_sc import SCTD3, CostAwareSC, HierarchicalSC, OfflineDataset, make_env, pipeline
 from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.machine import describe_machine
@@ -92,15 +92,20 @@ def run_folder(row: Row, seed: int, tiny: bool) -> Path:
     return RUNS / ("tiny" if tiny else "full") / name
 
 
-def trained(row: Row, seed: int, tiny: bool) -> tuple[Any, Path]:
-    """The row's SCTD3 at ``--preset auto`` for ``seed`` (data and model in :func:`run_folder`)."""
-    env_id, run = row.env_id, run_folder(row, seed, tiny)
-    preset = auto_preset(make_env(env_id))
+def suite_dataset(row: Row, seed: int, tiny: bool) -> OfflineDataset:
+    """The row's reward-free data for ``seed``, as ``--preset auto`` collects them (loaded where collected)."""
+    preset = auto_preset(make_env(row.env_id))
     if tiny:
         preset["dataset"]["steps"] = TINY["steps"]
     if row.data_policy is not None:
         preset["dataset"]["policy"] = row.data_policy
-    data = pipeline.dataset_for(env_id, preset, run / "dataset", seed)
+    return pipeline.dataset_for(row.env_id, preset, run_folder(row, seed, tiny) / "dataset", seed)
+
+
+def trained(row: Row, seed: int, tiny: bool) -> tuple[Any, Path]:
+    """The row's SCTD3 at ``--preset auto`` for ``seed`` (data and model in :func:`run_folder`)."""
+    env_id, run = row.env_id, run_folder(row, seed, tiny)
+    data = suite_dataset(row, seed, tiny)
     if (run / "model.zip").is_file():
         return SCTD3.load(run / "model.zip", dataset=data, device="cpu"), run
     overrides = {"policy_kwargs": TINY["policy_kwargs"]} if tiny else {}

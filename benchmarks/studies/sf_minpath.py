@@ -5,7 +5,7 @@ R^2 0.78) where SC's clusters keep 0.15. Does SF+Minpath (``SCTD3(clustering=Non
 reward feature and w its least-squares fit, Section 4.3), trained on the suite's data at the suite's budget, reach
 the foreign-env issue's target, 60% of the oracle's gain over random?
 
-Per seed: SF+Minpath trained on the suite's saved dataset of the row's env (``foreign_envs.py run`` first), with
+Per seed: SF+Minpath trained on the suite's dataset of the row's env (collected again where absent), with
 ``--preset auto`` and the same gradient steps as the suite's SC, then evaluated exactly as the suite evaluates (its
 episodes, reset seeds and reward samples) on each row of that env. SC, random and the oracle are read from the
 suite's results of the same seed. ``lstsq R^2`` is the held-out fit of the row's reward by the latent (the SF's
@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 from foreign_envs import RESULTS as SUITE_RESULTS
-from foreign_envs import ROOT, ROWS, evaluation_seed, gain_share, run_folder
+from foreign_envs import ROOT, ROWS, evaluation_seed, gain_share, suite_dataset
 
 from sb3_sc import SCTD3, OfflineDataset, make_env, pipeline
 from sb3_sc.common.datasets import reward_samples
@@ -62,12 +62,10 @@ def run_seed(seed: int) -> None:
     for name in STUDY_ROWS:
         row = ROWS[name]
         suite_path = SUITE_RESULTS / f"{name}-seed{seed}.json"
-        folder = run_folder(row, seed, tiny=False)
-        if not suite_path.is_file() or not (folder / "dataset").is_dir():
-            raise SystemExit(f"no suite run of {name} seed {seed} ({suite_path}, {folder / 'dataset'}): "
-                             "run foreign_envs.py run first")
+        if not suite_path.is_file():
+            raise SystemExit(f"no suite result {suite_path}: run foreign_envs.py run --rows {name} --seeds {seed}")
         suite = json.loads(suite_path.read_text())
-        data = OfflineDataset.load(folder / "dataset")
+        data = suite_dataset(row, seed, tiny=False)
         model = trained_sf(row.env_id, data, suite["gradient_steps"], seed)
         sf = evaluate_on_env(model, lambda env_id=row.env_id: make_env(env_id), reward_of=row.reward,
                              n_episodes=len(suite["agents"]["sc"]["returns"]), seed=evaluation_seed(seed))
