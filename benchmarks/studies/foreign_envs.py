@@ -115,14 +115,19 @@ def trained(row: Row, seed: int, tiny: bool) -> tuple[Any, Path]:
 
 def oracle(row: Row, model: Any, run: Path, name: str, seed: int, tiny: bool) -> Any:
     """SB3 TD3 trained offline on the model's data with the row's true reward, the same gradient steps."""
-    out = run / f"oracle_{name}"
-    if (out / "model.zip").is_file():
-        return TD3.load(out / "model.zip", device="cpu")
     data = model.dataset
     rewards = data.relabel(row.reward) if row.reward is not None else data.rewards
-    config = oracle_kwargs(pipeline.preset_args(row.env_id, "auto", make_env(row.env_id), len(data)))
+    return offline_oracle(row.env_id, data, rewards, run / f"oracle_{name}", seed, tiny)
+
+
+def offline_oracle(env_id: str, data: OfflineDataset, rewards: np.ndarray, out: Path, seed: int, tiny: bool) -> Any:
+    """SB3 TD3 trained offline on ``data`` with ``rewards`` at ``--preset auto``'s gradient steps, saved in ``out``
+    (loaded from there where saved)."""
+    if (out / "model.zip").is_file():
+        return TD3.load(out / "model.zip", device="cpu")
+    config = oracle_kwargs(pipeline.preset_args(env_id, "auto", make_env(env_id), len(data)))
     steps = TINY["gradient_steps"] if tiny else config["n_timesteps"]
-    td3 = offline_td3(make_env(row.env_id), data, rewards, config, seed, out, device="cpu")
+    td3 = offline_td3(make_env(env_id), data, rewards, config, seed, out, device="cpu")
     fit_oracle(td3, steps)
     td3.save(out / "model.zip")
     return td3

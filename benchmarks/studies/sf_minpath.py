@@ -1,29 +1,35 @@
-"""SF on SC's own minpath latent, on the foreign-env rows whose reward SC's clusters cut: HalfCheetah's run rows.
+"""Where HalfCheetah's run reward is lost: in SC's reward features, or in learning the USFA's policy?
 
 Question: results/reward_resolution shows that on HalfCheetah the minpath latent carries the torso's speed (10-NN
-R^2 0.78) where SC's clusters keep 0.15. Does SF+Minpath (``SCTD3(clustering=None)``: the latent itself is the
-reward feature and w its least-squares fit, Section 4.3), trained on the suite's data at the suite's budget, reach
-the foreign-env issue's target, 60% of the oracle's gain over random?
+R^2 0.78) where SC's clusters keep 0.15, and SC gets a few percent of the oracle's gain over random. Two checks per
+seed, on the suite's data (``foreign_envs.py``'s, collected again where absent) at its budget:
 
-Per seed: SF+Minpath trained on the suite's dataset of the row's env (collected again where absent), with
-``--preset auto`` and the same gradient steps as the suite's SC, then evaluated exactly as the suite evaluates (its
-episodes, reset seeds and reward samples) on each row of that env. SC, random and the oracle are read from the
-suite's results of the same seed. ``lstsq R^2`` is the held-out fit of the row's reward by the latent (the SF's
-reward features) on the evaluation's reward samples.
+- ``sf_minpath``: SF+Minpath (``SCTD3(clustering=None)``: the latent itself is the reward feature, w its
+  least-squares fit, Section 4.3), trained with ``--preset auto`` for the suite SC's gradient steps. Do finer
+  features than the clusters let the zero-shot policy run?
+- ``td3_sc_reward`` / ``td3_sf_reward``: SB3 TD3 trained offline exactly as the suite's oracle, but on the reward
+  that SC's (the suite's model) or SF's features express, phi(s') . w with w fitted on the evaluation's reward
+  samples (Eq. 10 for SC). Near the oracle: the features keep enough of the reward and the USFA's policy learning
+  loses it; near SC: the features lose it.
 
-Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/sf_minpath.py --seeds 0`` (about 45 min per seed on one core).
-Writes ``results/sf_minpath/`` (one json per row and seed, README.md).
+Every agent is evaluated exactly as the suite evaluates (its episodes, reset seeds and reward samples); SC, random
+and the oracle are read from the suite's results of the same seed. ``lstsq R^2``: the held-out fit of the row's
+reward by the latent (SF's features) on the evaluation's reward samples.
+
+Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/sf_minpath.py --seeds 1`` (about 45 min per seed and row on
+one core; ``--rows`` picks rows). Writes ``results/sf_minpath/`` (one json per row and seed, README.md).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from foreign_envs import RESULTS as SUITE_RESULTS
-from foreign_envs import ROOT, ROWS, evaluation_seed, gain_share, suite_dataset
+from foreign_envs import ROOT, ROWS, Row, evaluation_seed, gain_share, offline_oracle, suite_dataset, trained
 
 from sb3_sc import SCTD3, OfflineDataset, make_env, pipeline
 from sb3_sc.common.datasets import reward_samples
@@ -34,7 +40,8 @@ from sb3_sc.experiments.provenance import git_revision, revision_label
 
 RESULTS = ROOT / "results" / "sf_minpath"
 RUNS = ROOT / "runs" / "sf_minpath"
-STUDY_ROWS = ("halfcheetah_forward", "halfcheetah_backward")
+STUDY_ROWS = ["halfcheetah_forward", "halfcheetah_backward"]
+ZERO_SHOT = ("sc", "sf_minpath", "td3_sc_reward", "td3_sf_reward")  # the agents whose gain over random is reported
 
 
 def trained_sf(env_id: str, data: OfflineDataset, steps: int, seed: int) -> SCTD3:
@@ -56,10 +63,18 @@ def held_out_fit(model: SCTD3, data: OfflineDataset, reward: Any, seed: int) -> 
     return float(1.0 - np.mean(residual ** 2) / np.var(rewards[cut:]))
 
 
-def run_seed(seed: int) -> None:
-    """Train one SF+Minpath per env of :data:`STUDY_ROWS` and score it on each of its rows."""
+def td3_on_features(model: SCTD3, data: OfflineDataset, row: Row, out: Path, seed: int) -> Any:
+    """The suite's oracle trained on the reward that ``model``'s features express instead of the true one:
+    phi(s') . w for every transition, w fitted (unnormalised) on the evaluation's reward samples."""
+    next_obs, rewards = reward_samples(data, row.reward, seed=evaluation_seed(seed))
+    expressed = model.features(data.next_observations) @ model.infer_task(next_obs, rewards, normalize=False)
+    return offline_oracle(row.env_id, data, expressed.astype(np.float32), out, seed, tiny=False)
+
+
+def run_seed(seed: int, rows: list[str]) -> None:
+    """Train one SF+Minpath per env of ``rows`` and score it, SC's and SF's TD3 controls on each row."""
     revision = git_revision()
-    for name in STUDY_ROWS:
+    for name in rows:
         row = ROWS[name]
         suite_path = SUITE_RESULTS / f"{name}-seed{seed}.json"
         if not suite_path.is_file():
@@ -67,37 +82,46 @@ def run_seed(seed: int) -> None:
         suite = json.loads(suite_path.read_text())
         data = suite_dataset(row, seed, tiny=False)
         model = trained_sf(row.env_id, data, suite["gradient_steps"], seed)
-        sf = evaluate_on_env(model, lambda env_id=row.env_id: make_env(env_id), reward_of=row.reward,
-                             n_episodes=len(suite["agents"]["sc"]["returns"]), seed=evaluation_seed(seed))
+        sc, _ = trained(row, seed, tiny=False)  # the suite's SC (trained again where its folder is gone)
+
+        def evaluate(agent: Any, row: Row = row, episodes: int = len(suite["agents"]["sc"]["returns"])) -> Any:
+            return evaluate_on_env(agent, lambda: make_env(row.env_id), reward_of=row.reward, n_episodes=episodes,
+                                   seed=evaluation_seed(seed))
+
         agents = {key: suite["agents"][key] for key in ("sc", "random", "oracle")}
-        agents["sf_minpath"] = sf
+        agents["sf_minpath"] = evaluate(model)
+        for key, features in {"td3_sc_reward": sc, "td3_sf_reward": model}.items():
+            out = RUNS / f"{row.env_id}-seed{seed}" / f"{key}_{name}"
+            agents[key] = evaluate(td3_on_features(features, data, row, out, seed))
         write_json(RESULTS / f"{name}-seed{seed}.json", {
             "row": name, "seed": seed, "commit": revision, "machine": describe_machine(),
             "suite_commit": suite["commit"], "gradient_steps": int(model.num_timesteps),
             "lstsq_r2": held_out_fit(model, data, row.reward, seed), "agents": agents,
-            "gain": {key: gain_share(agents, key) for key in ("sc", "sf_minpath")}})
+            "gain": {key: gain_share(agents, key) for key in ZERO_SHOT}})
         print(name, seed, {key: round(a["return"], 1) for key, a in agents.items()}, flush=True)
 
 
 def report() -> str:
     """README.md: the question, the table (one line per row and seed) and the command."""
-    lines = ["# SF on SC's minpath latent, where SC's clusters cut the reward", "",
-             "Question and method: the docstring of `benchmarks/studies/sf_minpath.py`. SC, random and oracle come "
-             "from results/foreign_envs (the same data, seed and evaluation). Gain: (agent - random) / (oracle - "
-             "random); the target is 0.6.", "",
-             "| row | seed | SC | SF+Minpath | random | oracle | SC gain | SF+Minpath gain | lstsq R^2 |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    names = {"sc": "SC", "sf_minpath": "SF+Minpath", "td3_sc_reward": "TD3 on SC's reward",
+             "td3_sf_reward": "TD3 on SF's reward"}
+    lines = ["# Where HalfCheetah's run reward is lost: SC's features or its policy learning", "",
+             "Question and method: the docstring of `benchmarks/studies/sf_minpath.py`. SC, random and the oracle "
+             "come from results/foreign_envs (the same data, seed and evaluation). Returns, then the gain over random, "
+             "(agent - random) / (oracle - random), in brackets; the suite's target is 0.6.", "",
+             "| row | seed | random | oracle | " + " | ".join(names.values()) + " | lstsq R^2 |",
+             "|---|---:|---:|---:|" + "---:|" * len(names) + "---:|"]
     revisions = set()
     for path in sorted(RESULTS.glob("*-seed*.json")):
         r = json.loads(path.read_text())
         a, g = r["agents"], r["gain"]
-        gains = ["-" if g[key] is None else f"{g[key]:.2f}" for key in ("sc", "sf_minpath")]
-        lines.append(f"| {r['row']} | {r['seed']} | {a['sc']['return']:.1f} | {a['sf_minpath']['return']:.1f} | "
-                     f"{a['random']['return']:.1f} | {a['oracle']['return']:.1f} | {gains[0]} | {gains[1]} | "
-                     f"{r['lstsq_r2']:.2f} |")
+        cells = [f"{a[key]['return']:.1f}" + ("" if g.get(key) is None else f" ({g[key]:.2f})") if key in a else "-"
+                 for key in names]
+        lines.append(f"| {r['row']} | {r['seed']} | {a['random']['return']:.1f} | {a['oracle']['return']:.1f} | "
+                     + " | ".join(cells) + f" | {r['lstsq_r2']:.2f} |")
         revisions.add(f"{revision_label(r['commit'])} ({r['machine']['cpu']})")
-    lines += ["", "A gain is `-` where the oracle is below random (no gain to share).", "",
-              "`OMP_NUM_THREADS=1 python benchmarks/studies/sf_minpath.py --seeds K`", "",
+    lines += ["", "No gain in brackets where the oracle is below random (no gain to share).", "",
+              "`OMP_NUM_THREADS=1 python benchmarks/studies/sf_minpath.py --seeds K [--rows ROW ...]`", "",
               "Commits and machines: " + ", ".join(sorted(revisions)) + ".", ""]
     return "\n".join(lines)
 
@@ -105,9 +129,10 @@ def report() -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--rows", nargs="+", default=STUDY_ROWS, choices=STUDY_ROWS)
     args = parser.parse_args()
     for seed in args.seeds:
-        run_seed(seed)
+        run_seed(seed, args.rows)
     write_text(RESULTS / "README.md", report())
     print((RESULTS / "README.md").read_text())
 
