@@ -17,7 +17,7 @@ and the oracle are read from the suite's results of the same seed. ``lstsq R^2``
 reward by the latent (SF's features) on the evaluation's reward samples.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/sf_minpath.py --seeds 1`` (about 45 min per seed and row on
-one core; ``--rows`` picks rows). Writes ``results/sf_minpath/`` (one json per row and seed, README.md).
+one core; ``--rows`` picks rows). Writes ``results/sf_minpath/`` (one json per row and seed, README.md and a png).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from foreign_envs import ROOT, ROWS, Row, evaluation_seed, gain_share, offline_o
 
 from sb3_sc import SCTD3, OfflineDataset, make_env, pipeline
 from sb3_sc.common.datasets import reward_samples
-from sb3_sc.common.io import write_json, write_text
+from sb3_sc.common.io import atomic_path, write_json, write_text
 from sb3_sc.common.machine import describe_machine
 from sb3_sc.evaluation import evaluate_on_env
 from sb3_sc.experiments.provenance import git_revision, revision_label
@@ -101,10 +101,35 @@ def run_seed(seed: int, rows: list[str]) -> None:
         print(name, seed, {key: round(a["return"], 1) for key, a in agents.items()}, flush=True)
 
 
+NAMES = {"sc": "SC", "sf_minpath": "SF+Minpath", "td3_sc_reward": "TD3 on SC's reward",
+         "td3_sf_reward": "TD3 on SF's reward"}
+
+
+def plot(path: Path) -> None:
+    """Gain over random per agent, one bar per job (row and seed) whose oracle beats random."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    jobs = [json.loads(p.read_text()) for p in sorted(RESULTS.glob("*-seed*.json"))]
+    jobs = [r for r in jobs if r["agents"]["oracle"]["return"] > r["agents"]["random"]["return"] + 100]
+    fig, ax = plt.subplots(figsize=(6, 3))
+    width = 0.8 / max(len(jobs), 1)
+    for j, r in enumerate(jobs):
+        gains = [r["gain"].get(key) or 0.0 for key in NAMES]
+        ax.bar(np.arange(len(NAMES)) + j * width, gains, width, label=f"{r['row']} seed {r['seed']}")
+    ax.axhline(0.6, color="k", ls="--", lw=0.8, label="the suite's target")
+    ax.set_xticks(np.arange(len(NAMES)) + 0.4 - width / 2, list(NAMES.values()), fontsize=8)
+    ax.set_ylabel("share of the oracle's gain")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+
+
 def report() -> str:
-    """README.md: the question, the table (one line per row and seed) and the command."""
-    names = {"sc": "SC", "sf_minpath": "SF+Minpath", "td3_sc_reward": "TD3 on SC's reward",
-             "td3_sf_reward": "TD3 on SF's reward"}
+    """README.md: the question, the table (one line per row and seed), the figure and the command."""
+    names = NAMES
     lines = ["# Where HalfCheetah's run reward is lost: SC's features or its policy learning", "",
              "Question and method: the docstring of `benchmarks/studies/sf_minpath.py`. SC, random and the oracle "
              "come from results/foreign_envs (the same data, seed and evaluation). Returns, then the gain over random, "
@@ -120,7 +145,9 @@ def report() -> str:
         lines.append(f"| {r['row']} | {r['seed']} | {a['random']['return']:.1f} | {a['oracle']['return']:.1f} | "
                      + " | ".join(cells) + f" | {r['lstsq_r2']:.2f} |")
         revisions.add(f"{revision_label(r['commit'])} ({r['machine']['cpu']})")
-    lines += ["", "No gain in brackets where the oracle is below random (no gain to share).", "",
+    lines += ["", "No gain in brackets where the oracle is below random (no gain to share). The figure leaves out the "
+              "jobs whose oracle beats random by less than 100 (HalfCheetah run backward).", "",
+              "![gain per agent](sf_minpath.png)", "",
               "`OMP_NUM_THREADS=1 python benchmarks/studies/sf_minpath.py --seeds K [--rows ROW ...]`", "",
               "Commits and machines: " + ", ".join(sorted(revisions)) + ".", ""]
     return "\n".join(lines)
@@ -133,6 +160,7 @@ def main() -> None:
     args = parser.parse_args()
     for seed in args.seeds:
         run_seed(seed, args.rows)
+    plot(RESULTS / "sf_minpath.png")
     write_text(RESULTS / "README.md", report())
     print((RESULTS / "README.md").read_text())
 
