@@ -7,6 +7,9 @@ seed, on the suite's data (``foreign_envs.py``'s, collected again where absent) 
 - ``sf_minpath``: SF+Minpath (``SCTD3(clustering=None)``: the latent itself is the reward feature, w its
   least-squares fit, Section 4.3), trained with ``--preset auto`` for the suite SC's gradient steps. Do finer
   features than the clusters let the zero-shot policy run?
+- ``psi_greedy_sc``: SC's model acting by the candidate action of highest psi(s, a; w).w (pi(s; w) at 11 scales
+  and 64 uniform actions) instead of pi(s; w). Better than SC: its actor misses psi's best action; as poor: psi
+  values the wrong actions.
 - ``td3_sc_reward`` / ``td3_sf_reward``: SB3 TD3 trained offline exactly as the suite's oracle, but on the reward
   that SC's (the suite's model) or SF's features express, phi(s') . w with w fitted on the evaluation's reward
   samples (Eq. 10 for SC). Near the oracle: the features keep enough of the reward and the USFA's policy learning
@@ -31,8 +34,8 @@ import numpy as np
 from foreign_envs import RESULTS as SUITE_RESULTS
 from foreign_envs import ROOT, ROWS, Row, evaluation_seed, gain_share, offline_oracle, suite_dataset, trained
 
-from sb3_sc import SCTD3, OfflineDataset, make_env, pipeline
-from sb3_sc.common.datasets import reward_samples
+from sb3_sc import SCTD3, CostAwareSC, OfflineDataset, make_env, pipeline
+from sb3_sc.common.datasets import reward_sample_indices, reward_samples
 from sb3_sc.common.io import atomic_path, write_json, write_text
 from sb3_sc.common.machine import describe_machine
 from sb3_sc.evaluation import evaluate_on_env
@@ -41,7 +44,8 @@ from sb3_sc.experiments.provenance import git_revision, revision_label
 RESULTS = ROOT / "results" / "sf_minpath"
 RUNS = ROOT / "runs" / "sf_minpath"
 STUDY_ROWS = ["halfcheetah_forward", "halfcheetah_backward"]
-ZERO_SHOT = ("sc", "sf_minpath", "td3_sc_reward", "td3_sf_reward")  # the agents whose gain over random is reported
+# the agents whose gain over random is reported
+ZERO_SHOT = ("sc", "psi_greedy_sc", "sf_minpath", "td3_sc_reward", "td3_sf_reward")
 
 
 def trained_sf(env_id: str, data: OfflineDataset, steps: int, seed: int) -> SCTD3:
@@ -71,6 +75,17 @@ def td3_on_features(model: SCTD3, data: OfflineDataset, row: Row, out: Path, see
     return offline_oracle(row.env_id, data, expressed.astype(np.float32), out, seed, tiny=False)
 
 
+def psi_greedy(model: SCTD3, data: OfflineDataset, row: Row, seed: int) -> CostAwareSC:
+    """argmax over candidate actions (pi(s; w) at 11 scales, 64 uniform) of psi(s, a; w).w: a ``CostAwareSC``
+    whose cost is zero, w inferred from the evaluation's reward samples. Above pi: the actor misses psi's best
+    action; as low: psi values the wrong actions."""
+    idx = reward_sample_indices(len(data), seed=evaluation_seed(seed))
+    agent = CostAwareSC(model, seed=evaluation_seed(seed))
+    agent.set_reward(data.next_observations[idx], data.relabel(row.reward)[idx], data.actions[idx])
+    agent.cost = 0.0
+    return agent
+
+
 def run_seed(seed: int, rows: list[str]) -> None:
     """Train one SF+Minpath per env of ``rows`` and score it, SC's and SF's TD3 controls on each row."""
     revision = git_revision()
@@ -90,6 +105,7 @@ def run_seed(seed: int, rows: list[str]) -> None:
 
         agents = {key: suite["agents"][key] for key in ("sc", "random", "oracle")}
         agents["sf_minpath"] = evaluate(model)
+        agents["psi_greedy_sc"] = evaluate(psi_greedy(sc, data, row, seed))
         for key, features in {"td3_sc_reward": sc, "td3_sf_reward": model}.items():
             out = RUNS / f"{row.env_id}-seed{seed}" / f"{key}_{name}"
             agents[key] = evaluate(td3_on_features(features, data, row, out, seed))
@@ -101,8 +117,8 @@ def run_seed(seed: int, rows: list[str]) -> None:
         print(name, seed, {key: round(a["return"], 1) for key, a in agents.items()}, flush=True)
 
 
-NAMES = {"sc": "SC", "sf_minpath": "SF+Minpath", "td3_sc_reward": "TD3 on SC's reward",
-         "td3_sf_reward": "TD3 on SF's reward"}
+NAMES = {"sc": "SC", "psi_greedy_sc": "SC, argmax of psi.w", "sf_minpath": "SF+Minpath",
+         "td3_sc_reward": "TD3 on SC's reward", "td3_sf_reward": "TD3 on SF's reward"}
 
 
 def plot(path: Path) -> None:
