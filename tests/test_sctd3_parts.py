@@ -122,6 +122,22 @@ def test_sf_infer_task_is_least_squares(maze_dataset, rng):
     np.testing.assert_allclose(raw, w_true, rtol=1e-3, atol=1e-3)
 
 
+def test_sf_infer_task_is_the_same_at_every_call_on_ill_conditioned_features(maze_dataset, rng):
+    model = SCTD3("MlpPolicy", "SC/point_mass_maze-v0", dataset=maze_dataset, clustering=None, latent_dim=4,
+                  batch_size=64, seed=0, policy_kwargs=TINY)
+    last = model.policy.encoder.net[-1]
+    with torch.no_grad():  # two latent coordinates nearly equal: condition number ~1e5, as trained latents have
+        last.weight[3] = last.weight[2] * (1 + 1e-5)
+        last.bias[3] = last.bias[2] * (1 + 1e-5)
+    obs = maze_dataset.next_observations
+    rewards = rng.standard_normal(len(obs))
+    tasks = [model.infer_task(obs, rewards, normalize=False) for _ in range(5)]
+    for task in tasks[1:]:
+        np.testing.assert_array_equal(task, tasks[0])
+    expected = np.linalg.lstsq(model.features(obs).astype(np.float64), rewards, rcond=None)[0]
+    np.testing.assert_allclose(tasks[0], expected, rtol=1e-4, atol=1e-3)
+
+
 def test_sampler_draws_real_triples(maze_dataset):
     sampler = TransitionSampler(OfflineReplayBuffer(maze_dataset), seed=0)
     batch = sampler.sample(256)

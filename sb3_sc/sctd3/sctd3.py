@@ -384,7 +384,10 @@ class SCTD3(TaskConditionedTD3):
         phi = self.policy.reward_features(next_obs)
         if self.policy.clustered:
             return phi, cluster_mean_task(phi.sum(0), (phi * r[:, None]).sum(0))
-        return phi, torch.linalg.lstsq(phi, r[:, None]).solution[:, 0]
+        # float64 SVD on the CPU (gelsd, numpy's driver): torch's default CPU driver (gelsy) returns another w from one
+        # call to the next on the same ill-conditioned features, a latent's usual condition
+        solution = torch.linalg.lstsq(phi.cpu().double(), r.cpu().double()[:, None], driver="gelsd").solution
+        return phi, solution[:, 0].to(phi.device, phi.dtype)
 
     def reward_fit(self, next_observations: np.ndarray, rewards: np.ndarray) -> float:
         """R^2 of Eq. (10)'s fit phi(s') . w of reward samples (w unnormalised): the share of the reward's variance
