@@ -44,8 +44,9 @@ from sb3_sc.experiments.provenance import git_revision, revision_label
 RESULTS = ROOT / "results" / "sf_minpath"
 RUNS = ROOT / "runs" / "sf_minpath"
 STUDY_ROWS = ["halfcheetah_forward", "halfcheetah_backward"]
-# the agents whose gain over random is reported
-ZERO_SHOT = ("sc", "psi_greedy_sc", "sf_minpath", "td3_sc_reward", "td3_sf_reward")
+# the agents whose gain over random is reported -> their column in README.md
+NAMES = {"sc": "SC", "psi_greedy_sc": "SC, argmax of psi.w", "sf_minpath": "SF+Minpath",
+         "td3_sc_reward": "TD3 on SC's reward", "td3_sf_reward": "TD3 on SF's reward"}
 
 
 def trained_sf(env_id: str, data: OfflineDataset, steps: int, seed: int) -> SCTD3:
@@ -113,12 +114,8 @@ def run_seed(seed: int, rows: list[str]) -> None:
             "row": name, "seed": seed, "commit": revision, "machine": describe_machine(),
             "suite_commit": suite["commit"], "gradient_steps": int(model.num_timesteps),
             "lstsq_r2": held_out_fit(model, data, row.reward, seed), "agents": agents,
-            "gain": {key: gain_share(agents, key) for key in ZERO_SHOT}})
+            "gain": {key: gain_share(agents, key) for key in NAMES}})
         print(name, seed, {key: round(a["return"], 1) for key, a in agents.items()}, flush=True)
-
-
-NAMES = {"sc": "SC", "psi_greedy_sc": "SC, argmax of psi.w", "sf_minpath": "SF+Minpath",
-         "td3_sc_reward": "TD3 on SC's reward", "td3_sf_reward": "TD3 on SF's reward"}
 
 
 def plot(path: Path) -> None:
@@ -145,19 +142,18 @@ def plot(path: Path) -> None:
 
 def report() -> str:
     """README.md: the question, the table (one line per row and seed), the figure and the command."""
-    names = NAMES
     lines = ["# Where HalfCheetah's run reward is lost: SC's features or its policy learning", "",
              "Question and method: the docstring of `benchmarks/studies/sf_minpath.py`. SC, random and the oracle "
              "come from results/foreign_envs (the same data, seed and evaluation). Returns, then the gain over random, "
              "(agent - random) / (oracle - random), in brackets; the suite's target is 0.6.", "",
-             "| row | seed | random | oracle | " + " | ".join(names.values()) + " | lstsq R^2 |",
-             "|---|---:|---:|---:|" + "---:|" * len(names) + "---:|"]
+             "| row | seed | random | oracle | " + " | ".join(NAMES.values()) + " | lstsq R^2 |",
+             "|---|---:|---:|---:|" + "---:|" * len(NAMES) + "---:|"]
     revisions = set()
     for path in sorted(RESULTS.glob("*-seed*.json")):
         r = json.loads(path.read_text())
         a, g = r["agents"], r["gain"]
         cells = [f"{a[key]['return']:.1f}" + ("" if g.get(key) is None else f" ({g[key]:.2f})") if key in a else "-"
-                 for key in names]
+                 for key in NAMES]
         lines.append(f"| {r['row']} | {r['seed']} | {a['random']['return']:.1f} | {a['oracle']['return']:.1f} | "
                      + " | ".join(cells) + f" | {r['lstsq_r2']:.2f} |")
         revisions.add(f"{revision_label(r['commit'])} ({r['machine']['cpu']})")
