@@ -58,13 +58,12 @@ def trained_sf(env_id: str, data: OfflineDataset, steps: int, seed: int) -> SCTD
 
 
 def held_out_fit(model: SCTD3, data: OfflineDataset, reward: Any, seed: int) -> float:
-    """R^2 of the latent's least-squares fit of ``reward`` on a quarter of the evaluation's reward samples, fitted
-    on the other three quarters."""
+    """R^2 of the model's fit of ``reward`` (its ``infer_task``, unnormalised) on a quarter of the evaluation's reward
+    samples, fitted on the other three quarters."""
     next_obs, rewards = reward_samples(data, reward, seed=evaluation_seed(seed))
     cut = 3 * len(rewards) // 4
-    phi = model.latent(next_obs)
-    w = np.linalg.lstsq(phi[:cut], rewards[:cut], rcond=None)[0]
-    residual = rewards[cut:] - phi[cut:] @ w
+    w = model.infer_task(next_obs[:cut], rewards[:cut], normalize=False)
+    residual = rewards[cut:] - model.features(next_obs[cut:]) @ w
     return float(1.0 - np.mean(residual ** 2) / np.var(rewards[cut:]))
 
 
