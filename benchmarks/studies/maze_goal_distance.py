@@ -35,6 +35,11 @@ URLB_START = (-0.22, 0.22)  # the centre of the start square, x in [-0.29, -0.15
 ORDER = ("sc", "switch", "plan")  # the columns: the plain policy first
 
 
+def dataset_speed(data: OfflineDataset) -> float:
+    """A fast, straight mover's displacement per env step: the 99th percentile of the transitions' xy steps."""
+    return float(np.percentile(np.linalg.norm(data.next_observations[:, :2] - data.observations[:, :2], axis=1), 99))
+
+
 def goal_rows(curve: dict[str, Any], speed: float, gamma: float) -> list[dict[str, Any]]:
     """Per goal: target, geodesic, estimated steps, gamma^steps, mean success of each agent over the points."""
     seen = curve["points"][0]["agents"]
@@ -116,7 +121,7 @@ def main() -> None:
     if data.digest() != curve["dataset"]["digest"]:
         raise SystemExit(f"{dataset} is not the data the curve trained on (digest {data.digest()}, the curve's "
                          f"{curve['dataset']['digest']})")
-    speed = float(np.percentile(np.linalg.norm(data.next_observations[:, :2] - data.observations[:, :2], axis=1), 99))
+    speed = dataset_speed(data)
     gamma = float(curve["config"]["gamma"])
     rows = goal_rows(curve, speed, gamma)
     spearman = {}

@@ -75,25 +75,32 @@ class PsiGreedy:
 
 
 @torch.no_grad()
+def q_spread_and_error(model: SCTD3, task: torch.Tensor, batch: Any,
+                       candidates: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per transition of ``batch`` under the tasks ``task`` (B, d): how far Q(s, a; w) = psi(s, a; w).w (the twins'
+    mean) spreads over actions (max - min over the data's action and ``candidates`` uniform ones), and psi's own
+    error in the same units, |Q(s, a_data; w) - y.w| with y Eq. (7)'s training target (the target heads at
+    pi(s'; w) with TD3's smoothing noise, of the twin whose psi'.w is lower)."""
+    usfa, n = model.policy.usfa, len(task)
+    sw = torch.cat([batch.observations, task], -1)
+    low, high = (torch.as_tensor(b, dtype=torch.float32, device=batch.actions.device)
+                 for b in (model.action_space.low, model.action_space.high))
+    uniform = low + (high - low) * torch.rand(candidates, *batch.actions.shape, device=batch.actions.device)
+    actions = torch.cat([batch.actions[None], uniform])  # (K + 1, B, action_dim)
+    q = usfa.q_values(sw.repeat(candidates + 1, 1), actions.reshape(-1, actions.shape[-1])).mean(0)
+    q = q.reshape(candidates + 1, n)
+    target = usfa.td_target(batch, task, model.policy.reward_features(batch.next_observations))
+    return q.max(0).values - q.min(0).values, (q[0] - (target * task).sum(-1)).abs()
+
+
 def action_gap(model: SCTD3, tasks: dict[str, np.ndarray], states: int, candidates: int) -> dict[str, float]:
-    """At ``states`` dataset transitions per goal task: how far Q(s, a; w) = psi(s, a; w).w (the twins' mean)
-    spreads over actions (max - min over the data's action and ``candidates`` uniform ones) against psi's own error
-    in the same units, |Q(s, a_data; w) - y.w| with y Eq. (7)'s training target (the target heads at pi(s'; w)
-    with TD3's smoothing noise, of the twin whose psi'.w is lower); averaged over states and goals."""
-    usfa, spread, error = model.policy.usfa, [], []
+    """:func:`q_spread_and_error` at ``states`` dataset transitions per goal task, averaged over states and goals."""
+    spread, error = [], []
     for w in tasks.values():
-        batch = model._sample_batch(states)
         task = torch.as_tensor(w, dtype=torch.float32).expand(states, -1)
-        sw = torch.cat([batch.observations, task], -1)
-        low, high = (torch.as_tensor(b, dtype=torch.float32, device=batch.actions.device)
-                     for b in (model.action_space.low, model.action_space.high))
-        uniform = low + (high - low) * torch.rand(candidates, *batch.actions.shape, device=batch.actions.device)
-        actions = torch.cat([batch.actions[None], uniform])  # (K + 1, B, action_dim)
-        q = usfa.q_values(sw.repeat(candidates + 1, 1), actions.reshape(-1, actions.shape[-1])).mean(0)
-        q = q.reshape(candidates + 1, states)
-        spread.append(float((q.max(0).values - q.min(0).values).mean()))
-        target = usfa.td_target(batch, task, model.policy.reward_features(batch.next_observations))
-        error.append(float((q[0] - (target * task).sum(-1)).abs().mean()))
+        goal_spread, goal_error = q_spread_and_error(model, task, model._sample_batch(states), candidates)
+        spread.append(float(goal_spread.mean()))
+        error.append(float(goal_error.mean()))
     return {"q_spread_over_actions": float(np.mean(spread)), "td_error": float(np.mean(error))}
 
 

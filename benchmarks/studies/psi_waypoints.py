@@ -1,0 +1,133 @@
+"""Does shortening psi's horizon lift the plain SC policy? The maze's 20 goals by pi(s; w) and by pi on waypoints.
+
+``psi_horizon.py`` finds that psi tells the way to a goal well within about 250 env steps of it and barely beyond
+(the value of arriving sooner decays as gamma^steps below psi's error), and the maze's far rooms lie 320-480 steps
+from the start. If that is what stops the plain policy, handing it nearer targets should lift it. This study
+hands it the clusters of its own plan: value iteration on the cluster graph (``sb3_sc.planning.cluster_mdp``, the
+planning agent's cluster graph) gives the route from the agent's cluster to the task's destination; the policy
+acts by pi(s; w_k), w_k the one-hot task (centred, on the sphere) of the cluster ``--hops`` ahead on that route,
+re-planned at every step, and by pi(s; w) itself once the destination is that close. The goal reacher plays no
+part: every action is the USFA's. ``--hops 0`` is the plain policy.
+
+Tasks are inferred as the evaluation infers them (10,000 reward samples of each goal) and the episodes are the
+evaluation's (``evaluate_zero_shot``, the URLB start). Writes ``results/psi_waypoints/<label>.json`` and the README
+over every json there.
+
+Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/psi_waypoints.py --model runs/maze_ckpt/seed1_40k.zip
+--dataset data/zero_shot/point_mass_maze_ou_200000-70b0da60 --label seed1_40k`` (about 40 seconds per setting
+and 10 episodes on one core).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from psi_greedy import ENV, GOALS
+
+from sb3_sc import SCTD3, OfflineDataset
+from sb3_sc.common.io import write_json, write_text
+from sb3_sc.common.machine import describe_machine, machine_line
+from sb3_sc.common.tasks import normalize_task
+from sb3_sc.evaluation import evaluate_zero_shot, infer_from_dataset
+from sb3_sc.experiments.provenance import git_revision, revision_label
+from sb3_sc.planning import HierarchicalSC
+from sb3_sc.planning.cluster_mdp import ClusterPlan, value_iteration
+
+RESULTS = Path(__file__).resolve().parents[2] / "results" / "psi_waypoints"
+
+
+class RouteWaypoints:
+    """Acts on [obs, w] by pi(s; w_k), w_k the one-hot task of the cluster ``hops`` ahead on w's cluster route."""
+
+    def __init__(self, model: SCTD3, agent: HierarchicalSC, hops: int) -> None:
+        self.model, self.graph, self.hops = model, agent.cluster_graph, hops
+        self.plans: dict[bytes, ClusterPlan] = {}
+        self.waypoint_tasks = normalize_task(torch.eye(model.task_dim), center=True).numpy()
+
+    def plan(self, w: np.ndarray) -> ClusterPlan:
+        """w's cluster plan (a task's w shifted to be non-negative: the same routes, values of one sign)."""
+        key = w.tobytes()
+        if key not in self.plans:
+            self.plans[key] = value_iteration(self.graph, w - w.min(), self.model.gamma)
+        return self.plans[key]
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        dim = self.model.obs_dim
+        obs, tasks = observation[:, :dim], observation[:, dim:].copy()
+        for i, cluster in enumerate(self.model.cluster(obs)):
+            route = self.plan(observation[i, dim:]).route(int(cluster))
+            if len(route) > self.hops + 1:  # the destination is farther: head for the waypoint cluster
+                tasks[i] = self.waypoint_tasks[route[self.hops]]
+        return self.model.predict(np.concatenate([obs, tasks], 1), deterministic=True)[0], state
+
+
+def measure(model: SCTD3, hops: list[int], episodes: int, seed: int) -> dict[str, Any]:
+    """Goal success per setting (0: the plain policy) and per goal."""
+    agent = HierarchicalSC(model, mode="sc", seed=seed)
+    tasks = {goal: infer_from_dataset(model, goal, seed=seed) for goal in GOALS}
+    out: dict[str, Any] = {"gradient_steps": int(model._n_updates), "settings": {}}
+    for k in hops:
+        policy = model if k == 0 else RouteWaypoints(model, agent, k)
+        results = evaluate_zero_shot(policy, ENV, list(GOALS), n_episodes=episodes, seed=seed, conditions=tasks)
+        out["settings"][str(k)] = {"success": float(np.mean([r["success"] for r in results.values()])),
+                                   "goals": {goal: r["success"] for goal, r in results.items()}}
+    return out
+
+
+def report(rows: dict[str, dict[str, Any]]) -> str:
+    hops = sorted({int(k) for row in rows.values() for k in row["settings"]})
+    lines = ["# Does shortening psi's horizon lift the plain SC policy? (the maze's 20 goals)", "",
+             "Goal success (share of goal x episode pairs) of pi(s; w_k), w_k the one-hot task of the cluster k hops "
+             "ahead on the task's cluster route (value iteration, re-planned every step), pi(s; w) once the "
+             "destination is that close; k = 0 is the plain SC policy (`benchmarks/studies/psi_waypoints.py` says "
+             "why). Every action is the USFA's.", "",
+             "| checkpoint | gradient steps | episodes per goal | " + " | ".join(
+                 "plain pi(s; w)" if k == 0 else f"{k} hops ahead" for k in hops) + " | commit |",
+             "|---|---:|---:|" + "---:|" * len(hops) + "---|"]
+    for name, row in sorted(rows.items(), key=lambda item: (item[1]["gradient_steps"], item[0])):
+        cells = [f"{100 * row['settings'][str(k)]['success']:.0f}%" if str(k) in row["settings"] else ""
+                 for k in hops]
+        lines.append(f"| {name} | {row['gradient_steps']:,} | {row['episodes']} | " + " | ".join(cells)
+                     + f" | {revision_label(row['commit'])} |")
+    lines += ["", "Per goal (goal_00 ... goal_19), success by setting:", ""]
+    for name, row in sorted(rows.items(), key=lambda item: (item[1]["gradient_steps"], item[0])):
+        for k, setting in sorted(row["settings"].items(), key=lambda item: int(item[0])):
+            lines.append(f"- {name}, k = {k}: " + " ".join(f"{100 * s:.0f}" for s in setting["goals"].values()))
+    lines += ["", "Commands and machines:", ""]
+    lines += [f"- `{row['command']}`; {machine_line(row['machine'])}" for row in rows.values()]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", type=Path, required=True, help="a saved SCTD3 of the maze")
+    parser.add_argument("--dataset", type=Path, required=True, help="the dataset folder it trained on")
+    parser.add_argument("--hops", type=int, nargs="+", default=[0, 1, 2, 3], help="0: the plain policy")
+    parser.add_argument("--episodes", type=int, default=10, help="episodes per goal")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--label", help="the checkpoint's name in the table (default: the file's stem)")
+    args = parser.parse_args()
+    if min(args.hops) < 0:
+        parser.error("--hops must be 0 (the plain policy) or more")
+    label = args.label or args.model.stem
+    model = SCTD3.load(args.model, dataset=OfflineDataset.load(args.dataset), device="cpu")
+    model.set_random_seed(args.seed)  # after loading, which seeds torch with the saved seed
+    command = (f"python benchmarks/studies/psi_waypoints.py --model {args.model} --dataset {args.dataset} --hops "
+               f"{' '.join(map(str, args.hops))} --episodes {args.episodes} --seed {args.seed}"
+               + (f" --label {args.label}" if args.label else ""))
+    row = {"command": command, "commit": git_revision(), "machine": describe_machine(), "checkpoint": label,
+           "episodes": args.episodes, **measure(model, args.hops, args.episodes, args.seed)}
+    write_json(RESULTS / f"{label}.json", row)
+    rows = {path.stem: json.loads(path.read_text()) for path in sorted(RESULTS.glob("*.json"))}
+    write_text(RESULTS / "README.md", report(rows))
+    print((RESULTS / "README.md").read_text())
+
+
+if __name__ == "__main__":
+    main()
