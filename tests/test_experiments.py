@@ -1,5 +1,6 @@
 """The zero-shot grid runner: bootstrap intervals against rliable, job keys, resuming, failures, backends."""
 
+import hashlib
 import json
 import os
 import subprocess
@@ -31,7 +32,7 @@ from sb3_sc.experiments import grid as grid_module
 from sb3_sc.experiments.algorithms import ALGORITHMS, Algorithm, UniformRandomAgent, sctd3_config, sweep
 from sb3_sc.experiments.grid import check_reproduce
 from sb3_sc.experiments.grid_report import build_report
-from sb3_sc.experiments.provenance import git_revision, revision_label
+from sb3_sc.experiments.provenance import file_digest, git_revision, revision_label
 from sb3_sc.exploration import URLBTD3Policy
 from sb3_sc.zoo import RUN_KEYS, parse_hyperparams
 
@@ -443,6 +444,16 @@ def test_a_tree_is_dirty_for_changed_code_but_not_for_written_results(tmp_path):
     assert revision["dirty"] is True and len(revision["commit"]) == 40
     assert revision_label(revision) == revision["commit"][:10] + " (uncommitted changes)"
     assert revision_label({"commit": None, "dirty": False}) == "unknown"
+
+
+def test_file_digest_names_a_file_by_its_bytes(tmp_path):
+    """Which saved model a study's result came from: the same bytes, the same digest, wherever the file lies."""
+    first, second = tmp_path / "a.zip", tmp_path / "b.zip"
+    first.write_bytes(b"model" * 300_000)  # more than one read block
+    second.write_bytes(b"model" * 300_000)
+    assert file_digest(first) == file_digest(second) == hashlib.sha256(first.read_bytes()).hexdigest()[:12]
+    second.write_bytes(b"model" * 300_000 + b"!")
+    assert file_digest(second) != file_digest(first)
 
 
 def test_a_sweep_makes_one_variant_per_value_and_the_references_run_once(tmp_path):

@@ -3,14 +3,18 @@
 The plain SC policy's success falls with the goal's distance from the start (``results/learning_curves/
 goal_distance.md``), and psi, not the actor, is what values the wrong actions (``results/psi_greedy/``). This
 study asks where, by distance, psi stops ranking actions. At ``--states`` dataset states per goal it compares
-two actions of full thrust, along the route to the goal through the free space (the descent of the geodesic
-distance field, on the maze's grid graph) and against it, by Q(s, a; w) = psi(s, a; w).w (the twins' mean),
-with w the goal task as the evaluation infers it. Beside that preference: pi(s; w)'s cosine with the route,
-Q's spread over uniform actions and psi's TD error at the data's action (as ``psi_greedy.action_gap``).
+two actions of unit norm, along the route to the goal through the free space (the descent of the geodesic
+distance field, on the maze's grid graph, one of its 8 moves) and the opposite one, by Q(s, a; w) =
+psi(s, a; w).w (the twins' mean), with w the goal task as the evaluation infers it. Next to a wall the opposite
+action may push into it, an easy comparison: the share that prefers the route is an upper bound on how well psi
+ranks actions there. Beside that preference: pi(s; w)'s cosine with the route,
+how far psi's twin heads disagree on that preference (a scale of its error that, unlike the TD error at the
+data's action, bears on the difference between two actions), Q's spread over uniform actions and psi's TD error
+at the data's action (as ``psi_greedy.action_gap``).
 
-A psi that knows the way prefers the route at every distance; where its preference falls to a coin toss (50%)
-while its TD error stays as large as the preference, the value that tells the way near the goal has decayed
-under the discount (its size goes as gamma^steps) below the error of one-step TD. The distance in env steps is
+A psi that knows the way prefers the route at every distance. Where its preference falls towards a coin toss
+(50%), the value of arriving sooner, which shrinks under the discount (as gamma^steps for a fixed gain in time),
+no longer stands out of psi's errors. The distance in env steps is
 the geodesic over the dataset's fast per-step displacement (``maze_goal_distance.dataset_speed``).
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/psi_horizon.py --model runs/maze_ckpt/seed1_40k.zip
@@ -35,7 +39,7 @@ from sb3_sc import SCTD3, OfflineDataset
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.machine import describe_machine, machine_line
 from sb3_sc.evaluation import infer_from_dataset
-from sb3_sc.experiments.provenance import git_revision, revision_label
+from sb3_sc.experiments.provenance import file_digest, git_revision, revision_label
 from sc_envs import point_mass_maze
 
 RESULTS = Path(__file__).resolve().parents[2] / "results" / "psi_horizon"
@@ -60,20 +64,21 @@ def route_directions(graph: Any, target: np.ndarray, xy: np.ndarray) -> tuple[np
 @torch.no_grad()
 def goal_states(model: SCTD3, w: np.ndarray, graph: Any, target: np.ndarray, states: int,
                 candidates: int) -> dict[str, np.ndarray]:
-    """Per dataset state: geodesic to the target, Q(route) - Q(against the route), pi's cosine with the route, Q's
-    spread over actions and psi's TD error."""
+    """Per dataset state: geodesic to the target, Q(route) - Q(against the route) (twins' mean) and how far the
+    twins disagree on it, pi's cosine with the route, Q's spread over actions and psi's TD error."""
     batch = model._sample_batch(states)
     task = torch.as_tensor(w, dtype=torch.float32).expand(states, -1)
     distance, route = route_directions(graph, target, batch.observations[:, :2].cpu().numpy().astype(np.float64))
     sw = torch.cat([batch.observations, task], -1)
     toward = torch.as_tensor(route, dtype=torch.float32)
     usfa = model.policy.usfa
-    preference = usfa.q_values(sw, toward).mean(0) - usfa.q_values(sw, -toward).mean(0)
+    twins = usfa.q_values(sw, toward) - usfa.q_values(sw, -toward)  # (2, B): each twin's preference
     pi = usfa.actor(sw).cpu().numpy()
     cosine = (pi * route).sum(1) / np.maximum(np.linalg.norm(pi, axis=1), 1e-8)
     spread, error = q_spread_and_error(model, task, batch, candidates)
     keep = (np.linalg.norm(route, axis=1) > 0) & np.isfinite(distance)  # off the target's own cell, reachable
-    return {"distance": distance[keep], "preference": preference.cpu().numpy()[keep], "cosine": cosine[keep],
+    return {"distance": distance[keep], "preference": twins.mean(0).cpu().numpy()[keep],
+            "twin_gap": (twins[0] - twins[1]).abs().cpu().numpy()[keep], "cosine": cosine[keep],
             "spread": spread.cpu().numpy()[keep], "td_error": error.cpu().numpy()[keep]}
 
 
@@ -90,6 +95,7 @@ def by_distance(per_state: dict[str, np.ndarray], speed: float) -> list[dict[str
                      "prefers_route": float(np.mean(pick["preference"] > 0)),
                      "preference": float(np.mean(pick["preference"])),
                      "preference_abs": float(np.mean(np.abs(pick["preference"]))),
+                     "twin_gap": float(np.mean(pick["twin_gap"])),
                      "pi_cosine": float(np.mean(pick["cosine"])), "spread": float(np.mean(pick["spread"])),
                      "td_error": float(np.mean(pick["td_error"]))})
     return rows
@@ -111,22 +117,24 @@ def measure(model: SCTD3, data: OfflineDataset, states: int, candidates: int, se
 def report(rows: dict[str, dict[str, Any]]) -> str:
     lines = ["# How far from a goal does psi still tell the way? (the maze's 20 goals)", "",
              "At dataset states, pooled over the 20 goals and binned by the geodesic distance to the goal in env "
-             "steps: how often Q(s, a; w) = psi(s, a; w).w prefers full thrust along the route to the goal over "
-             "full thrust against it, the mean of that preference Q(route) - Q(against), pi(s; w)'s cosine with "
-             "the route, Q's spread over 32 uniform actions and psi's TD error |Q - Eq. (7)'s target . w| at the "
-             "data's action (`benchmarks/studies/psi_horizon.py` says why). A psi that knows the way prefers the "
-             "route at every distance; 50% is a coin toss.", ""]
+             "steps: how often Q(s, a; w) = psi(s, a; w).w prefers a unit action along the route to the goal over "
+             "the opposite one, the mean of that preference Q(route) - Q(against) and of its size, how far psi's "
+             "two twins disagree on it (|their preferences' difference|), pi(s; w)'s cosine with the route, Q's "
+             "spread over 32 uniform actions and psi's TD error |Q - Eq. (7)'s target . w| at the data's action "
+             "(`benchmarks/studies/psi_horizon.py` says why). A psi that knows the way prefers the route at every "
+             "distance; 50% is a coin toss.", ""]
     for name, row in sorted(rows.items(), key=lambda item: (item[1]["gradient_steps"], item[0])):
         lines += [f"## {name} ({row['gradient_steps']:,} gradient steps, gamma {row['gamma']}, "
                   f"commit {revision_label(row['commit'])})", "",
                   "| steps to the goal | gamma^steps | states | psi prefers the route | Q(route) - Q(against) "
-                  "| its size | pi's cosine with the route | Q's spread over actions | psi's TD error |",
-                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                  "| its size | twins disagree by | pi's cosine with the route | Q's spread over actions "
+                  "| psi's TD error |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for b in row["bins"]:
             lines.append(f"| {b['from']}-{b['to']} | {row['gamma'] ** ((b['from'] + b['to']) / 2):.3f} | "
                          f"{b['states']} | {100 * b['prefers_route']:.0f}% | {b['preference']:.2f} | "
-                         f"{b['preference_abs']:.2f} | {b['pi_cosine']:.2f} | {b['spread']:.2f} | "
-                         f"{b['td_error']:.2f} |")
+                         f"{b['preference_abs']:.2f} | {b['twin_gap']:.2f} | {b['pi_cosine']:.2f} | "
+                         f"{b['spread']:.2f} | {b['td_error']:.2f} |")
         lines.append("")
     lines += ["![psi's preference by distance](psi_horizon.png)", "", "Commands and machines:", ""]
     lines += [f"- `{row['command']}`; {machine_line(row['machine'])}" for row in rows.values()]
@@ -146,11 +154,11 @@ def plot(rows: dict[str, dict[str, Any]], path: Path) -> None:
         middle_ax.plot(middle, [b["pi_cosine"] for b in row["bins"]], marker="o", label=name)
         line, = right.plot(middle, [b["preference_abs"] for b in row["bins"]], marker="o",
                            label=f"{name}: |preference|")
-        right.plot(middle, [b["td_error"] for b in row["bins"]], ls="--", color=line.get_color(),
-                   label=f"{name}: TD error")
-    # the decay the discount alone gives a fixed gain of arriving sooner, scaled to the last row's second bin
-    scale = row["bins"][1]["preference_abs"] / row["gamma"] ** middle[1]
-    right.plot(middle, scale * row["gamma"] ** middle, color="grey", lw=0.8, label="gamma^steps (scaled)")
+        right.plot(middle, [b["twin_gap"] for b in row["bins"]], ls="--", color=line.get_color(),
+                   label=f"{name}: twins disagree by")
+    if len(middle) > 1:  # the decay the discount alone gives a fixed gain of arriving sooner, through the last row's
+        scale = row["bins"][1]["preference_abs"] / row["gamma"] ** middle[1]  # second bin
+        right.plot(middle, scale * row["gamma"] ** middle, color="grey", lw=0.8, label="gamma^steps (scaled)")
     left.axhline(50, color="grey", lw=0.8)
     left.set_ylabel("states where psi prefers the route (%)")
     middle_ax.axhline(0, color="grey", lw=0.8)
@@ -181,6 +189,7 @@ def main() -> None:
     command = (f"python benchmarks/studies/psi_horizon.py --model {args.model} --dataset {args.dataset} "
                f"--states {args.states} --seed {args.seed}" + (f" --label {args.label}" if args.label else ""))
     row = {"command": command, "commit": git_revision(), "machine": describe_machine(), "checkpoint": label,
+           "model_digest": file_digest(args.model),
            "dataset_digest": data.digest(), **measure(model, data, args.states, 32, args.seed)}
     write_json(RESULTS / f"{label}.json", row)
     rows = {path.stem: json.loads(path.read_text()) for path in sorted(RESULTS.glob("*.json"))}

@@ -1,10 +1,10 @@
 """Does shortening psi's horizon lift the plain SC policy? The maze's 20 goals by pi(s; w) and by pi on waypoints.
 
-``psi_horizon.py`` finds that psi tells the way to a goal well within about 250 env steps of it and barely beyond
-(the value of arriving sooner decays as gamma^steps below psi's error), and the maze's far rooms lie 320-480 steps
-from the start. If that is what stops the plain policy, handing it nearer targets should lift it. This study
-hands it the clusters of its own plan: value iteration on the cluster graph (``sb3_sc.planning.cluster_mdp``, the
-planning agent's cluster graph) gives the route from the agent's cluster to the task's destination; the policy
+``psi_horizon.py`` finds that psi tells the way to a goal 50-250 env steps from it at most states, and much less
+often 350-450 steps out (the value of arriving sooner decays under the discount), and the maze's far room lies
+390-480 steps from the start. If that is what stops the plain policy, handing it nearer targets should lift it.
+This study hands it the clusters of its own plan: value iteration on the planning agent's cluster graph
+(``sb3_sc.planning.cluster_mdp``) gives the route from the agent's cluster to the task's destination; the policy
 acts by pi(s; w_k), w_k the one-hot task (centred, on the sphere) of the cluster ``--hops`` ahead on that route,
 re-planned at every step, and by pi(s; w) itself once the destination is that close. The goal reacher plays no
 part: every action is the USFA's. ``--hops 0`` is the plain policy.
@@ -34,7 +34,7 @@ from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.machine import describe_machine, machine_line
 from sb3_sc.common.tasks import normalize_task
 from sb3_sc.evaluation import evaluate_zero_shot, infer_from_dataset
-from sb3_sc.experiments.provenance import git_revision, revision_label
+from sb3_sc.experiments.provenance import file_digest, git_revision, revision_label
 from sb3_sc.planning import HierarchicalSC
 from sb3_sc.planning.cluster_mdp import ClusterPlan, value_iteration
 
@@ -50,10 +50,10 @@ class RouteWaypoints:
         self.waypoint_tasks = normalize_task(torch.eye(model.task_dim), center=True).numpy()
 
     def plan(self, w: np.ndarray) -> ClusterPlan:
-        """w's cluster plan (a task's w shifted to be non-negative: the same routes, values of one sign)."""
+        """w's cluster plan, as the planning agent makes it."""
         key = w.tobytes()
         if key not in self.plans:
-            self.plans[key] = value_iteration(self.graph, w - w.min(), self.model.gamma)
+            self.plans[key] = value_iteration(self.graph, w, self.model.gamma)
         return self.plans[key]
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
@@ -122,6 +122,7 @@ def main() -> None:
                f"{' '.join(map(str, args.hops))} --episodes {args.episodes} --seed {args.seed}"
                + (f" --label {args.label}" if args.label else ""))
     row = {"command": command, "commit": git_revision(), "machine": describe_machine(), "checkpoint": label,
+           "model_digest": file_digest(args.model),
            "episodes": args.episodes, **measure(model, args.hops, args.episodes, args.seed)}
     write_json(RESULTS / f"{label}.json", row)
     rows = {path.stem: json.loads(path.read_text()) for path in sorted(RESULTS.glob("*.json"))}

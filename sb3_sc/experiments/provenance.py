@@ -3,6 +3,7 @@ Every job and study records it, and every report names it, with :func:`revision_
 
 from __future__ import annotations
 
+import hashlib
 import os
 import subprocess
 from collections.abc import Mapping
@@ -34,3 +35,12 @@ def revision_label(revision: Mapping[str, Any]) -> str:
     ``unknown`` where none was recorded, and ``(uncommitted changes)`` after a dirty one."""
     commit = (revision.get("commit") or "unknown")[:10]
     return commit + (" (uncommitted changes)" if revision.get("dirty") else "")
+
+
+def file_digest(path: str | os.PathLike) -> str:
+    """The first 12 hex digits of a file's SHA-256: which saved model (or any file) a result came from."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()[:12]
