@@ -22,20 +22,17 @@ Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/psi_greedy.py --model runs/ma
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from levers import LeverSCTD3
-from stable_baselines3.common.save_util import load_from_zip_file
+from checkpoint_study import add_checkpoint_arguments, commands_and_machines, load_checkpoint, provenance, save_row
 
-from sb3_sc import SCTD3, OfflineDataset
-from sb3_sc.common.io import write_json, write_text
-from sb3_sc.common.machine import describe_machine, machine_line
+from sb3_sc import SCTD3
+from sb3_sc.common.io import write_text
 from sb3_sc.evaluation import evaluate_zero_shot, infer_from_dataset
-from sb3_sc.experiments.provenance import git_revision, revision_label
+from sb3_sc.experiments.provenance import revision_label
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "psi_greedy"
@@ -140,42 +137,30 @@ def report(rows: dict[str, dict[str, Any]]) -> str:
                      f"{100 * row['kept_pi_action']:.0f}% | {100 * row['chose_uniform']:.0f}% | "
                      f"{row['q_spread_over_actions']:.2f} | {row['td_error']:.2f} | "
                      f"{revision_label(row['commit'])} |")
-    lines += ["", "Commands and machines:", ""]
-    lines += [f"- `{row['command']}`; {machine_line(row['machine'])}" for row in rows.values()]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + commands_and_machines(rows)) + "\n"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--model", type=Path, required=True, help="a saved SCTD3 (or LeverSCTD3) of the maze")
-    parser.add_argument("--dataset", type=Path, required=True, help="the dataset folder it trained on")
+    add_checkpoint_arguments(parser)
     parser.add_argument("--candidates", type=int, default=64)
     parser.add_argument("--sigma", type=float, default=0.3, help="the noise around pi(s; w) of the noisy candidates")
     parser.add_argument("--uniform", type=float, default=0.5, help="the share of uniform candidates")
     parser.add_argument("--episodes", type=int, default=5, help="episodes per goal")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--label", help="the checkpoint's name in the table (default: the file's stem)")
     args = parser.parse_args()
-    label = args.label or args.model.stem
     if args.candidates < 1 or not 0.0 <= args.uniform <= 1.0:
         parser.error("--candidates must be at least 1 and --uniform a share in [0, 1]")
-    saved, _, _ = load_from_zip_file(args.model, device="cpu")
-    cls = LeverSCTD3 if "levers" in saved else SCTD3  # a study branch's checkpoint (maze_bc_branch.py)
-    model = cls.load(args.model, dataset=OfflineDataset.load(args.dataset), device="cpu")
-    model.set_random_seed(args.seed)  # after loading, which seeds torch with the saved seed
-    model.sampler.generator.manual_seed(args.seed)  # action_gap's batches
-    command = (f"python benchmarks/studies/psi_greedy.py --model {args.model} --dataset {args.dataset} --candidates "
-               f"{args.candidates} --uniform {args.uniform:g} --sigma {args.sigma:g} --episodes {args.episodes} "
-               f"--seed {args.seed}" + (f" --label {args.label}" if args.label else ""))
+    model = load_checkpoint(args)  # its sampler draws action_gap's batches
+    row = provenance("psi_greedy.py", args, f"--candidates {args.candidates} --uniform {args.uniform:g} --sigma "
+                     f"{args.sigma:g} --episodes {args.episodes}")
     greedy = PsiGreedy(model, args.candidates, args.sigma, args.uniform, args.seed)
-    row = {"command": command, "commit": git_revision(), "machine": describe_machine(), "checkpoint": label,
-           "candidates": args.candidates, "uniform": args.uniform, "sigma": args.sigma, "episodes": args.episodes,
-           **measure(model, args.episodes, greedy, args.seed)}
-    name = f"{label}-k{args.candidates}-u{args.uniform:g}-s{args.sigma:g}-e{args.episodes}-seed{args.seed}"
-    write_json(RESULTS / f"{name}.json", row)
-    rows = {path.stem: json.loads(path.read_text()) for path in sorted(RESULTS.glob("*.json"))}
-    write_text(RESULTS / "README.md", report(rows))
-    print((RESULTS / "README.md").read_text())
+    row.update(candidates=args.candidates, uniform=args.uniform, sigma=args.sigma, episodes=args.episodes,
+               **measure(model, args.episodes, greedy, args.seed))
+    name = (f"{row['checkpoint']}-k{args.candidates}-u{args.uniform:g}-s{args.sigma:g}-e{args.episodes}"
+            f"-seed{args.seed}")
+    text = report(save_row(RESULTS, name, row))
+    write_text(RESULTS / "README.md", text)
+    print(text)
 
 
 if __name__ == "__main__":

@@ -25,21 +25,20 @@ Writes ``results/psi_horizon/<label>.json`` and the README over every json there
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from checkpoint_study import add_checkpoint_arguments, commands_and_machines, load_checkpoint, provenance, save_row
 from maze_goal_distance import dataset_speed
 from psi_greedy import GOALS, q_spread_and_error
 
 import sc_envs
 from sb3_sc import SCTD3, OfflineDataset
-from sb3_sc.common.io import write_json, write_text
-from sb3_sc.common.machine import describe_machine, machine_line
+from sb3_sc.common.io import write_text
 from sb3_sc.evaluation import infer_from_dataset
-from sb3_sc.experiments.provenance import file_digest, git_revision, revision_label
+from sb3_sc.experiments.provenance import revision_label
 from sc_envs import point_mass_maze
 
 RESULTS = Path(__file__).resolve().parents[2] / "results" / "psi_horizon"
@@ -136,9 +135,8 @@ def report(rows: dict[str, dict[str, Any]]) -> str:
                          f"{b['preference_abs']:.2f} | {b['twin_gap']:.2f} | {b['pi_cosine']:.2f} | "
                          f"{b['spread']:.2f} | {b['td_error']:.2f} |")
         lines.append("")
-    lines += ["![psi's preference by distance](psi_horizon.png)", "", "Commands and machines:", ""]
-    lines += [f"- `{row['command']}`; {machine_line(row['machine'])}" for row in rows.values()]
-    return "\n".join(lines) + "\n"
+    lines.append("![psi's preference by distance](psi_horizon.png)")
+    return "\n".join(lines + commands_and_machines(rows)) + "\n"
 
 
 def plot(rows: dict[str, dict[str, Any]], path: Path) -> None:
@@ -175,27 +173,17 @@ def plot(rows: dict[str, dict[str, Any]], path: Path) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--model", type=Path, required=True, help="a saved SCTD3 of the maze")
-    parser.add_argument("--dataset", type=Path, required=True, help="the dataset folder it trained on")
+    add_checkpoint_arguments(parser)
     parser.add_argument("--states", type=int, default=1024, help="dataset states per goal")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--label", help="the checkpoint's name in the table (default: the file's stem)")
     args = parser.parse_args()
-    label = args.label or args.model.stem
-    data = OfflineDataset.load(args.dataset)
-    model = SCTD3.load(args.model, dataset=data, device="cpu")
-    model.set_random_seed(args.seed)  # after loading, which seeds torch with the saved seed
-    model.sampler.generator.manual_seed(args.seed)
-    command = (f"python benchmarks/studies/psi_horizon.py --model {args.model} --dataset {args.dataset} "
-               f"--states {args.states} --seed {args.seed}" + (f" --label {args.label}" if args.label else ""))
-    row = {"command": command, "commit": git_revision(), "machine": describe_machine(), "checkpoint": label,
-           "model_digest": file_digest(args.model),
-           "dataset_digest": data.digest(), **measure(model, data, args.states, 32, args.seed)}
-    write_json(RESULTS / f"{label}.json", row)
-    rows = {path.stem: json.loads(path.read_text()) for path in sorted(RESULTS.glob("*.json"))}
+    model = load_checkpoint(args)
+    row = provenance("psi_horizon.py", args, f"--states {args.states}")
+    row.update(dataset_digest=model.dataset.digest(), **measure(model, model.dataset, args.states, 32, args.seed))
+    rows = save_row(RESULTS, row["checkpoint"], row)
     plot(rows, RESULTS / "psi_horizon.png")
-    write_text(RESULTS / "README.md", report(rows))
-    print((RESULTS / "README.md").read_text())
+    text = report(rows)
+    write_text(RESULTS / "README.md", text)
+    print(text)
 
 
 if __name__ == "__main__":

@@ -21,20 +21,19 @@ and 10 episodes on one core).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from checkpoint_study import add_checkpoint_arguments, commands_and_machines, load_checkpoint, provenance, save_row
 from psi_greedy import ENV, GOALS
 
-from sb3_sc import SCTD3, OfflineDataset
-from sb3_sc.common.io import write_json, write_text
-from sb3_sc.common.machine import describe_machine, machine_line
+from sb3_sc import SCTD3
+from sb3_sc.common.io import write_text
 from sb3_sc.common.tasks import normalize_task
 from sb3_sc.evaluation import evaluate_zero_shot, infer_from_dataset
-from sb3_sc.experiments.provenance import file_digest, git_revision, revision_label
+from sb3_sc.experiments.provenance import revision_label
 from sb3_sc.planning import HierarchicalSC
 from sb3_sc.planning.cluster_mdp import ClusterPlan, value_iteration
 
@@ -99,35 +98,23 @@ def report(rows: dict[str, dict[str, Any]]) -> str:
     for name, row in sorted(rows.items(), key=lambda item: (item[1]["gradient_steps"], item[0])):
         for k, setting in sorted(row["settings"].items(), key=lambda item: int(item[0])):
             lines.append(f"- {name}, k = {k}: " + " ".join(f"{100 * s:.0f}" for s in setting["goals"].values()))
-    lines += ["", "Commands and machines:", ""]
-    lines += [f"- `{row['command']}`; {machine_line(row['machine'])}" for row in rows.values()]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + commands_and_machines(rows)) + "\n"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--model", type=Path, required=True, help="a saved SCTD3 of the maze")
-    parser.add_argument("--dataset", type=Path, required=True, help="the dataset folder it trained on")
+    add_checkpoint_arguments(parser)
     parser.add_argument("--hops", type=int, nargs="+", default=[0, 1, 2, 3], help="0: the plain policy")
     parser.add_argument("--episodes", type=int, default=10, help="episodes per goal")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--label", help="the checkpoint's name in the table (default: the file's stem)")
     args = parser.parse_args()
     if min(args.hops) < 0:
         parser.error("--hops must be 0 (the plain policy) or more")
-    label = args.label or args.model.stem
-    model = SCTD3.load(args.model, dataset=OfflineDataset.load(args.dataset), device="cpu")
-    model.set_random_seed(args.seed)  # after loading, which seeds torch with the saved seed
-    command = (f"python benchmarks/studies/psi_waypoints.py --model {args.model} --dataset {args.dataset} --hops "
-               f"{' '.join(map(str, args.hops))} --episodes {args.episodes} --seed {args.seed}"
-               + (f" --label {args.label}" if args.label else ""))
-    row = {"command": command, "commit": git_revision(), "machine": describe_machine(), "checkpoint": label,
-           "model_digest": file_digest(args.model),
-           "episodes": args.episodes, **measure(model, args.hops, args.episodes, args.seed)}
-    write_json(RESULTS / f"{label}.json", row)
-    rows = {path.stem: json.loads(path.read_text()) for path in sorted(RESULTS.glob("*.json"))}
-    write_text(RESULTS / "README.md", report(rows))
-    print((RESULTS / "README.md").read_text())
+    model = load_checkpoint(args)
+    row = provenance("psi_waypoints.py", args, f"--hops {' '.join(map(str, args.hops))} --episodes {args.episodes}")
+    row.update(episodes=args.episodes, **measure(model, args.hops, args.episodes, args.seed))
+    text = report(save_row(RESULTS, row["checkpoint"], row))
+    write_text(RESULTS / "README.md", text)
+    print(text)
 
 
 if __name__ == "__main__":
