@@ -9,8 +9,10 @@ acts by pi(s; w_k), w_k the one-hot task (centred, on the sphere) of the cluster
 re-planned at every step, and by pi(s; w) itself once the destination is that close. The goal reacher plays no
 part: every action is the USFA's. ``--hops 0`` is the plain policy.
 
-Tasks are inferred as the evaluation infers them (10,000 reward samples of each goal) and the episodes are the
-evaluation's (``evaluate_zero_shot``, the URLB start). Writes ``results/psi_waypoints/<label>.json`` and the README
+At the end of each episode that missed its goal, the study also compares what psi promises in the cluster the
+policy is asked to reach with the time the episode spent there (:func:`kept_promises`). Tasks are inferred as the
+evaluation infers them (10,000 reward samples of each goal) and the episodes are the evaluation's
+(``evaluate_zero_shot``, the URLB start). Writes ``results/psi_waypoints/<label>.json`` and the README
 over every json there.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/psi_waypoints.py --model runs/maze_ckpt/seed1_40k.zip
@@ -41,7 +43,8 @@ RESULTS = Path(__file__).resolve().parents[2] / "results" / "psi_waypoints"
 
 
 class RouteWaypoints:
-    """Acts on [obs, w] by pi(s; w_k), w_k the one-hot task of the cluster ``hops`` ahead on w's cluster route."""
+    """Acts on [obs, w] by pi(s; w_k), w_k the one-hot task of the cluster ``hops`` ahead on w's cluster route
+    (``hops`` 0: by pi(s; w), asked to reach w's destination)."""
 
     def __init__(self, model: SCTD3, agent: HierarchicalSC, hops: int) -> None:
         self.model, self.graph, self.hops = model, agent.cluster_graph, hops
@@ -55,15 +58,42 @@ class RouteWaypoints:
             self.plans[key] = value_iteration(self.graph, w, self.model.gamma)
         return self.plans[key]
 
+    def asked(self, observation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per row of [obs, w]: the cluster the policy is asked to reach (the waypoint, or w's destination once it
+        is that close) and the task it acts on."""
+        dim = self.model.obs_dim
+        tasks = observation[:, dim:].copy()
+        clusters = np.zeros(len(observation), np.int64)
+        for i, cluster in enumerate(self.model.cluster(observation[:, :dim])):
+            route = self.plan(observation[i, dim:]).route(int(cluster))
+            clusters[i] = route[-1]
+            if 0 < self.hops < len(route) - 1:  # the destination is farther: head for the waypoint cluster
+                clusters[i] = route[self.hops]
+                tasks[i] = self.waypoint_tasks[clusters[i]]
+        return clusters, tasks
+
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        dim = self.model.obs_dim
-        obs, tasks = observation[:, :dim], observation[:, dim:].copy()
-        for i, cluster in enumerate(self.model.cluster(obs)):
-            route = self.plan(observation[i, dim:]).route(int(cluster))
-            if len(route) > self.hops + 1:  # the destination is farther: head for the waypoint cluster
-                tasks[i] = self.waypoint_tasks[route[self.hops]]
-        return self.model.predict(np.concatenate([obs, tasks], 1), deterministic=True)[0], state
+        obs = observation[:, :self.model.obs_dim]
+        return self.model.predict(np.concatenate([obs, self.asked(observation)[1]], 1), deterministic=True)[0], state
+
+
+def kept_promises(model: SCTD3, policy: RouteWaypoints, w: np.ndarray, episodes: list[np.ndarray],
+                  reached: list[bool], last: int = 100) -> list[tuple[float, float]]:
+    """For each episode that missed its goal, at its final state: the discounted steps psi promises in the cluster
+    the policy is asked to reach (psi(s, pi(s; w_k); w_k) of that cluster, out of 1/(1 - gamma)), against the
+    same scale times the share of the episode's ``last`` steps spent there."""
+    out = []
+    horizon = 1.0 / (1.0 - model.gamma)
+    for observations, hit in zip(episodes, reached, strict=True):
+        if hit:
+            continue
+        final = np.concatenate([observations[-1:], w[None]], 1).astype(np.float32)
+        cluster, task = policy.asked(final)
+        promised = float(model.successor_clusters(final[:, :model.obs_dim], task=task)[0, cluster[0]])
+        spent = float(np.mean(model.cluster(observations[-last:].astype(np.float32)) == cluster[0]))
+        out.append((promised, horizon * spent))
+    return out
 
 
 def measure(model: SCTD3, hops: list[int], episodes: int, seed: int) -> dict[str, Any]:
@@ -72,10 +102,16 @@ def measure(model: SCTD3, hops: list[int], episodes: int, seed: int) -> dict[str
     tasks = {goal: infer_from_dataset(model, goal, seed=seed) for goal in GOALS}
     out: dict[str, Any] = {"gradient_steps": int(model._n_updates), "settings": {}}
     for k in hops:
-        policy = model if k == 0 else RouteWaypoints(model, agent, k)
-        results = evaluate_zero_shot(policy, ENV, list(GOALS), n_episodes=episodes, seed=seed, conditions=tasks)
+        policy = RouteWaypoints(model, agent, k)  # k = 0: the waypoint is the destination, the task w itself
+        results = evaluate_zero_shot(model if k == 0 else policy, ENV, list(GOALS), n_episodes=episodes, seed=seed,
+                                     conditions=tasks, keep_observations=True)
+        promises = [pair for goal, r in results.items()
+                    for pair in kept_promises(model, policy, tasks[goal], r["observations"], r["reached"])]
         out["settings"][str(k)] = {"success": float(np.mean([r["success"] for r in results.values()])),
-                                   "goals": {goal: r["success"] for goal, r in results.items()}}
+                                   "goals": {goal: r["success"] for goal, r in results.items()},
+                                   "missed": len(promises),
+                                   "promised": float(np.mean([p for p, _ in promises])) if promises else None,
+                                   "kept": float(np.mean([q for _, q in promises])) if promises else None}
     return out
 
 
@@ -94,6 +130,16 @@ def report(rows: dict[str, dict[str, Any]]) -> str:
                  for k in hops]
         lines.append(f"| {name} | {row['gradient_steps']:,} | {row['episodes']} | " + " | ".join(cells)
                      + f" | {revision_label(row['commit'])} |")
+    lines += ["", "The promise that missed episodes end on: at the final state of each episode that missed its "
+              "goal, the discounted steps (of 1/(1 - gamma)) psi(s, pi(s; w_k); w_k) expects in the cluster the "
+              "policy is asked to reach (the waypoint, or the destination), against the same scale times the share "
+              "of the episode's last 100 steps spent there.", "",
+              "| checkpoint | k | missed episodes | psi promises | kept |", "|---|---:|---:|---:|---:|"]
+    for name, row in sorted(rows.items(), key=lambda item: (item[1]["gradient_steps"], item[0])):
+        for k, setting in sorted(row["settings"].items(), key=lambda item: int(item[0])):
+            if setting.get("promised") is not None:
+                lines.append(f"| {name} | {k} | {setting['missed']} | {setting['promised']:.1f} | "
+                             f"{setting['kept']:.1f} |")
     lines += ["", "Per goal (goal_00 ... goal_19), success by setting:", ""]
     for name, row in sorted(rows.items(), key=lambda item: (item[1]["gradient_steps"], item[0])):
         for k, setting in sorted(row["settings"].items(), key=lambda item: int(item[0])):
