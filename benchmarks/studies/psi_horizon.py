@@ -145,7 +145,7 @@ def plot(rows: dict[str, dict[str, Any]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (left, middle_ax, right) = plt.subplots(1, 3, figsize=(14, 3.8))
+    fig, (left, middle_ax, right) = plt.subplots(1, 3, figsize=(17, 3.8))
     for name, row in sorted(rows.items(), key=lambda item: (item[1]["gradient_steps"], item[0])):
         middle = np.array([(b["from"] + b["to"]) / 2 for b in row["bins"]])
         left.plot(middle, [100 * b["prefers_route"] for b in row["bins"]], marker="o", label=name)
@@ -165,7 +165,9 @@ def plot(rows: dict[str, dict[str, Any]], path: Path) -> None:
     right.set_yscale("log")
     for ax in (left, middle_ax, right):
         ax.set_xlabel("env steps to the goal (geodesic)")
-        ax.legend(fontsize=7)
+    left.legend(fontsize=7)
+    middle_ax.legend(fontsize=7)
+    right.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside: the lines fill the panel
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
