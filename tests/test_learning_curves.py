@@ -37,9 +37,11 @@ def weights(trainer: lc.Trainer) -> dict[str, torch.Tensor]:
             for key, value in model.policy.state_dict().items()}
 
 
-@pytest.mark.parametrize("algo", ["sc", "fb", "oracle"])
-def test_resumed_run_matches_an_uninterrupted_one(algo: str, data: OfflineDataset, tmp_path: Path) -> None:
-    curve = lc.Curve(MAZE, algo, steps=40, eval_every=20, tasks=("goal_00",))
+@pytest.mark.parametrize(("algo", "levers"), [("sc", {}), ("sc", {"psi_sees_features": True}), ("fb", {}),
+                                             ("oracle", {})])
+def test_resumed_run_matches_an_uninterrupted_one(algo: str, levers: dict, data: OfflineDataset,
+                                                  tmp_path: Path) -> None:
+    curve = lc.Curve(MAZE, algo, steps=40, eval_every=20, tasks=("goal_00",), levers=levers)
 
     def trainer(folder: str) -> lc.Trainer:
         return lc.Trainer(curve, data, seed=0, folder=tmp_path / folder, logs=tmp_path / "logs",

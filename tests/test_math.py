@@ -321,3 +321,26 @@ def test_conservative_psi_penalty_is_cql_on_psi_dot_w(tmp_path: Any) -> None:
     assert model.policy.usfa.cql_alpha == 0.5
     model.save(tmp_path / "cql")
     assert LeverSCTD3.load(tmp_path / "cql", dataset=ring_dataset()).policy.usfa.cql_alpha == 0.5
+
+
+def test_psi_that_sees_features_reads_the_state_cluster(tmp_path: Any) -> None:
+    """``psi_sees_features``: psi's heads take [s, phi(s), w], so moving the clusters changes psi at a fixed state
+    (a plain psi ignores them); the actor still takes [s, w]; the lever trains and survives save/load."""
+    def psi_moves_with_clusters(model: SCTD3) -> bool:
+        sw = torch.cat([STATES, torch.full((S, 2), 0.5)], -1)
+        with torch.no_grad():
+            before = model.policy.successor(sw, torch.zeros(S, 1))
+            model.policy.clusterer.centers.copy_(model.policy.clusterer.centers.flip(0))  # swap the two clusters
+            return not torch.allclose(model.policy.successor(sw, torch.zeros(S, 1)), before)
+
+    model = ring_model([0, 2], psi_sees_features=True)
+    usfa = model.policy.usfa
+    assert usfa.critic.pre_sc[0].in_features == S + 2 + 2 and usfa.actor.pre_sc[0].in_features == S + 2
+    model.learn(4)
+    model.save(tmp_path / "phi")
+    loaded = LeverSCTD3.load(tmp_path / "phi", dataset=ring_dataset())
+    sw = torch.cat([STATES, torch.full((S, 2), 0.5)], -1)
+    with torch.no_grad():
+        torch.testing.assert_close(loaded.policy.successor(sw, torch.zeros(S, 1)),
+                                   model.policy.successor(sw, torch.zeros(S, 1)))
+    assert psi_moves_with_clusters(model) and not psi_moves_with_clusters(ring_model([0, 2]))

@@ -17,6 +17,9 @@ task vectors inferred from 10,000 relabelled transitions). Runs:
   converged, so the curve says whether FB converges with more steps or stays wrong.
 - ``maze-sc-gamma995``: ``maze-sc`` with psi's discount 0.995 (the goal reacher's stays 0.99), to 100k: does
   a longer horizon let the plain policy reach the far rooms (``maze_goal_distance.py``)?
+- ``maze-sc-psi-phi``: ``maze-sc`` with psi's heads also seeing the state's cluster (``psi_sees_features`` of
+  ``levers.py``), to 100k: ``psi_waypoints.py`` finds psi promising an adjacent cluster's time to a policy
+  resting outside it; can a psi that knows the cluster it is in keep its promises?
 
 Each evaluation point is written to ``results/learning_curves/<run>-seed<k>.json`` as soon as it exists,
 with the commit that trained it, the machine and the dataset's digest. The training state (model,
@@ -55,6 +58,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+from levers import LeverSCTD3
 from tqdm.auto import tqdm
 
 from sb3_sc import FBTD3, SCTD3, HierarchicalSC, pipeline
@@ -89,6 +93,7 @@ class Curve:
     :param tasks: the tasks evaluated (the oracle trains one TD3 per task)
     :param planning_modes: the planning agent's modes evaluated beside the plain policy (SC only)
     :param overrides: values that differ from the cpu preset (a variant of the agent)
+    :param levers: study levers of ``levers.py`` (SC only: the agent is then a ``LeverSCTD3``)
     """
 
     env_id: str
@@ -98,6 +103,7 @@ class Curve:
     tasks: tuple[str, ...]
     planning_modes: tuple[str, ...] = ()
     overrides: dict[str, Any] = field(default_factory=dict)
+    levers: dict[str, Any] = field(default_factory=dict)
 
 
 CURVES = {
@@ -105,6 +111,9 @@ CURVES = {
     # psi's horizon 200 steps (the goal reacher's stays 100): a reward 400 steps away keeps 13% of its value, not 2%
     "maze-sc-gamma995": Curve("SC/point_mass_maze-v0", "sc", 100_000, 10_000, MAZE_GOALS, ("plan",),
                               {"gamma": 0.995, "goal_reacher_kwargs": {"gamma": 0.99}}),
+    # psi's heads also see the state's cluster: psi_waypoints found psi blurring the clusters' edges
+    "maze-sc-psi-phi": Curve("SC/point_mass_maze-v0", "sc", 100_000, 10_000, MAZE_GOALS, ("plan",),
+                             levers={"psi_sees_features": True}),
     "walker-sc": Curve("SC/walker-v0", "sc", 200_000, 10_000, WALKER_TASKS),
     "walker-fb": Curve("SC/walker-v0", "fb", 200_000, 10_000, WALKER_TASKS),
     "walker-oracle": Curve("SC/walker-v0", "oracle", 200_000, 10_000, WALKER_TASKS),
@@ -170,6 +179,8 @@ class Trainer:
         if curve.algo == "oracle":
             return {task: oracle_model(curve.env_id, self.data, task, self.config, seed, self.logs / task)
                     for task in curve.tasks}
+        if curve.levers:
+            return {curve.algo: self._agent(LeverSCTD3, **curve.levers)}
         return {curve.algo: self._agent({"sc": SCTD3, "fb": FBTD3}[curve.algo])}
 
     def _agent(self, cls: type, **extra: Any) -> Any:

@@ -1,6 +1,6 @@
 """Study levers: SCTD3 options that studies measured and found to give nothing, kept here for those studies.
 
-``LeverSCTD3`` is SCTD3 with five more options; the library's SCTD3 behaves as each at its neutral value.
+``LeverSCTD3`` is SCTD3 with six more options; the library's SCTD3 behaves as each at its neutral value.
 What each lever was measured to do is in the CHANGELOG (0.2.0, "Removed") and the study's results folder:
 
 - ``goal_max_steps``: the goal reacher's distances capped at this many steps (neutral: 1,000);
@@ -10,6 +10,9 @@ What each lever was measured to do is in the CHANGELOG (0.2.0, "Removed") and th
 - ``cql_alpha``: psi by conservative Q-learning (CQL(H), Kumar et al., 2020) on Q = psi.w: Eq. (7)'s loss plus
   alpha (logsumexp_a Q(s, a; w) - Q(s, a_data; w)) / mean|Q| over uniform actions and pi's (neutral: None);
   results/maze_bc_branch.
+- ``psi_sees_features``: psi's heads also see the state's reward features, psi(s, phi(s), a; w), so that psi can
+  change sharply at a cluster's edge where it is smooth in s (neutral: False); results/learning_curves,
+  ``maze-sc-psi-phi``.
 - ``feature_steps``: the goal reacher, encoder and clusters freeze after this many gradient steps
   (neutral: None, never).
 - ``phase_steps``: (g, e, c), the sequential schedule: the goal reacher alone for g gradient steps, then the
@@ -24,30 +27,55 @@ Use from a study script beside it in ``benchmarks/studies/`` (its folder is on `
 
 from __future__ import annotations
 
+import copy
+import inspect
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import torch
 
 from sb3_sc import SCTD3
-from sb3_sc.common.networks import smoothed_action
+from sb3_sc.common.networks import ConditionedCritic, adam, smoothed_action
 from sb3_sc.common.sampler import TransitionBatch
 from sb3_sc.sctd3.policies import SCTD3Policy
 from sb3_sc.sctd3.usfa import USFA
 
 
 class LeverUSFA(USFA):
-    """The USFA whose actor learns by TD3+BC (Fujimoto & Gu, 2021) when ``bc_alpha`` is set, and whose psi is
-    conservative (CQL(H), Kumar et al., 2020) when ``cql_alpha`` is.
+    """The USFA whose actor learns by TD3+BC (Fujimoto & Gu, 2021) when ``bc_alpha`` is set, whose psi is
+    conservative (CQL(H), Kumar et al., 2020) when ``cql_alpha`` is, and whose psi heads also see phi(s) with
+    ``sees_features`` (the actor does not).
 
     :param bc_alpha: alpha of -alpha Q / mean|Q| + ||pi(s; w) - a||^2 (2.5 is theirs); None: plain TD3
     :param cql_alpha: the weight of :meth:`conservative_penalty` beside Eq. (7)'s loss; None: none
     :param cql_actions: uniform actions, and as many of pi(s; w) with TD3's smoothing noise, per state
+    :param sees_features: psi's heads take ``[s, phi(s), w]``; the owner sets ``state_features`` (s -> phi(s))
     """
 
     def __init__(self, *args: Any, bc_alpha: float | None = None, cql_alpha: float | None = None,
-                 cql_actions: int = 5, **kwargs: Any) -> None:
+                 cql_actions: int = 5, sees_features: bool = False, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.bc_alpha, self.cql_alpha, self.cql_actions = bc_alpha, cql_alpha, cql_actions
+        self.sees_features = sees_features
+        self.state_features: Callable[[torch.Tensor], torch.Tensor] | None = None
+        if sees_features:  # the same heads over the wider state [s, phi(s)]
+            sizes = inspect.signature(USFA.__init__).bind(self, *args, **kwargs)
+            sizes.apply_defaults()
+            a = sizes.arguments
+            self.critic = ConditionedCritic(a["obs_dim"] + a["task_dim"], a["task_dim"], a["action_dim"],
+                                            a["task_dim"], a["hidden_dim"], a["branch_dim"], net_arch=a["critic_arch"])
+            self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+            self.critic.optimizer = (a["optimizer"] or adam)(self.critic.parameters(), a["learning_rate"])
+
+    def successor(self, obs_task: torch.Tensor, actions: torch.Tensor, target: bool = False) -> torch.Tensor:
+        if not self.sees_features:
+            return super().successor(obs_task, actions, target)
+        if self.state_features is None:
+            raise RuntimeError("sees_features: set state_features (s -> phi(s)) before psi is called")
+        s = obs_task[..., :self.obs_dim]
+        with torch.no_grad():
+            phi = self.state_features(s)
+        return super().successor(torch.cat([s, phi, obs_task[..., self.obs_dim:]], -1), actions, target)
 
     def successor_loss(self, obs_task: torch.Tensor, batch: TransitionBatch, target: torch.Tensor) -> torch.Tensor:
         loss = super().successor_loss(obs_task, batch, target)
@@ -76,6 +104,10 @@ class LeverUSFA(USFA):
 class LeverSCTD3Policy(SCTD3Policy):
     usfa_class: ClassVar[type[USFA]] = LeverUSFA
 
+    def _build(self, lr_schedule: Any) -> None:
+        super()._build(lr_schedule)
+        self.usfa.state_features = self.reward_features  # read by psi only when it sees the features
+
 
 class LeverSCTD3(SCTD3):
     """SCTD3 with the study levers (see the module docstring).
@@ -83,6 +115,7 @@ class LeverSCTD3(SCTD3):
     :param goal_max_steps: the goal reacher's step cap
     :param bc_alpha: TD3+BC's alpha for the USFA's actor (None: plain TD3)
     :param cql_alpha: CQL's alpha for psi (None: plain Eq. 7)
+    :param psi_sees_features: psi's heads also see phi(s)
     :param feature_steps: freeze the goal reacher, encoder and clusters after this many gradient steps
     :param phase_steps: (g, e, c) of the sequential schedule
     """
@@ -90,7 +123,7 @@ class LeverSCTD3(SCTD3):
     policy_aliases: ClassVar[dict[str, type]] = {"MlpPolicy": LeverSCTD3Policy}
 
     def __init__(self, *args: Any, goal_max_steps: int = 1000, bc_alpha: float | None = None,
-                 cql_alpha: float | None = None, feature_steps: int | None = None,
+                 cql_alpha: float | None = None, psi_sees_features: bool = False, feature_steps: int | None = None,
                  phase_steps: tuple[int, int, int] | None = None, **kwargs: Any) -> None:
         if phase_steps is not None:
             phase_steps = tuple(phase_steps)  # type: ignore[assignment]
@@ -101,7 +134,8 @@ class LeverSCTD3(SCTD3):
                                  "pass one of them")
         # one attribute: saved and loaded with the model, apart from the names SCTD3 itself refuses
         self.levers = {"goal_max_steps": goal_max_steps, "bc_alpha": bc_alpha, "cql_alpha": cql_alpha,
-                       "feature_steps": feature_steps, "phase_steps": phase_steps}
+                       "psi_sees_features": psi_sees_features, "feature_steps": feature_steps,
+                       "phase_steps": phase_steps}
         super().__init__(*args, **kwargs)
 
     def _goal_reacher_options(self) -> dict[str, Any] | None:
@@ -109,8 +143,9 @@ class LeverSCTD3(SCTD3):
         return None if options is None else {**options, "max_steps": self.levers["goal_max_steps"]}
 
     def _usfa_options(self) -> dict[str, Any]:
-        return {**super()._usfa_options(), "bc_alpha": self.levers["bc_alpha"],
-                "cql_alpha": self.levers.get("cql_alpha")}  # .get: branches saved before the lever load
+        return {**super()._usfa_options(), "bc_alpha": self.levers["bc_alpha"],  # .get: branches saved before
+                "cql_alpha": self.levers.get("cql_alpha"),  # these levers load
+                "sees_features": self.levers.get("psi_sees_features", False)}
 
     def _phases(self) -> tuple[bool, bool, bool, bool]:
         n, feature_steps, phase_steps = self._n_updates, self.levers["feature_steps"], self.levers["phase_steps"]

@@ -22,6 +22,7 @@ Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/maze_bc_branch.py --checkpoin
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import time
@@ -29,8 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from learning_curves import CURVES, ROOT, Curve, Trainer, evaluate, goal_success, machine
-from levers import LeverSCTD3
+from learning_curves import CURVES, ROOT, Trainer, evaluate, goal_success, machine
 from stable_baselines3.common.save_util import load_from_zip_file
 
 from sb3_sc import pipeline
@@ -43,15 +43,8 @@ CURVE = "maze-sc"
 
 
 class BranchTrainer(Trainer):
-    """The curve's trainer with the USFA's levers (``bc_alpha``, ``cql_alpha``; None: plain TD3, as the curve)."""
-
-    def __init__(self, curve: Curve, data: Any, seed: int, folder: Path, logs: Path,
-                 levers: dict[str, float | None]) -> None:
-        self.levers = levers
-        super().__init__(curve, data, seed, folder, logs, curve.overrides)
-
-    def _build(self) -> dict[str, Any]:
-        return {self.curve.algo: self._agent(LeverSCTD3, **self.levers)}
+    """The trainer of a curve with levers (``bc_alpha``, ``cql_alpha``; None: plain TD3), started from a
+    checkpoint of another run."""
 
     def branch_from(self, checkpoint: Path) -> None:
         """Start from another run's saved model (its parameters and gradient step)."""
@@ -103,8 +96,8 @@ def main() -> None:
     conservative = "" if args.cql_alpha is None else f"-cql{args.cql_alpha:g}"
     name = f"bc{alpha}{conservative}-from-{args.checkpoint.stem}-seed{args.seed}"
     folder = ROOT / "runs" / "maze_bc_branch" / name
-    trainer = BranchTrainer(curve, data, args.seed, folder / "checkpoint", folder / "logs",
-                            {"bc_alpha": args.bc_alpha, "cql_alpha": args.cql_alpha})
+    branch = dataclasses.replace(curve, levers={"bc_alpha": args.bc_alpha, "cql_alpha": args.cql_alpha})
+    trainer = BranchTrainer(branch, data, args.seed, folder / "checkpoint", folder / "logs", curve.overrides)
     out = RESULTS / f"{name}.json"
     record = json.loads(out.read_text()) if out.exists() else None
     if not trainer.load():
