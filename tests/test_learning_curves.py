@@ -16,6 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks" / "stu
 import learning_curves as lc
 
 from sb3_sc import OfflineDataset
+from sb3_sc.common.io import write_json
 
 MAZE = "SC/point_mass_maze-v0"
 TINY_NETS = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
@@ -74,3 +75,30 @@ def test_points_past_the_checkpoint_move_to_previous() -> None:
     assert [(p["step"], p["agents"]) for p in record["previous"]] == [(30, 30), (40, 40), (50, "older")]
     lc.keep_points_to(record, 20)  # nothing past the checkpoint any more: previous stays
     assert [p["step"] for p in record["previous"]] == [30, 40, 50]
+
+
+def test_report_tables_every_run_and_plots_the_variants_beside_the_mean(tmp_path: Path) -> None:
+    """The README has one row per run and agent, walker's cells with their share of the same step's oracle,
+    and the figure is written; a maze variant sits beside maze-sc's mean over seeds."""
+    def record(curve: str, algo: str, env_id: str, seed: int, agents: dict[str, float]) -> dict:
+        def tasks(value: float) -> dict:
+            names = ("goal_00", "goal_01") if env_id == MAZE else ("stand", "walk")
+            return {t: {"return": value, "success": value / 100 if env_id == MAZE else None} for t in names}
+        points = [{"step": step, "commit": "a" * 40, "dirty": False, "machine": "test",
+                   "agents": {a: tasks(v * step / 20_000) for a, v in agents.items()}} for step in (10_000, 20_000)]
+        return {"curve": curve, "algo": algo, "env_id": env_id, "seed": seed, "dataset": {"digest": "d"},
+                "config": {"gamma": 0.99}, "points": points}
+
+    runs = [record("maze-sc", "sc", MAZE, s, {"sc": 30.0 + s, "plan": 90.0}) for s in (0, 1)]
+    runs += [record("maze-sc-psi-phi", "sc", MAZE, 0, {"sc": 10.0}),
+             record("walker-sc", "sc", "SC/walker-v0", 0, {"sc": 100.0}),
+             record("walker-oracle", "oracle", "SC/walker-v0", 0, {"oracle": 200.0})]
+    for r in runs:
+        write_json(tmp_path / f"{r['curve']}-seed{r['seed']}.json", r)
+    lc.report(tmp_path)
+    readme = (tmp_path / "README.md").read_text()
+    rows = [line for line in readme.splitlines() if line.startswith("| ") and not line.startswith("| run")]
+    assert len(rows) == 7  # maze-sc: two seeds x (sc, plan); one row for each other run
+    assert "| walker-sc s0 | sc | 50 (50%) | 100 (50%) |" in readme
+    assert "| maze-sc-psi-phi s0 | sc | 5% | 10% |" in readme
+    assert (tmp_path / "curves.png").stat().st_size > 0

@@ -441,36 +441,55 @@ def report(results: Path) -> None:
     plot(runs, oracles, results / "curves.png")
 
 
+AGENT_COLOURS = {"sc": "C0", "switch": "C1", "plan": "C2", "fb": "C3", "oracle": "C4"}
+SEED_STYLES = ("-", "--", ":")
+
+
 def plot(runs: list[dict[str, Any]], oracles: dict[int, dict[int, Any]], path: Path) -> None:
+    """Four panels: ``maze-sc`` per agent and seed; the maze variants beside ``maze-sc``'s mean plain policy;
+    walker's mean return; walker's share of the oracle."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (maze, walker, share) = plt.subplots(1, 3, figsize=(16, 4.5))
+    fig, ((maze, variants), (walker, share)) = plt.subplots(2, 2, figsize=(14, 9))
+    variant_runs = [r for r in runs if r["env_id"].startswith("SC/point_mass_maze") and r["curve"] != "maze-sc"]
     for r in runs:
-        for agent in {a for p in r["points"] for a in p["agents"]}:
-            label = f"{agent} s{r['seed']}"
-            if r["env_id"].startswith("SC/point_mass_maze"):
-                maze.plot(*series(r, agent, goal_success), marker=".", label=label)
+        style = SEED_STYLES[r["seed"] % len(SEED_STYLES)]
+        for agent in sorted({a for p in r["points"] for a in p["agents"]}):
+            colour, label = AGENT_COLOURS.get(agent), f"{agent} s{r['seed']}"
+            if r["curve"] == "maze-sc":
+                maze.plot(*series(r, agent, goal_success), ls=style, color=colour, marker=".", label=label)
+            elif r in variant_runs:
+                variants.plot(*series(r, agent, goal_success), ls="-" if agent == "sc" else "--", marker=".",
+                              color=f"C{variant_runs.index(r) + 3}", label=f"{r['curve']} {label}")
             else:
-                walker.plot(*series(r, agent, mean_return), marker=".", label=label)
+                walker.plot(*series(r, agent, mean_return), ls=style, color=colour, marker=".", label=label)
                 if agent != "oracle" and r["seed"] in oracles:
-                    share.plot(*oracle_share(r, agent, oracles[r["seed"]]), marker=".", label=label)
-    for ax, title, ylabel in ((maze, "four-room maze", "% of the 20 goals reached"),
+                    share.plot(*oracle_share(r, agent, oracles[r["seed"]]), ls=style, color=colour, marker=".",
+                               label=label)
+    plain = [dict(zip(*series(r, "sc", goal_success), strict=True)) for r in runs if r["curve"] == "maze-sc"]
+    shared = sorted(set.intersection(*(set(s) for s in plain))) if plain else []
+    if shared:
+        variants.plot(shared, [float(np.mean([s[k] for s in plain])) for k in shared], color="black", marker=".",
+                      label=f"maze-sc sc, mean of {len(plain)} seeds")
+    for ax, title, ylabel in ((maze, "four-room maze: maze-sc", "% of the 20 goals reached"),
+                              (variants, "four-room maze: variants", "% of the 20 goals reached"),
                               (walker, "walker (4 tasks)", "mean return"),
                               (share, "walker", "% of the oracle")):
         ax.set(title=title, xlabel="gradient steps", ylabel=ylabel)
         ax.grid(alpha=0.3)
         if ax.lines:
-            ax.legend(fontsize=8)
+            ax.legend(fontsize=8, ncol=2)
     if not share.lines:
         share.text(0.5, 0.5, "no walker-oracle run yet", ha="center", va="center", transform=share.transAxes)
     share.axhline(70, color="grey", ls="--", lw=1)
-    maze.axhline(60, color="grey", ls="--", lw=1)
+    for ax in (maze, variants):
+        ax.axhline(60, color="grey", ls="--", lw=1)
     fig.tight_layout()
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
+        fig.savefig(tmp, dpi=100)
     plt.close(fig)
 
 
