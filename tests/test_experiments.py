@@ -17,6 +17,7 @@ import torch
 from stable_baselines3 import TD3
 
 from sb3_sc import SCTD3, OfflineDataset, cli
+from sb3_sc.common.machine import cpu_name, machine_line
 from sb3_sc.experiments import (
     backends,
     evaluate_job,
@@ -153,6 +154,9 @@ def test_runner_survives_a_failing_job_and_skips_finished_ones(tmp_path, monkeyp
     md = (tmp_path / "out" / "zero_shot.md").read_text()
     assert "| reach_top_left |" in md and "sf-lap" in md and "% oracle" in md
     assert f"point_mass_maze: `{digest}` (4 jobs)" in md
+    assert {r["machine"]["cpu"] for r in second["runs"]} == {cpu_name()}  # the machine each job ran on
+    assert {r["machine"]["threads"] for r in second["runs"]} == {1}
+    assert f"Machines: {machine_line(second['runs'][0]['machine'])} (4 jobs)" in md
 
     cli.main(["experiment", "zero-shot", "--envs", "point_mass_maze", "--algos", "sf-lap", "oracle",
               "--seeds", "0", "1", "--tasks", "reach_top_left", "--episodes", "1", "--reps", "200",

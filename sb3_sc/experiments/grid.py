@@ -126,7 +126,7 @@ def result_path(out: str | os.PathLike, job: Job) -> Path:
 def store(output: JobOutput, out: str | os.PathLike, runs: str | os.PathLike, revision: dict[str, Any],
           dataset_digest: str | None = None) -> None:
     """Write a finished job: its files to ``<runs>/<name>/``, then (if it succeeded) its result json,
-    the marker that it is done, with the digest of the dataset it trained on."""
+    the marker that it is done, with the digest of the dataset it trained on and the machine it ran on."""
     job = output.job
     with atomic_directory(Path(runs) / job.name, overwrite=True) as tmp:
         for name, content in output.files.items():
@@ -135,7 +135,8 @@ def store(output: JobOutput, out: str | os.PathLike, runs: str | os.PathLike, re
     if output.error is None:
         write_json(result_path(out, job), {
             "key": job.key, "job": asdict(job), **revision, "dataset_digest": dataset_digest, "wall_s": output.wall_s,
-            "finished": datetime.datetime.now().isoformat(timespec="seconds"), "tasks": output.tasks})
+            "machine": output.machine, "finished": datetime.datetime.now().isoformat(timespec="seconds"),
+            "tasks": output.tasks})
 
 
 def mixed_datasets(results: Sequence[dict[str, Any]]) -> dict[str, dict[str, int]]:

@@ -25,6 +25,7 @@ import numpy as np
 
 import sc_envs
 from sb3_sc.common.io import write_json, write_text
+from sb3_sc.common.machine import machine_line
 from sb3_sc.experiments.algorithms import algorithm
 from sb3_sc.experiments.job import domain_name
 from sb3_sc.experiments.plots import plot_report
@@ -56,7 +57,7 @@ def rows(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             out.append({"algo": job["algo"], "env_id": job["env_id"], "domain": domain_name(job["env_id"]),
                         "task": task, "seed": job["seed"], "return": t["return"], "success": t["success"],
                         "commit": r["commit"], "dirty": r["dirty"], "key": r["key"],
-                        "dataset_digest": r.get("dataset_digest")})
+                        "dataset_digest": r.get("dataset_digest"), "machine": r.get("machine")})
     return out
 
 
@@ -238,6 +239,15 @@ def _digests_text(runs: Sequence[dict[str, Any]]) -> str:
                      for domain, by in jobs.items())
 
 
+def _machines_text(runs: Sequence[dict[str, Any]]) -> str:
+    """The machines the jobs ran on (one line each, :func:`~sb3_sc.common.machine.machine_line`) and how many
+    jobs each; ``not recorded``: jobs that ran before the machine was recorded."""
+    jobs: dict[str, set[str]] = defaultdict(set)
+    for r in runs:
+        jobs[machine_line(r["machine"]) if r.get("machine") else "not recorded"].add(r["key"])
+    return "; ".join(f"{line} ({len(keys)} jobs)" for line, keys in sorted(jobs.items()))
+
+
 def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | None = None) -> str:
     """The report as markdown: aggregates, the comparison, then per domain the per-task tables."""
     algos = settings["algos"]
@@ -273,7 +283,9 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
                 "recorded (a goal env: from each episode's goal); raw returns and success only, at the env's `auto` "
                 "preset.", ""] if foreign else []),
              f"Commits: {', '.join(commits) or 'none'}. Datasets by digest (`OfflineDataset.digest()`; one per "
-             f"domain when every job trained on the same data): {_digests_text(report['runs']) or 'none'}.", ""]
+             f"domain when every job trained on the same data): {_digests_text(report['runs']) or 'none'}. "
+             f"Machines: {_machines_text(report['runs']) or 'none'} (other CPUs give other numbers for the same seed: "
+             "torch picks its kernels by CPU).", ""]
     if report.get("failed"):
         lines += ["Failed jobs (retried by the next run):", ""]
         lines += [f"- `{f['job']}`: {f['error']} (`{f['traceback']}`)" for f in report["failed"]]

@@ -17,6 +17,7 @@ from typing import Any
 
 from sb3_sc.common.datasets import OfflineDataset
 from sb3_sc.common.envs import is_benchmark, make_env
+from sb3_sc.common.machine import describe_machine
 from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.common.threads import torch_threads
 from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot
@@ -29,13 +30,15 @@ ERROR_FILE = "error.txt"  # the traceback of a failed job
 
 @dataclass
 class JobOutput:
-    """What a worker hands back: the evaluation (None when it failed), its files, its traceback."""
+    """What a worker hands back: the evaluation (None when it failed), its files, its traceback, and the
+    machine it ran on (:func:`~sb3_sc.common.machine.describe_machine`, with the job's torch threads)."""
 
     job: Job
     tasks: dict[str, dict[str, Any]] | None
     files: dict[str, bytes]
     wall_s: float
     error: str | None = None
+    machine: dict[str, Any] | None = None
 
 
 @functools.lru_cache(maxsize=2)
@@ -69,6 +72,7 @@ def execute(job: Job, data: OfflineDataset | str, device: str = "auto", threads:
         out, tasks, error = Path(tmp), None, None
         with open(out / LOG_FILE, "w") as log, contextlib.redirect_stdout(log), contextlib.redirect_stderr(log), \
                 torch_threads(threads):
+            machine = describe_machine()
             try:
                 dataset = _load(data) if isinstance(data, str) else data
                 tasks = evaluate_job(job, algo.train(job, dataset, out, device))
@@ -76,4 +80,4 @@ def execute(job: Job, data: OfflineDataset | str, device: str = "auto", threads:
                 error = traceback.format_exc()
                 (out / ERROR_FILE).write_text(error)
         files = {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
-    return JobOutput(job, tasks, files, time.perf_counter() - start, error)
+    return JobOutput(job, tasks, files, time.perf_counter() - start, error, machine)
