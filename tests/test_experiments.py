@@ -157,6 +157,12 @@ def test_runner_survives_a_failing_job_and_skips_finished_ones(tmp_path, monkeyp
     assert {r["machine"]["cpu"] for r in second["runs"]} == {cpu_name()}  # the machine each job ran on
     assert {r["machine"]["threads"] for r in second["runs"]} == {1}
     assert f"Machines: {machine_line(second['runs'][0]['machine'])} (4 jobs)" in md
+    assert "Stale results" not in md
+    finished_job = next(iter(finished))
+    (finished_job.parent / (finished_job.name[: -len("0123456789ab.json")] + "0123456789ab.json")).write_text("{}")
+    stale = run_zero_shot(algos=["sf-lap", "oracle"], report_only=True, **grid)  # as if a preset value had changed
+    assert len(stale["settings"]["jobs"]["stale"]) == 1
+    assert "**Stale results left out**: 1 result files" in (tmp_path / "out" / "zero_shot.md").read_text()
 
     cli.main(["experiment", "zero-shot", "--envs", "point_mass_maze", "--algos", "sf-lap", "oracle",
               "--seeds", "0", "1", "--tasks", "reach_top_left", "--episodes", "1", "--reps", "200",

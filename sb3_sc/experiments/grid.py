@@ -14,6 +14,7 @@ import datetime
 import hashlib
 import json
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -121,6 +122,19 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
 def result_path(out: str | os.PathLike, job: Job) -> Path:
     """Where ``job``'s evaluation is stored under ``out`` (its existence marks the job finished)."""
     return Path(out) / "jobs" / f"{job.name}.json"
+
+
+def stale_results(out: str | os.PathLike, grid: Sequence[Job]) -> list[str]:
+    """Result files in the place of a grid job (its domain, algorithm, seed and task) under another key: that job
+    as it ran with other settings (a preset value changed since), which the report leaves out. Relative to
+    ``<out>/jobs``."""
+    stale = []
+    for job in grid:
+        current = result_path(out, job)
+        prefix = current.name[: -len(f"{job.key}.json")]
+        stale += [str(p.relative_to(Path(out) / "jobs")) for p in sorted(current.parent.glob(f"{prefix}*.json"))
+                  if p != current and re.fullmatch(r"[0-9a-f]{12}", p.name[len(prefix):-len(".json")])]
+    return stale
 
 
 def store(output: JobOutput, out: str | os.PathLike, runs: str | os.PathLike, revision: dict[str, Any],
@@ -241,7 +255,8 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
                 "gradient_steps": gradient_steps(grid),
                 "oracle_policies": {job.env_id: job.config.get("policy", DEFAULT_ORACLE_POLICY) for job in grid
                                     if job.algo == "oracle"}, "reps": reps,
-                "jobs": {"total": len(grid), "finished": len(results)}, "mixed_data": mixed_text(mixed)}
+                "jobs": {"total": len(grid), "finished": len(results), "stale": stale_results(out, grid)},
+                "mixed_data": mixed_text(mixed)}
     return write_report(results, out, settings, failed)
 
 

@@ -261,6 +261,10 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
     mixed = settings.get("mixed_data")
     warning = [f"**Mixed data** (aggregated with --mixed-data): jobs of one domain trained on different datasets, "
                f"so their numbers do not compare as one experiment: {mixed}.", ""] if mixed else []
+    stale = settings["jobs"].get("stale", [])
+    if stale:
+        warning += [f"**Stale results left out**: {len(stale)} result files under `jobs/` are of this grid's jobs as "
+                    f"they ran with other settings (e.g. `{stale[0]}`); rerun those jobs, then delete the files.", ""]
     lines = ["# Zero-shot returns", "", *warning, f"`{command(settings)}`", "",
              f"{settings['jobs']['finished']} of {settings['jobs']['total']} jobs finished. "
              f"Episodes per task: {settings['episodes']}, from the standard start. Zero-shot agents infer each task "
