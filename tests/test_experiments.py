@@ -242,7 +242,7 @@ def test_the_grid_runs_any_gymnasium_env_on_its_own_reward_or_goals(tmp_path):
     assert next(j for j in jobs if j.algo == "sc").config["gamma"] == pytest.approx(0.95)  # 200-step episodes
     report = run_zero_shot(envs, ["sc", "oracle", "random"], [0], overrides=tiny, episodes=1, reps=200,
                            data=tmp_path / "data", out=tmp_path / "out", runs=tmp_path / "runs", allow_dirty=True)
-    assert not report["failed"] and report["settings"]["jobs"] == {"total": 5, "finished": 5}
+    assert not report["failed"] and report["settings"]["jobs"] == {"total": 5, "finished": 5, "stale": []}
     pendulum, goals = report["tasks"]["Pendulum-v1"]["own"], report["tasks"][envs[1]]["own"]
     assert set(pendulum) == {"normalisers", "sc", "oracle", "random"} and pendulum["sc"]["oracle"] is None
     assert goals["sc"]["success"] is not None and "oracle" not in goals
