@@ -15,6 +15,7 @@ import hashlib
 import json
 import os
 import re
+from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -128,12 +129,17 @@ def stale_results(out: str | os.PathLike, grid: Sequence[Job]) -> list[str]:
     """Result files in the place of a grid job (its domain, algorithm, seed and task) under another key: that job
     as it ran with other settings (a preset value changed since), which the report leaves out. Relative to
     ``<out>/jobs``."""
-    stale = []
+    current = {result_path(out, job) for job in grid}
+    places: dict[Path, set[str]] = defaultdict(set)  # folder -> file names less their key
     for job in grid:
-        current = result_path(out, job)
-        prefix = current.name[: -len(f"{job.key}.json")]
-        stale += [str(p.relative_to(Path(out) / "jobs")) for p in sorted(current.parent.glob(f"{prefix}*.json"))
-                  if p != current and re.fullmatch(r"[0-9a-f]{12}", p.name[len(prefix):-len(".json")])]
+        path = result_path(out, job)
+        places[path.parent].add(path.name[: -len(f"{job.key}.json")])
+    stale = []
+    for folder, prefixes in sorted(places.items()):
+        for p in sorted(folder.glob("*.json")):
+            place = re.fullmatch(r"(.*)[0-9a-f]{12}\.json", p.name)
+            if p not in current and place and place.group(1) in prefixes:
+                stale.append(str(p.relative_to(Path(out) / "jobs")))
     return stale
 
 

@@ -17,7 +17,7 @@ import json
 import os
 import shlex
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -228,24 +228,29 @@ def _steps_text(by_algo: dict[str, int]) -> str:
     return ", ".join(f"{algo} {steps:,}" for algo, steps in by_algo.items())
 
 
+def _jobs_per_label(runs: Sequence[dict[str, Any]], label: Callable[[dict[str, Any]], str], sep: str = ", ") -> str:
+    """``label (N jobs)`` for each label of the runs, sorted; N counts distinct jobs (a job has a run per task)."""
+    jobs: dict[str, set[str]] = defaultdict(set)
+    for r in runs:
+        jobs[label(r)].add(r["key"])
+    return sep.join(f"{name} ({len(keys)} jobs)" for name, keys in sorted(jobs.items()))
+
+
 def _digests_text(runs: Sequence[dict[str, Any]]) -> str:
     """Per domain, the datasets its jobs trained on (by digest) and how many jobs each; ``unrecorded``:
     jobs that ran before the digest was recorded."""
-    jobs: dict[str, dict[str, set[str]]] = defaultdict(lambda: defaultdict(set))
-    for r in runs:
-        jobs[r["domain"]][r.get("dataset_digest") or "unrecorded"].add(r["key"])
-    return "; ".join(f"{domain}: " + ", ".join(f"`{d}` ({len(keys)} jobs)" if d != "unrecorded" else
-                                              f"unrecorded ({len(keys)} jobs)" for d, keys in sorted(by.items()))
-                     for domain, by in jobs.items())
+    def digest(r: dict[str, Any]) -> str:
+        return f"`{r['dataset_digest']}`" if r.get("dataset_digest") else "unrecorded"
+    domains = dict.fromkeys(r["domain"] for r in runs)
+    return "; ".join(f"{domain}: {_jobs_per_label([r for r in runs if r['domain'] == domain], digest)}"
+                     for domain in domains)
 
 
 def _machines_text(runs: Sequence[dict[str, Any]]) -> str:
     """The machines the jobs ran on (one line each, :func:`~sb3_sc.common.machine.machine_line`) and how many
     jobs each; ``not recorded``: jobs that ran before the machine was recorded."""
-    jobs: dict[str, set[str]] = defaultdict(set)
-    for r in runs:
-        jobs[machine_line(r["machine"]) if r.get("machine") else "not recorded"].add(r["key"])
-    return "; ".join(f"{line} ({len(keys)} jobs)" for line, keys in sorted(jobs.items()))
+    return _jobs_per_label(runs, lambda r: machine_line(r["machine"]) if r.get("machine") else "not recorded",
+                           sep="; ")
 
 
 def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | None = None) -> str:
