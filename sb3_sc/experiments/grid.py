@@ -129,16 +129,15 @@ def stale_results(out: str | os.PathLike, grid: Sequence[Job]) -> list[str]:
     """Result files in the place of a grid job (its domain, algorithm, seed and task) under another key: that job
     as it ran with other settings (a preset value changed since), which the report leaves out. Relative to
     ``<out>/jobs``."""
-    current = {result_path(out, job) for job in grid}
+    paths = {result_path(out, job): job.key for job in grid}
     places: dict[Path, set[str]] = defaultdict(set)  # folder -> file names less their key
-    for job in grid:
-        path = result_path(out, job)
-        places[path.parent].add(path.name[: -len(f"{job.key}.json")])
+    for path, key in paths.items():
+        places[path.parent].add(path.name[: -len(f"{key}.json")])
     stale = []
     for folder, prefixes in sorted(places.items()):
         for p in sorted(folder.glob("*.json")):
             place = re.fullmatch(r"(.*)[0-9a-f]{12}\.json", p.name)
-            if p not in current and place and place.group(1) in prefixes:
+            if p not in paths and place and place.group(1) in prefixes:
                 stale.append(str(p.relative_to(Path(out) / "jobs")))
     return stale
 
