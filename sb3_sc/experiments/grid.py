@@ -32,7 +32,7 @@ from sb3_sc.common.io import atomic_directory, write_json
 from sb3_sc.experiments import backends
 from sb3_sc.experiments.algorithms import ALGORITHMS, DEFAULT_ORACLE_POLICY, SWEEP_SEPARATOR, algorithm, grid_preset
 from sb3_sc.experiments.grid_report import write_report
-from sb3_sc.experiments.job import OWN_TASK, Job, domain_name
+from sb3_sc.experiments.job import KEY_LENGTH, OWN_TASK, Job, domain_name
 from sb3_sc.experiments.provenance import git_revision
 from sb3_sc.experiments.scores import REPS
 from sb3_sc.experiments.worker import ERROR_FILE, JobOutput, execute
@@ -136,7 +136,7 @@ def stale_results(out: str | os.PathLike, grid: Sequence[Job]) -> list[str]:
     stale = []
     for folder, prefixes in sorted(places.items()):
         for p in sorted(folder.glob("*.json")):
-            place = re.fullmatch(r"(.*)[0-9a-f]{12}\.json", p.name)
+            place = re.fullmatch(rf"(.*)[0-9a-f]{{{KEY_LENGTH}}}\.json", p.name)
             if p not in paths and place and place.group(1) in prefixes:
                 stale.append(str(p.relative_to(Path(out) / "jobs")))
     return stale

@@ -18,6 +18,9 @@ OWN_TASK = "own"
 """The one task of an env that sb3-sc names no tasks for: the env's own reward (a goal env: each episode's own
 goal)."""
 
+KEY_LENGTH = 12
+"""Hex digits of a job's key (the end of its name)."""
+
 KEY_SPELLINGS = {"branch_dim": "feature_dim"}
 """``policy_kwargs`` keys that a job's key hashes under the name they had when the first jobs ran, for good: a
 rename keeps the keys of jobs already run (and their results) valid."""
@@ -60,7 +63,7 @@ class Job:
         policy_kwargs = fields["config"].get("policy_kwargs")
         if policy_kwargs:
             fields["config"]["policy_kwargs"] = {KEY_SPELLINGS.get(k, k): v for k, v in policy_kwargs.items()}
-        return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:12]
+        return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:KEY_LENGTH]
 
     @property
     def name(self) -> str:
