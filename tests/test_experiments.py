@@ -271,6 +271,7 @@ def test_job_keys_follow_the_whole_configuration():
     assert scoped[0].config["n_clusters"] == 7 and scoped[1].config["n_clusters"] != 7
     assert scoped[2].config["z_dim"] == 5 and "n_clusters" not in scoped[2].config  # from zoo_configs/fbtd3.yml
     assert [j.algo for j in make_jobs(["walker"], ["goal", "sc"], [0])] == ["sc"]  # goal states: mazes only
+    assert len(make_jobs(["point_mass_maze", MAZE], ["sc"], [0, 0], tasks=["goal_00"])) == 1  # named twice: once
     graph, temporal = make_jobs([MAZE], ["sc-graph", "sc-temporal"], [0], tasks=["goal_00"])
     assert (graph.config["features"], graph.config["clustering"]) == ("graph", "kmeans")
     assert temporal.config["features"] == "temporal"
@@ -406,6 +407,8 @@ def test_one_algorithms_own_dataset_is_refused():
         make_jobs([MAZE], ["sc", "fb"], [0], overrides=parse_hyperparams(["fb.dataset:{steps: 1000, policy: ou}"]))
     jobs = make_jobs([MAZE], ["sc", "fb"], [0], overrides=parse_hyperparams(["dataset:{steps: 1000, policy: ou}"]))
     assert {j.dataset["steps"] for j in jobs} == {1000}
+    with pytest.raises(ValueError, match=r"SC/point_mass_maze-v0: the dataset entry \{'steps': 1000\} lacks policy"):
+        make_jobs([MAZE], ["sc"], [0], overrides=parse_hyperparams(["dataset:{steps: 1000}"]))
 
 
 def test_provenance_a_dirty_tree_and_mixed_data_are_refused_and_a_rerun_reproduces(tmp_path, monkeypatch):
@@ -432,6 +435,9 @@ def test_provenance_a_dirty_tree_and_mixed_data_are_refused_and_a_rerun_reproduc
     report = run_zero_shot(algos=["sf-lap", "random"], report_only=True, mixed_data=True, **grid)
     markdown = (tmp_path / "out" / "zero_shot.md").read_text()
     assert "**Mixed data**" in markdown and "--mixed-data" in markdown and report["settings"]["mixed_data"]
+    with pytest.raises(ValueError, match=r"jobs of one domain trained on different data"):
+        run_zero_shot(algos=["sf-lap", "random"], **{**grid, "seeds": [0, 1]})
+    assert not list((tmp_path / "out" / "jobs").rglob("seed1-*.json"))  # refused before seed 1's jobs ran
 
 
 def test_a_tree_is_dirty_for_changed_code_but_not_for_written_results(tmp_path):
@@ -476,6 +482,11 @@ def test_a_sweep_makes_one_variant_per_value_and_the_references_run_once(tmp_pat
     scoped = make_jobs([MAZE], algos[:1], [0], overrides={**parse_hyperparams(TINY), "sc.n_clusters": 5},
                        tasks=["reach_top_left"], episodes=1)
     assert scoped[0].config["n_clusters"] == 5  # the algorithm's own overrides reach its variants
+    one = make_jobs([MAZE], algos[:2], [0], overrides={**parse_hyperparams(TINY), "sc@latent_dim=4.n_clusters": 5},
+                    tasks=["reach_top_left"], episodes=1)
+    assert [j.config["n_clusters"] for j in one] == [5, jobs[1].config["n_clusters"]]  # one variant's own override
+    with pytest.raises(ValueError, match="unknown algorithm 'scx'"):
+        sweep(["scx"], "latent_dim:4,6")
     report = run_zero_shot(algos=algos, **_grid(tmp_path, seeds=[0]))
     assert set(algos) <= set(report["tasks"]["point_mass_maze"]["reach_top_left"])
     assert "--algos sc@latent_dim=4 sc@latent_dim=6 random" in (tmp_path / "out" / "zero_shot.md").read_text()

@@ -373,7 +373,7 @@ def sweep(algos: Sequence[str], axis: str) -> list[str]:
         raise ValueError(f"sweep {axis!r}: expected key:v1,v2,... e.g. latent_dim:25,50,100,200")
     swept = []
     for name in algos:
-        if ALGORITHMS[name].reference:
+        if algorithm(name).reference:  # raises for an unknown name
             swept.append(name)
         else:
             swept += [f"{name}{SWEEP_SEPARATOR}{key}={value.strip()}" for value in values.split(",")]

@@ -44,21 +44,32 @@ DATASET_SEED = 0  # datasets are seed-independent: every seed of every algorithm
 def split_overrides(overrides: dict[str, Any] | None, algos: Sequence[str]) -> tuple[dict[str, Any],
                                                                                       dict[str, dict[str, Any]]]:
     """``{"n_timesteps": 300, "fb.batch_size": 64}`` -> general ``{"n_timesteps": 300}``, per algorithm
-    ``{"fb": {"batch_size": 64}}``: a key ``<algo>.<name>`` overrides ``name`` for that algorithm only."""
+    ``{"fb": {"batch_size": 64}}``: a key ``<algo>.<name>`` overrides ``name`` for that algorithm only (``<algo>``:
+    a name of :data:`~sb3_sc.experiments.algorithms.ALGORITHMS` or a swept variant in ``algos``, e.g.
+    ``sc@learning_rate=0.001.batch_size``)."""
     general: dict[str, Any] = {}
     scoped: dict[str, dict[str, Any]] = {name: {} for name in algos}
+    owners = sorted({*algos, *ALGORITHMS}, key=len, reverse=True)  # the longest name that prefixes a key owns it
     for key, value in (overrides or {}).items():
-        algo, dot, name = key.partition(".")
-        if dot and algo in ALGORITHMS:
-            scoped.setdefault(algo, {})[name] = value
-        else:
+        owner = next((name for name in owners if key.startswith(f"{name}.")), None)
+        if owner is None:
             general[key] = value
+        else:
+            scoped.setdefault(owner, {})[key[len(owner) + 1:]] = value
     return general, scoped
 
 
 def dataset_spec(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
-    """How the env's shared dataset is collected: the SCTD3 preset's ``dataset`` entry (or its override)."""
-    return {**with_overrides(grid_preset(env_id, preset), overrides)["dataset"], "seed": DATASET_SEED}
+    """How the env's shared dataset is collected: the SCTD3 preset's ``dataset`` entry (or its override).
+
+    :raises ValueError: an override of ``dataset`` without ``steps`` or ``policy`` (it replaces the whole entry)
+    """
+    spec = with_overrides(grid_preset(env_id, preset), overrides)["dataset"]
+    missing = [k for k in ("steps", "policy") if k not in spec]
+    if missing:
+        raise ValueError(f"{env_id}: the dataset entry {spec} lacks {' and '.join(missing)} (an override of `dataset` "
+                         "replaces the preset's whole entry: give both, e.g. dataset: {steps: 50000, policy: rnd})")
+    return {**spec, "seed": DATASET_SEED}
 
 
 def dataset_folder(root: str | os.PathLike, env_id: str, spec: dict[str, Any]) -> Path:
@@ -111,13 +122,13 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
                     raise ValueError(f"{name} on {env_id}: {e}") from e
             if config.get("dataset", collection) != collection:
                 raise ValueError(f"{name} on {env_id}: its preset's dataset {config['dataset']} is not the grid's "
-                                 f"{spec} (every algorithm of an env trains on one dataset: override `dataset`, "
+                                 f"{collection} (every algorithm of an env trains on one dataset: override `dataset`, "
                                  f"not `{name}.dataset`, and keep zoo_configs' entries equal)")
             for seed in seeds:
                 for task in chosen if algo.per_task else (None,):
                     jobs.append(Job(name, env_id, seed, env_preset, config, spec, (task,) if task else chosen,
                                     episodes, task))
-    return jobs
+    return list({job.key: job for job in jobs}.values())  # an env or seed named twice gives each job once
 
 
 def result_path(out: str | os.PathLike, job: Job) -> Path:
@@ -219,7 +230,8 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
     :param mixed_data: aggregate jobs of one domain that trained on different datasets (by digest; refused
         otherwise), the report's header then says so
     :return: the report (as ``zero_shot.json``)
-    :raises ValueError: a dirty tree or mixed datasets without their flag, before anything is written
+    :raises ValueError: a dirty tree or mixed datasets without their flag, before any job runs (mixed datasets:
+        once the pending jobs' datasets are collected or loaded, so that their digests are known)
     """
     if backend not in backends.BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {backends.BACKENDS}")
@@ -233,6 +245,8 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
     if pending:
         datasets = prepare_datasets(pending, data)
         digests = {env_id: dataset.digest() for env_id, dataset in datasets.items()}
+        to_come = [{"job": {"env_id": job.env_id}, "dataset_digest": digests[job.env_id]} for job in pending]
+        _refuse_mixed(_finished(out, grid) + to_come, mixed_data)
         with tqdm(total=len(pending), desc=f"zero-shot jobs ({len(grid) - len(pending)} done before)",
                   unit="job") as bar:
             def on_done(output: JobOutput) -> None:
@@ -248,11 +262,8 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
                 backends.run_ray(pending, datasets, on_done, address, cpus_per_job, gpus_per_job, device)
             else:
                 backends.run_local(pending, datasets, on_done, jobs, device)
-    results = [json.loads(p.read_text()) for p in (result_path(out, job) for job in grid) if p.exists()]
-    mixed = mixed_datasets(results)
-    if mixed and not mixed_data:
-        raise ValueError(f"jobs of one domain trained on different data ({mixed_text(mixed)}): rerun them on one "
-                         "dataset, or pass --mixed-data to aggregate them anyway")
+    results = _finished(out, grid)
+    mixed = _refuse_mixed(results, mixed_data)
     settings = {"envs": [resolve_env_id(e, domains=True) for e in envs], "algos": list(algos), "seeds": list(seeds),
                 "preset": preset,
                 "overrides": overrides or {}, "tasks": list(tasks) if tasks else None, "episodes": episodes,
@@ -263,6 +274,20 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
                 "jobs": {"total": len(grid), "finished": len(results), "stale": stale_results(out, grid)},
                 "mixed_data": mixed_text(mixed)}
     return write_report(results, out, settings, failed)
+
+
+def _finished(out: str | os.PathLike, grid: Sequence[Job]) -> list[dict[str, Any]]:
+    """The stored results of the grid's finished jobs."""
+    return [json.loads(p.read_text()) for p in (result_path(out, job) for job in grid) if p.exists()]
+
+
+def _refuse_mixed(results: Sequence[dict[str, Any]], mixed_data: bool) -> dict[str, dict[str, int]]:
+    """:func:`mixed_datasets` of ``results``; raises ValueError where there are some and ``mixed_data`` is False."""
+    mixed = mixed_datasets(results)
+    if mixed and not mixed_data:
+        raise ValueError(f"jobs of one domain trained on different data ({mixed_text(mixed)}): rerun them on one "
+                         "dataset, or pass --mixed-data to aggregate them anyway")
+    return mixed
 
 
 def check_reproduce(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], n_jobs: int,
