@@ -16,6 +16,7 @@ import pytest
 import torch
 from stable_baselines3 import TD3
 
+import sb3_sc
 from sb3_sc import SCTD3, OfflineDataset, cli
 from sb3_sc.common.machine import cpu_name, machine_line
 from sb3_sc.experiments import (
@@ -156,6 +157,7 @@ def test_runner_survives_a_failing_job_and_skips_finished_ones(tmp_path, monkeyp
     assert f"point_mass_maze: `{digest}` (4 jobs)" in md
     assert {r["machine"]["cpu"] for r in second["runs"]} == {cpu_name()}  # the machine each job ran on
     assert {r["machine"]["threads"] for r in second["runs"]} == {1}
+    assert {r["machine"]["device"] for r in second["runs"]} == {"cpu"}  # "auto" resolved here
     assert f"Machines: {machine_line(second['runs'][0]['machine'])} (4 jobs)" in md
     assert "Stale results" not in md
     finished_job = next(iter(finished))
@@ -419,6 +421,10 @@ def test_provenance_a_dirty_tree_and_mixed_data_are_refused_and_a_rerun_reproduc
     with pytest.raises(ValueError, match=r"tree \(abc\) has uncommitted changes: .* or pass --allow-dirty"):
         run_zero_shot(algos=["sf-lap"], **{**grid, "allow_dirty": False})
     assert not (tmp_path / "out").exists()  # refused before anything ran
+    monkeypatch.setattr(grid_module, "git_revision", lambda: {"commit": None, "dirty": None})
+    with pytest.raises(ValueError, match=r"git cannot read the sb3_sc checkout .* or pass --allow-dirty"):
+        run_zero_shot(algos=["sf-lap"], **{**grid, "allow_dirty": False})
+    assert not (tmp_path / "out").exists()
     run_zero_shot(algos=["sf-lap", "random"], **grid)
     checked = check_reproduce([MAZE], ["sf-lap"], [0], 1, out=grid["out"], data=grid["data"],
                               overrides=grid["overrides"], tasks=grid["tasks"], episodes=1)
@@ -460,6 +466,14 @@ def test_a_tree_is_dirty_for_changed_code_but_not_for_written_results(tmp_path):
     assert revision["dirty"] is True and len(revision["commit"]) == 40
     assert revision_label(revision) == revision["commit"][:10] + " (uncommitted changes)"
     assert revision_label({"commit": None, "dirty": False}) == "unknown"
+    inside = git_revision(tmp_path / "results")
+    (tmp_path / ".git").rename(tmp_path / "moved")  # no checkout: an installed release
+    assert git_revision(tmp_path) == {"commit": None, "dirty": False, "version": sb3_sc.__version__}
+    assert revision_label(git_revision(tmp_path)) == f"sb3_sc {sb3_sc.__version__}"
+    (tmp_path / ".git").mkdir()  # a checkout that git cannot read: nobody can tell which code ran
+    assert git_revision(tmp_path) == {"commit": None, "dirty": None, "version": sb3_sc.__version__}
+    assert revision_label(git_revision(tmp_path)) == "unknown"
+    assert inside["commit"] == revision["commit"]  # a folder inside the checkout is the checkout's
 
 
 def test_file_digest_names_a_file_by_its_bytes(tmp_path):

@@ -239,6 +239,9 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
     pending = [] if report_only else [job for job in grid if not result_path(out, job).exists()]
     failed: list[dict[str, str]] = []
     revision = git_revision()
+    if pending and revision["dirty"] is None and not allow_dirty:
+        raise ValueError("git cannot read the sb3_sc checkout (is git installed, and does it trust the folder's "
+                         "owner?), so the jobs could not name the code that ran them: fix git or pass --allow-dirty")
     if pending and revision["dirty"] and not allow_dirty:
         raise ValueError(f"the sb3_sc tree ({revision['commit']}) has uncommitted changes: commit them (every job "
                          "records the commit that ran it) or pass --allow-dirty")
@@ -294,9 +297,10 @@ def check_reproduce(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[i
                     preset: str = "cpu", out: str | os.PathLike = "results/zero_shot",
                     data: str | os.PathLike = "data/zero_shot", overrides: dict[str, Any] | None = None,
                     tasks: Sequence[str] | None = None, episodes: int = 10, device: str = "auto") -> dict[str, Any]:
-    """Rerun the first ``n_jobs`` finished jobs of the grid (in grid order) here, one thread each, and compare
-    each episode's return with the stored one; writes ``<out>/reproduce.json``. On the machine that ran them,
-    from the same commit and data, every difference is 0.
+    """Rerun the first ``n_jobs`` finished jobs of the grid (in grid order) here, each with the torch threads it
+    ran with (one where not recorded), and compare each episode's return with the stored one; writes
+    ``<out>/reproduce.json``. On the machine and device that ran them, from the same commit and data, every
+    difference is 0.
 
     :return: per job its largest absolute return difference, each task's mean return stored and rerun
         (``returns``), whether its dataset digest matches the stored one, and the largest difference overall
@@ -310,7 +314,7 @@ def check_reproduce(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[i
     rows = []
     for job in tqdm(finished, desc="rerun finished jobs", unit="job"):
         stored = json.loads(result_path(out, job).read_text())
-        output = execute(job, datasets[job.env_id], device, threads=1)
+        output = execute(job, datasets[job.env_id], device, threads=(stored.get("machine") or {}).get("threads", 1))
         if output.error is not None:
             raise RuntimeError(f"{job.name} failed on its rerun: {output.error.strip().splitlines()[-1]}")
         assert output.tasks is not None  # no error: evaluated

@@ -10,10 +10,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import sb3_sc
+
 
 def git_revision(root: str | os.PathLike | None = None) -> dict[str, Any]:
-    """``{"commit", "dirty"}`` of the checkout at ``root`` (default: sb3_sc's own; commit None outside one):
-    dirty when its tracked code differs from the commit.
+    """``{"commit", "dirty", "version"}`` of the checkout at ``root`` (default: sb3_sc's own): dirty when its
+    tracked code differs from the commit; ``version`` is sb3_sc's release. Outside a checkout (an installed
+    release) the commit is None and the tree clean; where git cannot read the checkout (git missing, or it refuses
+    the folder's owner) both are None: nobody can tell which code ran.
 
     ``results/`` is left out of the comparison: the runner and the studies write their tables there, so a
     tree is not "dirty" for the next job because the last one updated a report.
@@ -27,13 +31,18 @@ def git_revision(root: str | os.PathLike | None = None) -> dict[str, Any]:
             return None
 
     changes = git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
-    return {"commit": git("rev-parse", "HEAD"), "dirty": bool(changes)}
+    commit = git("rev-parse", "HEAD") if changes is not None else None
+    in_checkout = any((folder / ".git").exists() for folder in (cwd, *cwd.parents))
+    dirty = bool(changes) if changes is not None else (None if in_checkout else False)
+    return {"commit": commit, "dirty": dirty, "version": sb3_sc.__version__}
 
 
 def revision_label(revision: Mapping[str, Any]) -> str:
-    """A revision (any mapping with ``commit`` and ``dirty``) as a report names it: the short commit,
-    ``unknown`` where none was recorded, and ``(uncommitted changes)`` after a dirty one."""
-    commit = (revision.get("commit") or "unknown")[:10]
+    """A revision (any mapping with ``commit`` and ``dirty``) as a report names it: the short commit, the release
+    (``sb3_sc 0.3.0``) of one outside a checkout, ``unknown`` where neither was recorded, and ``(uncommitted
+    changes)`` after a dirty one."""
+    release = f"sb3_sc {revision['version']}" if revision.get("version") and revision.get("dirty") is False else None
+    commit = (revision.get("commit") or "")[:10] or release or "unknown"
     return commit + (" (uncommitted changes)" if revision.get("dirty") else "")
 
 

@@ -31,7 +31,8 @@ ERROR_FILE = "error.txt"  # the traceback of a failed job
 @dataclass
 class JobOutput:
     """What a worker hands back: the evaluation (None when it failed), its files, its traceback, and the
-    machine it ran on (:func:`~sb3_sc.common.machine.describe_machine`, with the job's torch threads)."""
+    machine it ran on (:func:`~sb3_sc.common.machine.describe_machine`, with the job's torch threads and
+    device)."""
 
     job: Job
     tasks: dict[str, dict[str, Any]] | None
@@ -72,8 +73,9 @@ def execute(job: Job, data: OfflineDataset | str, device: str = "auto", threads:
         out, tasks, error = Path(tmp), None, None
         with open(out / LOG_FILE, "w") as log, contextlib.redirect_stdout(log), contextlib.redirect_stderr(log), \
                 torch_threads(threads):
-            machine = describe_machine()
+            machine: dict[str, Any] | None = None
             try:
+                machine = describe_machine(device)  # an unknown device name is the job's failure
                 dataset = _load(data) if isinstance(data, str) else data
                 tasks = evaluate_job(job, algo.train(job, dataset, out, device))
             except Exception:  # any failure is the job's result: reported, not raised
