@@ -100,6 +100,20 @@ def test_report_keeps_every_finished_seed():
     aggregate = build_report(results, ["sc", "oracle"], reps=500)["aggregates"]["walker"]["sc"]["oracle"]
     assert (aggregate["tasks"], aggregate["seeds"], aggregate["runs"], aggregate["min_seeds"]) == (2, 3, 4, 1)
     assert aggregate["mean"]["value"] == pytest.approx((0.5 + 0.4) / 2)
+    apart = [result("sc", "stand", 0, 10.0), result("sc", "walk", 2, 40.0)]  # each task its own one seed
+    shape = build_report(results[:6] + apart, ["sc", "oracle"], reps=500)["aggregates"]["walker"]["sc"]["oracle"]
+    assert (shape["seeds"], shape["min_seeds"]) == (1, 1)  # the most seeds a task has, not the seeds' union
+
+
+def test_report_command_reruns_the_grid_where_it_lies_and_one_seed_has_no_interval():
+    from sb3_sc.experiments.grid_report import _fmt, command
+    settings = {"envs": ["SC/walker-v0"], "algos": ["sc@learning_rate=0.001", "oracle"], "seeds": [0], "preset": "cpu",
+                "episodes": 2, "tasks": ["stand"], "overrides": {}, "reps": 500, "out": "my results",
+                "runs": "runs/zero_shot", "data": "data/zero_shot"}
+    assert command(settings) == ("sb3-sc experiment zero-shot --envs SC/walker-v0 --algos sc@learning_rate=0.001 "
+                                 "oracle --seeds 0 --preset cpu --episodes 2 --tasks stand --out 'my results' "
+                                 "--reps 500")
+    assert _fmt({"value": 0.5, "low": 0.5, "high": 0.5}, 100, 0, interval=False) == "50"
 
 
 def test_report_numbers_have_no_negative_zero():

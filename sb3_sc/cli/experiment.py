@@ -9,6 +9,7 @@ from typing import Any
 from sb3_sc.cli import usage
 from sb3_sc.experiments.algorithms import ALGORITHMS, PAPER_GRID, sweep
 from sb3_sc.experiments.backends import BACKENDS
+from sb3_sc.experiments.job import DEFAULT_FOLDERS
 from sb3_sc.experiments.scores import REPS
 
 
@@ -43,10 +44,10 @@ def add_parser(sub: Any) -> None:
     z.add_argument("--cpus-per-job", type=float, default=1, help="ray backend: CPUs per job (its torch threads)")
     z.add_argument("--gpus-per-job", type=float, default=0, help="ray backend: GPUs per job (fractions share one)")
     z.add_argument("--device", default="auto")
-    z.add_argument("--out", type=Path, default=Path("results/zero_shot"),
+    z.add_argument("--out", type=Path, default=Path(DEFAULT_FOLDERS["out"]),
                    help="per-job results and zero_shot.{json,md,png}")
-    z.add_argument("--runs", type=Path, default=Path("runs/zero_shot"), help="per-job models and logs")
-    z.add_argument("--data", type=Path, default=Path("data/zero_shot"), help="datasets, one per env")
+    z.add_argument("--runs", type=Path, default=Path(DEFAULT_FOLDERS["runs"]), help="per-job models and logs")
+    z.add_argument("--data", type=Path, default=Path(DEFAULT_FOLDERS["data"]), help="datasets, one per env")
     z.add_argument("--reps", type=int, default=REPS, help="bootstrap replications")
     z.add_argument("--report-only", action="store_true", help="run nothing; report the finished jobs")
     z.add_argument("--allow-dirty", action="store_true",

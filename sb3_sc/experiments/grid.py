@@ -32,7 +32,7 @@ from sb3_sc.common.io import atomic_directory, write_json
 from sb3_sc.experiments import backends
 from sb3_sc.experiments.algorithms import ALGORITHMS, DEFAULT_ORACLE_POLICY, SWEEP_SEPARATOR, algorithm, grid_preset
 from sb3_sc.experiments.grid_report import write_report
-from sb3_sc.experiments.job import KEY_LENGTH, OWN_TASK, Job, domain_name
+from sb3_sc.experiments.job import DEFAULT_FOLDERS, KEY_LENGTH, OWN_TASK, Job, domain_name
 from sb3_sc.experiments.provenance import git_revision
 from sb3_sc.experiments.scores import REPS
 from sb3_sc.experiments.worker import ERROR_FILE, JobOutput, execute
@@ -207,8 +207,8 @@ def prepare_datasets(jobs: Sequence[Job], data: str | os.PathLike) -> dict[str, 
 
 
 def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], preset: str = "cpu",
-                  out: str | os.PathLike = "results/zero_shot", runs: str | os.PathLike = "runs/zero_shot",
-                  data: str | os.PathLike = "data/zero_shot", overrides: dict[str, Any] | None = None,
+                  out: str | os.PathLike = DEFAULT_FOLDERS["out"], runs: str | os.PathLike = DEFAULT_FOLDERS["runs"],
+                  data: str | os.PathLike = DEFAULT_FOLDERS["data"], overrides: dict[str, Any] | None = None,
                   tasks: Sequence[str] | None = None, episodes: int = 10, backend: str = "local", jobs: int = 1,
                   address: str | None = None, cpus_per_job: float = 1, gpus_per_job: float = 0,
                   device: str = "auto", reps: int = REPS, report_only: bool = False, allow_dirty: bool = False,
@@ -274,6 +274,7 @@ def run_zero_shot(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int
                 "gradient_steps": gradient_steps(grid),
                 "oracle_policies": {job.env_id: job.config.get("policy", DEFAULT_ORACLE_POLICY) for job in grid
                                     if job.algo == "oracle"}, "reps": reps,
+                "out": str(out), "runs": str(runs), "data": str(data),
                 "jobs": {"total": len(grid), "finished": len(results), "stale": stale_results(out, grid)},
                 "mixed_data": mixed_text(mixed)}
     return write_report(results, out, settings, failed)
@@ -294,8 +295,8 @@ def _refuse_mixed(results: Sequence[dict[str, Any]], mixed_data: bool) -> dict[s
 
 
 def check_reproduce(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], n_jobs: int,
-                    preset: str = "cpu", out: str | os.PathLike = "results/zero_shot",
-                    data: str | os.PathLike = "data/zero_shot", overrides: dict[str, Any] | None = None,
+                    preset: str = "cpu", out: str | os.PathLike = DEFAULT_FOLDERS["out"],
+                    data: str | os.PathLike = DEFAULT_FOLDERS["data"], overrides: dict[str, Any] | None = None,
                     tasks: Sequence[str] | None = None, episodes: int = 10, device: str = "auto") -> dict[str, Any]:
     """Rerun the first ``n_jobs`` finished jobs of the grid (in grid order) here, each with the torch threads it
     ran with (one where not recorded), and compare each episode's return with the stored one; writes

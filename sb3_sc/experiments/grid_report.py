@@ -27,7 +27,7 @@ import sc_envs
 from sb3_sc.common.io import write_json, write_text
 from sb3_sc.common.machine import machine_line
 from sb3_sc.experiments.algorithms import algorithm
-from sb3_sc.experiments.job import domain_name
+from sb3_sc.experiments.job import DEFAULT_FOLDERS, domain_name
 from sb3_sc.experiments.plots import plot_report
 from sb3_sc.experiments.provenance import revision_label
 from sb3_sc.experiments.scores import (
@@ -106,9 +106,10 @@ def matrix(index: Index, cells: Sequence[Cell], algo: str, norm: dict[Cell, dict
 
 
 def matrix_shape(scores: np.ndarray) -> dict[str, int]:
-    """Tasks, seeds and runs (finished (seed, task) pairs) of a :func:`matrix`."""
+    """Tasks, seeds (the most any task has; ``min_seeds``: the fewest) and runs (finished (seed, task) pairs) of
+    a :func:`matrix`."""
     per_task = np.isfinite(scores).sum(axis=0)
-    return {"tasks": scores.shape[1], "seeds": scores.shape[0], "runs": int(per_task.sum()),
+    return {"tasks": scores.shape[1], "seeds": int(per_task.max()), "runs": int(per_task.sum()),
             "min_seeds": int(per_task.min())}
 
 
@@ -120,7 +121,7 @@ def _estimate(statistic: Any, *scores: np.ndarray | None, reps: int) -> dict[str
 
 def _groups(domains: Sequence[str]) -> dict[str, list[str]]:
     groups = {d: [d] for d in domains}
-    dmc = [d for d in domains if not is_foreign(d) and sc_envs.geometry(d) is None]  # walker, cheetah, quadruped
+    dmc = [d for d in domains if not is_foreign(d) and not _is_maze(d)]  # walker, cheetah, quadruped
     if len(dmc) > 1:
         groups["DMC"] = dmc
     if len(domains) > 1 and dmc != list(domains):
@@ -193,11 +194,13 @@ def _compare(index: Index, cells: Sequence[Cell], norm: dict[Cell, dict[str, flo
 # --- markdown --------------------------------------------------------------------------------
 
 
-def _fmt(e: dict[str, float] | None, scale: float = 1.0, digits: int = 1) -> str:
+def _fmt(e: dict[str, float] | None, scale: float = 1.0, digits: int = 1, interval: bool = True) -> str:
+    """An estimate as ``value [low, high]``; the value alone without ``interval`` (one seed: one draw, whose
+    bootstrap interval would have zero width)."""
     if e is None:
         return ""
     v, lo, hi = (_number(scale * e[k], digits) for k in ("value", "low", "high"))
-    return f"{v} [{lo}, {hi}]"
+    return f"{v} [{lo}, {hi}]" if interval else v
 
 
 def _number(x: float, digits: int) -> str:
@@ -208,11 +211,16 @@ def _number(x: float, digits: int) -> str:
 
 def command(settings: dict[str, Any]) -> str:
     """The ``sb3-sc`` command line that reruns (or resumes) the grid of ``settings``."""
-    parts = ["sb3-sc experiment zero-shot", "--envs", *settings["envs"], "--algos", *settings["algos"],
-             "--seeds", *map(str, settings["seeds"]), "--preset", settings["preset"],
-             "--episodes", str(settings["episodes"])]
+    parts = ["sb3-sc experiment zero-shot", "--envs", *map(shlex.quote, settings["envs"]),
+             "--algos", *map(shlex.quote, settings["algos"]), "--seeds", *map(str, settings["seeds"]),
+             "--preset", shlex.quote(settings["preset"]), "--episodes", str(settings["episodes"])]
     if settings["tasks"]:
-        parts += ["--tasks", *settings["tasks"]]
+        parts += ["--tasks", *map(shlex.quote, settings["tasks"])]
+    for flag in ("out", "runs", "data"):  # where the grid's files are, when not the defaults
+        if settings.get(flag) and settings[flag] != DEFAULT_FOLDERS[flag]:
+            parts += [f"--{flag}", shlex.quote(settings[flag])]
+    if settings["reps"] != REPS:
+        parts += ["--reps", str(settings["reps"])]
     if settings["overrides"]:  # values as JSON, which --hyperparams reads back as YAML
         parts += ["--hyperparams", *(shlex.quote(f"{k}:{v if isinstance(v, str) else json.dumps(v)}")
                                      for k, v in settings["overrides"].items())]
@@ -273,15 +281,15 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
     lines = ["# Zero-shot returns", "", *warning, f"`{command(settings)}`", "",
              f"{settings['jobs']['finished']} of {settings['jobs']['total']} jobs finished. "
              f"Episodes per task: {settings['episodes']}, from the standard start. Zero-shot agents infer each task "
-             "from 10,000 relabelled transitions of the dataset; `oracle`: SB3 TD3 trained offline on the same data "
-             "with the task's true reward (one per task, same gradient steps, batch, learning rate and width); `goal`: "
-             "GoalTD3 handed the true goal state; `random`: uniform actions. "
+             "from 10,000 relabelled transitions of the dataset" + _references_text(algos) + ". "
              "Datasets (one specification per domain, the same for every algorithm; the digests below say which "
              "collection each job trained on): " + datasets +
-             " (mazes: collected from starts anywhere in the free space; evaluation from the URLB start). "
+             (" (mazes: collected from starts anywhere in the free space; evaluation from the URLB start)"
+              if any(_is_maze(domain_name(e)) for e in settings["datasets"]) else "") + ". "
              + (f"Gradient steps: {steps}. " if steps else "") + (f"The oracle's networks: {oracles}." if oracles
                                                                   else ""), "",
-             f"Mean [95% stratified bootstrap interval] over seeds, {settings['reps']:,} replications, as rliable; "
+             f"Mean [95% stratified bootstrap interval] over seeds, {settings['reps']:,} replications, as rliable "
+             "(the mean alone where each task has one seed); "
              "aggregates with the tasks of a group as strata (a task with fewer finished seeds than others resampled "
              "from its own: `12 x 1-3` says its tasks have 1 to 3), IQM = interquartile mean over runs x tasks. "
              "`% oracle`: return / the oracle's mean return on the task (ExORL); `% best`: return / the best "
@@ -308,7 +316,7 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
             size = (next(iter(sizes.values())) if len(set(sizes.values())) == 1
                     else "; ".join(f"{NORMALISATIONS[kind]} {text}" for kind, text in sizes.items()))
             if size:
-                cells = [_fmt(k[kind][stat], 100, 0) if k[kind] else "" for kind in NORMALISATIONS
+                cells = [_fmt(k[kind][stat], 100, 0, k[kind]["seeds"] > 1) if k[kind] else "" for kind in NORMALISATIONS
                          for stat in ("mean", "iqm")]
                 lines.append(f"| {group} | {algo} | {size} | " + " | ".join(cells) + " |")
     comp = report["comparison"]
@@ -320,8 +328,9 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
             if c:
                 tasks = c["tasks"] if c["normalised_tasks"] == c["tasks"] else \
                     f"{c['tasks']} ({c['normalised_tasks']} with a normaliser, in the difference)"
-                lines.append(f"| {group} | {tasks} | {_fmt(c['probability_of_improvement'], 1, 2)} | "
-                             f"{_fmt(c['difference'], 100, 0)} |")
+                several = min(c["seeds"]) > 1
+                lines.append(f"| {group} | {tasks} | {_fmt(c['probability_of_improvement'], 1, 2, several)} | "
+                             f"{_fmt(c['difference'], 100, 0, several)} |")
         lines += ["", "P(X > Y): per task, the probability that a run of X beats a run of Y (Mann-Whitney), averaged "
                   "over tasks (rliable's probability of improvement); an interval above 0.5, or a difference interval "
                   "above 0, says X is better on these tasks and seeds."]
@@ -329,14 +338,31 @@ def markdown(report: dict[str, Any], settings: dict[str, Any], figure: str | Non
         lines += ["", f"![zero-shot scores]({figure})"]
     for domain, by_task in report["tasks"].items():
         lines += ["", f"## {domain}"]
-        lines += _task_table("Return", by_task, algos, lambda e: _fmt(e["return"]))
+        lines += _task_table("Return", by_task, algos, lambda e: _fmt(e["return"], interval=len(e["seeds"]) > 1))
         if domain not in foreign:  # raw returns only: its reward shares no scale with the others
-            lines += _task_table("% oracle", by_task, algos, lambda e: _fmt(e["oracle"], 100, 0))
-            lines += _task_table("% best", by_task, algos, lambda e: _fmt(e["best"], 100, 0))
+            lines += _task_table("% oracle", by_task, algos, lambda e: _fmt(e["oracle"], 100, 0, len(e["seeds"]) > 1))
+            lines += _task_table("% best", by_task, algos, lambda e: _fmt(e["best"], 100, 0, len(e["seeds"]) > 1))
         if any(e.get(a, {}).get("success") is not None for e in by_task.values() for a in algos):
             lines += _task_table("Success (episodes within the goal's bound)", by_task, algos,
                                  lambda e: "" if e["success"] is None else f"{100 * e['success']:.0f}%")
     return "\n".join(lines) + "\n"
+
+
+REFERENCES = {
+    "oracle": "SB3 TD3 trained offline on the same data with the task's true reward (one per task; the preset's "
+              "gradient steps, batch, learning rate and width unless the command overrides them)",
+    "goal": "GoalTD3 handed the true goal state",
+    "random": "uniform actions",
+}
+
+
+def _references_text(algos: Sequence[str]) -> str:
+    """``; `oracle`: ...; `random`: ...`` for the references of the grid (:data:`REFERENCES`)."""
+    return "".join(f"; `{name}`: {text}" for name, text in REFERENCES.items() if name in algos)
+
+
+def _is_maze(domain: str) -> bool:
+    return not is_foreign(domain) and sc_envs.geometry(domain) is not None
 
 
 def _size_text(aggregate: dict[str, Any]) -> str:

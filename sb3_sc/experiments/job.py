@@ -18,6 +18,10 @@ OWN_TASK = "own"
 """The one task of an env that sb3-sc names no tasks for: the env's own reward (a goal env: each episode's own
 goal)."""
 
+DEFAULT_FOLDERS = {"out": "results/zero_shot", "runs": "runs/zero_shot", "data": "data/zero_shot"}
+"""Where the grid keeps its results (``out``), each job's models and logs (``runs``) and the datasets (``data``),
+unless told otherwise."""
+
 KEY_LENGTH = 12
 """Hex digits of a job's key (the end of its name)."""
 
