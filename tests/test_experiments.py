@@ -187,6 +187,17 @@ def test_runner_survives_a_failing_job_and_skips_finished_ones(tmp_path, monkeyp
     assert {p: p.stat().st_mtime_ns for p in finished} == finished  # the CLI resolves the same job keys
 
 
+def _exits(job, data, out, device):
+    raise SystemExit(3)  # as a library that calls sys.exit
+
+
+def test_a_job_that_exits_fails_alone(tmp_path, monkeypatch):
+    monkeypatch.setitem(ALGORITHMS, "exits", Algorithm(sctd3_config(), _exits))
+    report = run_zero_shot(algos=["exits", "random"], **_grid(tmp_path, seeds=[0]))
+    assert [f["error"] for f in report["failed"]] == ["SystemExit: 3"]
+    assert report["tasks"]["point_mass_maze"]["reach_top_left"]["random"]["seeds"] == [0]
+
+
 def _dies_on_seed_0(job, data, device, threads):
     """A worker that dies without returning (as one killed for memory) on seed 0's job; the others start
     late, so that the pool is seen broken before one of them could finish and let seed 2 into it."""
@@ -227,6 +238,23 @@ def test_a_pool_found_broken_on_submit_keeps_the_job_for_the_next_pool():
     outputs = []
     backends._run_until_broken(_PoolThatBreaksAfter(1), queue, {"maze": "data"}, outputs.append, 2, "cpu")
     assert outputs == [0] and [job.seed for job in queue] == [1, 2]
+
+
+class _PoolThatCannotReturn:
+    """Every job's output fails to come back (as one that does not pickle)."""
+
+    def submit(self, fn, job, *args):
+        future = Future()
+        future.set_exception(TypeError("cannot pickle"))
+        return future
+
+
+def test_an_output_that_cannot_come_back_fails_its_job_and_the_others_go_on():
+    queue = deque(SimpleNamespace(seed=seed, env_id="maze") for seed in range(3))
+    outputs = []
+    backends._run_until_broken(_PoolThatCannotReturn(), queue, {"maze": "data"}, outputs.append, 2, "cpu")
+    assert [o.job.seed for o in outputs] == [0, 1, 2] and not queue
+    assert all("TypeError: cannot pickle" in o.error and "could not hand back" in o.error for o in outputs)
 
 
 def test_the_random_reference_acts_uniformly_and_runs_in_the_grid(tmp_path):
@@ -287,6 +315,9 @@ def test_job_keys_follow_the_whole_configuration():
     assert scoped[0].config["n_clusters"] == 7 and scoped[1].config["n_clusters"] != 7
     assert scoped[2].config["z_dim"] == 5 and "n_clusters" not in scoped[2].config  # from zoo_configs/fbtd3.yml
     assert [j.algo for j in make_jobs(["walker"], ["goal", "sc"], [0])] == ["sc"]  # goal states: mazes only
+    small = make_jobs(["Pendulum-v1"], ["sc"], [0], overrides=parse_hyperparams(["dataset:{steps: 40000, policy: "
+                                                                             "random}"]))[0].config
+    assert (small["n_timesteps"], small["n_clusters"]) == (5_000, 20)  # the auto preset sized for the data given
     assert len(make_jobs(["point_mass_maze", MAZE], ["sc"], [0, 0], tasks=["goal_00"])) == 1  # named twice: once
     graph, temporal = make_jobs([MAZE], ["sc-graph", "sc-temporal"], [0], tasks=["goal_00"])
     assert (graph.config["features"], graph.config["clustering"]) == ("graph", "kmeans")

@@ -82,16 +82,19 @@ class Algorithm:
 # --- hyperparameters -------------------------------------------------------------------------
 
 
-def grid_preset(env_id: str, preset: str) -> dict[str, Any]:
+def grid_preset(env_id: str, preset: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """The SCTD3 ``preset`` of an ``SC/*`` env; on any other env its ``auto`` preset
-    (:func:`~sb3_sc.zoo.auto_preset`: the grid's presets name sb3-sc's envs only), a fresh copy each time."""
-    return load_preset(env_id, preset) if is_benchmark(env_id) else copy.deepcopy(_auto_preset(env_id))
+    (:func:`~sb3_sc.zoo.auto_preset`: the grid's presets name sb3-sc's envs only), sized for the dataset that
+    ``overrides`` name (``dataset: {steps: ...}``; default the auto preset's own); a fresh copy each time."""
+    if is_benchmark(env_id):
+        return load_preset(env_id, preset)
+    return copy.deepcopy(_auto_preset(env_id, ((overrides or {}).get("dataset") or {}).get("steps")))
 
 
 @functools.lru_cache(maxsize=64)
-def _auto_preset(env_id: str) -> dict[str, Any]:
+def _auto_preset(env_id: str, n_transitions: int | None) -> dict[str, Any]:
     """The env's auto preset, made once per process (it makes the env to read its spaces and episodes)."""
-    return pipeline.preset_args(env_id, AUTO_PRESET)
+    return pipeline.preset_args(env_id, AUTO_PRESET, n_transitions=n_transitions)
 
 
 def _without_oracle_keys(config: dict[str, Any]) -> dict[str, Any]:
@@ -103,7 +106,7 @@ def sctd3_config(**variant: Any) -> Configure:
     """The SCTD3 preset with the overrides, then ``variant`` (what makes the algorithm, e.g. clustering=None;
     its dict options merged key by key into the preset's)."""
     def configure(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
-        return _without_oracle_keys(with_overrides(grid_preset(env_id, preset), overrides, variant))
+        return _without_oracle_keys(with_overrides(grid_preset(env_id, preset, overrides), overrides, variant))
     return configure
 
 
@@ -134,7 +137,7 @@ def oracle_kwargs(preset: dict[str, Any]) -> dict[str, Any]:
 
 
 def _oracle_config(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:
-    return oracle_kwargs(with_overrides(grid_preset(env_id, preset), overrides))
+    return oracle_kwargs(with_overrides(grid_preset(env_id, preset, overrides), overrides))
 
 
 def _goal_config(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[str, Any]:

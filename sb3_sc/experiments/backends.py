@@ -85,13 +85,21 @@ def _run_until_broken(pool: ProcessPoolExecutor, queue: deque[Job], paths: Mappi
             except BrokenProcessPool:
                 broken = True
                 output = _died(job)
+            except Exception:  # the worker could not hand its output back: this job fails, the grid goes on
+                output = _lost(job, "its worker could not hand back its output")
             on_done(output)
 
 
+def _lost(job: Job, reason: str) -> JobOutput:
+    """The output of a job that came back without one: failed (with the traceback and ``reason``), so that a rerun
+    retries it."""
+    return JobOutput(job, None, {}, 0.0, error=f"{traceback.format_exc()}{reason}")
+
+
 def _died(job: Job) -> JobOutput:
-    """The output of a job whose worker died without returning: failed, so that a rerun retries it."""
-    return JobOutput(job, None, {}, 0.0, error=f"{traceback.format_exc()}its worker process died without returning "
-                     "(killed for memory? with several workers, maybe another job's worker)")
+    """The output of a job whose worker died without returning."""
+    return _lost(job, "its worker process died without returning (killed for memory? with several workers, maybe "
+                      "another job's worker)")
 
 
 def run_ray(jobs: Sequence[Job], datasets: Mapping[str, OfflineDataset], on_done: OnDone, address: str | None = None,

@@ -64,7 +64,7 @@ def dataset_spec(env_id: str, preset: str, overrides: dict[str, Any]) -> dict[st
 
     :raises ValueError: an override of ``dataset`` without ``steps`` or ``policy`` (it replaces the whole entry)
     """
-    spec = with_overrides(grid_preset(env_id, preset), overrides)["dataset"]
+    spec = with_overrides(grid_preset(env_id, preset, overrides), overrides)["dataset"]
     missing = [k for k in ("steps", "policy") if k not in spec]
     if missing:
         raise ValueError(f"{env_id}: the dataset entry {spec} lacks {' and '.join(missing)} (an override of `dataset` "

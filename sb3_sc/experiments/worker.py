@@ -78,7 +78,7 @@ def execute(job: Job, data: OfflineDataset | str, device: str = "auto", threads:
                 machine = describe_machine(device)  # an unknown device name is the job's failure
                 dataset = _load(data) if isinstance(data, str) else data
                 tasks = evaluate_job(job, algo.train(job, dataset, out, device))
-            except Exception:  # any failure is the job's result: reported, not raised
+            except (Exception, SystemExit):  # any failure (a library's sys.exit too) is the job's result, not raised
                 error = traceback.format_exc()
                 (out / ERROR_FILE).write_text(error)
         files = {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
