@@ -41,6 +41,22 @@ def test_collect_is_reproducible_and_policies_differ():
         OfflineDataset.collect(env, 10, policy="curiosity")
 
 
+@pytest.mark.parametrize("policy", ["random", "ou"])
+def test_collect_draws_actions_over_the_envs_own_bounds(policy):
+    """Pendulum's torque is in [-2, 2]: random and OU data cover it (not [-1, 1], half its range)."""
+    data = OfflineDataset.collect(gym.make("Pendulum-v1"), 1_000, policy=policy, seed=0, progress_bar=False)
+    assert -2.0 <= data.actions.min() < -1.5 and 1.5 < data.actions.max() <= 2.0
+
+
+def test_collect_refuses_spaces_it_cannot_act_in():
+    with pytest.raises(ValueError, match=r"collect needs a Box action space \(continuous actions\), got Discrete"):
+        OfflineDataset.collect(gym.make("CartPole-v1"), 10, progress_bar=False)
+    unbounded = gym.make("Pendulum-v1")
+    unbounded.action_space = gym.spaces.Box(-np.inf, np.inf, (1,), np.float32)
+    with pytest.raises(ValueError, match="policy 'random' draws actions within the env's bounds"):
+        OfflineDataset.collect(unbounded, 10, progress_bar=False)
+
+
 def test_collect_takes_its_old_argument_name_with_a_warning():
     env = gym.make("SC/point_mass_maze-v0")
     with pytest.warns(FutureWarning, match=r"collect\(n_steps=...\) is deprecated: pass n_transitions=...") as caught:

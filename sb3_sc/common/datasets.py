@@ -315,6 +315,9 @@ class OfflineDataset:
             raise ValueError(f"collect needs a flat Box observation space, got {env.observation_space}; wrap a "
                              "Dict env in GoalObservation (sb3_sc.make_env does), which also stores a goal env's "
                              "achieved goals")
+        if not isinstance(env.action_space, gym.spaces.Box):
+            raise ValueError(f"collect needs a Box action space (continuous actions), got {env.action_space}: "
+                             "sb3-sc's agents are TD3s")
         domain = getattr(env.unwrapped, "domain", None)
         if reset is None and domain is not None and sc_envs.geometry(domain) is not None:
             reset = "urlb" if policy == "rnd" else "uniform"
@@ -577,15 +580,26 @@ class _FixedPolicy:
 
 
 class _RandomPolicy(_FixedPolicy):
-    def __init__(self, act_dim: int, rng: np.random.Generator) -> None:
-        self.act_dim, self.rng = act_dim, rng
+    """Uniform actions over the env's bounds."""
+
+    def __init__(self, space: gym.spaces.Box, rng: np.random.Generator) -> None:
+        self.space, self.act_dim, self.rng = space, int(np.prod(space.shape)), rng
+        self.unit = bool(np.all(space.low == -1.0) and np.all(space.high == 1.0))
+
+    def _in_bounds(self, u: np.ndarray) -> np.ndarray:
+        """``u`` in [-1, 1] as an action of the env's bounds (``u`` itself on a [-1, 1] Box)."""
+        if self.unit:
+            return u
+        low, high = self.space.low.reshape(-1), self.space.high.reshape(-1)
+        return low + (u + 1.0) / 2.0 * (high - low)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, self.act_dim)
+        return self._in_bounds(self.rng.uniform(-1.0, 1.0, self.act_dim))
 
 
 class _OUPolicy(_RandomPolicy):
-    """x <- (1 - theta) x + sigma N(0, I), clipped to [-1, 1]; x = 0 at each episode start."""
+    """x <- (1 - theta) x + sigma N(0, I), clipped to [-1, 1] and mapped onto the env's bounds; x = 0 at each
+    episode start."""
 
     theta, sigma = 0.15, 0.3
 
@@ -594,7 +608,7 @@ class _OUPolicy(_RandomPolicy):
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         self.x = (1 - self.theta) * self.x + self.sigma * self.rng.standard_normal(self.act_dim)
-        return np.clip(self.x, -1.0, 1.0)
+        return self._in_bounds(np.clip(self.x, -1.0, 1.0))
 
 
 class _CallablePolicy(_FixedPolicy):
@@ -615,11 +629,14 @@ def _make_policy(policy: str | Policy | CollectionPolicy, env: gym.Env, n_transi
         return policy
     if callable(policy):
         return _CallablePolicy(policy)
-    act_dim = int(np.prod(cast(gym.spaces.Box, env.action_space).shape))
+    space = cast(gym.spaces.Box, env.action_space)
+    if policy in ("random", "ou") and not space.is_bounded():
+        raise ValueError(f"policy {policy!r} draws actions within the env's bounds; its action space {space} is "
+                         "unbounded: pass a callable policy")
     if policy == "random":
-        return _RandomPolicy(act_dim, np.random.default_rng(seed))
+        return _RandomPolicy(space, np.random.default_rng(seed))
     if policy == "ou":
-        return _OUPolicy(act_dim, np.random.default_rng(seed))
+        return _OUPolicy(space, np.random.default_rng(seed))
     if policy in COLLECTORS:
         return COLLECTORS[policy](env, n_transitions, seed)
     raise ValueError(f"Unknown collection policy {policy!r}: expected 'random', 'ou', "
