@@ -48,9 +48,10 @@ def preset_args(env_id: str, preset: str | None = None, env: gym.Env | None = No
 
 def dataset_for(env_id: str, preset: dict[str, Any], path: str | os.PathLike, seed: int,
                 env_kwargs: dict[str, Any] | None = None, obs_keys: list[str] | None = None) -> OfflineDataset:
-    """The dataset at ``path``, collected there first (as the preset says) if it does not exist."""
+    """The dataset at ``path``, collected there first (as the preset says) if nothing is there: an existing path
+    that holds no dataset is an error (:class:`~sb3_sc.common.datasets.DatasetError`), never overwritten."""
     path = Path(path)
-    if (path / "buffer").is_dir():
+    if path.exists():
         return OfflineDataset.load(path)
     env = make_env(env_id, env_kwargs, obs_keys)
     spec = preset["dataset"]
@@ -68,17 +69,19 @@ def train(env_id: str, dataset: OfflineDataset, out: str | os.PathLike, preset: 
     out = Path(out)
     env = make_env(env_id, env_kwargs, obs_keys)
     args = with_overrides(preset_args(env_id, preset, env, len(dataset)), overrides)
-    n_steps = steps or args["n_timesteps"]
+    n_steps = steps if steps is not None else args["n_timesteps"]
+    if n_steps < 1:
+        raise ValueError(f"steps must be >= 1 gradient steps, got {n_steps}")
     used = {**args, "n_timesteps": n_steps, "dataset": str(dataset.path) if dataset.path else args["dataset"],
             "dataset_transitions": len(dataset), **({"env_kwargs": env_kwargs} if env_kwargs else {}),
             **({"obs_keys": list(obs_keys)} if obs_keys else {})}
-    write_text(out / "preset.yml", yaml.safe_dump({env_id: used}, sort_keys=False))
     for key in RUN_KEYS:
         args.pop(key, None)
     model = SCTD3("MlpPolicy", env, dataset=dataset, seed=seed, device=device, verbose=0, **args)
     model.set_logger(configure(str(out), ["csv", "tensorboard"]))
     model.learn(n_steps, progress_bar=True)
     model.save(out / "model.zip")
+    write_text(out / "preset.yml", yaml.safe_dump({env_id: used}, sort_keys=False))  # beside the model it made
     _plot_curves(out)
     return model
 

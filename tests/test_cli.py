@@ -192,7 +192,27 @@ MISTAKES = {
     "reward-mse off sb3-sc's mazes": (["experiment", "reward-mse", "--env", "Pendulum-v1", "--out", "{root}/r"],
                                       "Pendulum-v1: this command runs on sb3-sc's envs"),
     "unknown grid preset": (["experiment", "zero-shot", "--envs", "walker", "--preset", "nope", "--out", "{root}/z"],
-                            "has no preset 'nope'"),
+                            "unknown preset 'nope'; known: cpu"),
+    "unknown grid preset off sb3-sc's envs": (["experiment", "zero-shot", "--envs", "Pendulum-v1", "--preset", "cpuu",
+                                              "--out", "{root}/z"], "unknown preset 'cpuu'; known: cpu"),
+    "a folder that holds no dataset": (["train", "--env", MAZE, "--dataset", "{root}/run", "--out", "{root}/r"],
+                                       "{root}/run: no episode files"),
+    "hyperparameter that is not YAML": (["train", "--env", MAZE, "--dataset", "{root}/data", "--out", "{root}/r",
+                                         "--hyperparams", "policy_kwargs:[64"],
+                                        "hyperparameter 'policy_kwargs:[64': its value is not YAML"),
+    "hyperparameter the command sets": (["train", "--env", MAZE, "--dataset", "{root}/data", "--out", "{root}/r",
+                                         "--hyperparams", "seed:3"], "--hyperparams seed: the command sets it"),
+    "unknown viz task": (["viz", "--model", "{root}/run/model.zip", "--out", "{root}/v", "--task", "goal_99"],
+                         "unknown task 'goal_99' of SC/point_mass_maze-v0"),
+    "reward function that fails": (["evaluate", "--model", "{root}/run/model.zip", "--env", MAZE, "--reward",
+                                    "rewards_of_the_cli_tests:fails", "--out", "{root}/e"],
+                                   "--reward rewards_of_the_cli_tests:fails raised IndexError: "),
+    "reward function of nan": (["evaluate", "--model", "{root}/run/model.zip", "--env", MAZE, "--reward",
+                                "rewards_of_the_cli_tests:nan", "--out", "{root}/e"],
+                               "the reward function returned 2500 non-finite rewards (nan or inf)"),
+    "missing reward-mse model": (["experiment", "reward-mse", "--env", MAZE, "--model", "{root}/nope.zip", "--out",
+                                  "{root}/r"], "{root}/nope.zip: no such model file"),
+    "dataset of an unknown domain": (["dataset", "info", "{root}/data", "--domain", "walkr"], "walkr"),
     "unknown grid task": (["experiment", "zero-shot", "--envs", "walker", "--tasks", "goal_01", "--out", "{root}/z"],
                           "unknown task 'goal_01' of SC/walker-v0; known: stand, walk"),
 }
@@ -201,13 +221,22 @@ MISTAKES = {
 @pytest.mark.parametrize("mistake", list(MISTAKES))
 def test_a_mistake_is_one_line_and_status_2(trained, capsys, monkeypatch, mistake):
     argv, says = MISTAKES[mistake]
-    (trained / "rewards_of_the_cli_tests.py").write_text("def per_dimension(next_obs):\n    return next_obs\n")
+    (trained / "rewards_of_the_cli_tests.py").write_text(
+        "def per_dimension(next_obs):\n    return next_obs\n\n\ndef fails(next_obs):\n    return [][0]\n\n\n"
+        "def nan(next_obs):\n    return next_obs[:, 0] * float('nan')\n")
     monkeypatch.chdir(trained)  # --reward imports from the current folder
     capsys.readouterr()
     assert main([a.format(root=trained) for a in argv]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"sb3-sc {argv[0]}: error: ") and err.count("\n") == 1, err
     assert says.format(root=trained) in err
+
+
+def test_counts_below_one_are_refused_by_the_parser(capsys):
+    with pytest.raises(SystemExit) as exited:
+        main(["train", "--env", MAZE, "--dataset", "d", "--out", "r", "--steps", "0"])
+    assert exited.value.code == 2
+    assert "argument --steps: expected a whole number >= 1, got 0" in capsys.readouterr().err
 
 
 def test_debug_keeps_the_traceback(trained):
@@ -236,6 +265,10 @@ def test_a_model_without_its_dataset_is_checked_by_shapes(trained, tmp_path, cap
     assert main(["evaluate", "--model", str(tmp_path / "run" / "model.zip"), "--env", "SC/walker-v0", "--out",
                  str(tmp_path)]) == 2
     assert "trained on SC/point_mass_maze-v0 or SC/pointmaze-four_rooms-v0 or" in capsys.readouterr().err
+    assert main(["evaluate", "--model", str(tmp_path / "run" / "model.zip"), "--env", MAZE, "--out",
+                 str(tmp_path)]) == 2  # its env, but the data its inference reads are gone
+    gone = f"the dataset it was trained on ({tmp_path / 'data'}) is not there: pass --dataset"
+    assert gone in capsys.readouterr().err
     assert _trained_on(None, (3,), (1,), MAZE, None) == ["an env of observation shape (3,) and action shape (1,)"]
 
 

@@ -37,9 +37,9 @@ def add_parser(sub: Any) -> None:
     z.add_argument("--hyperparams", nargs="+", metavar="KEY:VALUE",
                    help="override preset values for all algorithms; ALGO.KEY:VALUE for one (e.g. fb.z_dim:25)")
     z.add_argument("--tasks", nargs="+", default=None, help="task names to evaluate (default: all of each env)")
-    z.add_argument("--episodes", type=int, default=10, help="evaluation episodes per task")
+    z.add_argument("--episodes", type=usage.count, default=10, help="evaluation episodes per task")
     z.add_argument("--backend", default="local", choices=BACKENDS)
-    z.add_argument("--jobs", type=int, default=1, help="local backend: worker processes, one thread each")
+    z.add_argument("--jobs", type=usage.count, default=1, help="local backend: worker processes, one thread each")
     z.add_argument("--address", default=None, help="ray backend: cluster address (default: start a local Ray)")
     z.add_argument("--cpus-per-job", type=float, default=1, help="ray backend: CPUs per job (its torch threads)")
     z.add_argument("--gpus-per-job", type=float, default=0, help="ray backend: GPUs per job (fractions share one)")
@@ -48,7 +48,7 @@ def add_parser(sub: Any) -> None:
                    help="per-job results and zero_shot.{json,md,png}")
     z.add_argument("--runs", type=Path, default=Path(DEFAULT_FOLDERS["runs"]), help="per-job models and logs")
     z.add_argument("--data", type=Path, default=Path(DEFAULT_FOLDERS["data"]), help="datasets, one per env")
-    z.add_argument("--reps", type=int, default=REPS, help="bootstrap replications")
+    z.add_argument("--reps", type=usage.count, default=REPS, help="bootstrap replications")
     z.add_argument("--report-only", action="store_true", help="run nothing; report the finished jobs")
     z.add_argument("--allow-dirty", action="store_true",
                    help="run jobs from a tree with uncommitted changes (refused otherwise: jobs record their commit)")
@@ -69,21 +69,23 @@ def _add_reward_mse(esub: Any) -> None:
                                       "writes <out>/<name>.{json,md,png}.")
     r.add_argument("--env", default="SC/point_mass_maze-v0", help="a maze env id (SC/point_mass_maze-v0, "
                    "SC/pointmaze-medium-v0, ...)")
-    r.add_argument("--d", type=int, nargs="+", default=[10, 25, 50, 100], help="numbers of features")
+    r.add_argument("--d", type=usage.count, nargs="+", default=[10, 25, 50, 100], help="numbers of features")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--model", type=Path, default=None, help="a trained SCTD3 zip (default: train one at --preset)")
     r.add_argument("--dataset", type=Path, default=None, help="default: the model's own dataset")
     r.add_argument("--preset", default="cpu", help="preset of the model trained without --model")
-    r.add_argument("--steps", type=int, default=None, help="gradient steps of that model (default: the preset's)")
+    r.add_argument("--steps", type=usage.count, default=None,
+                   help="gradient steps of that model (default: the preset's)")
     r.add_argument("--hyperparams", nargs="+", metavar="KEY:VALUE", default=[],
                    help="preset values to override in that model, e.g. features:graph graph_start:1500")
     r.add_argument("--families", nargs="+", default=list(FAMILIES), choices=FAMILIES, metavar="FAMILY",
                    help=f"of {', '.join(FAMILIES)} (default: all)")
-    r.add_argument("--draws", type=int, default=20, help="rewards per family")
-    r.add_argument("--grid", type=int, default=60, help="resolution of the uniform grid of free states")
-    r.add_argument("--states", type=int, default=10_000, help="dataset states evaluated on")
-    r.add_argument("--fit-states", type=int, default=20_000, help="dataset states the K-Means are fitted on")
-    r.add_argument("--laplacian-steps", type=int, default=5_000, help="gradient steps of each Laplacian encoder")
+    r.add_argument("--draws", type=usage.count, default=20, help="rewards per family")
+    r.add_argument("--grid", type=usage.count, default=60, help="resolution of the uniform grid of free states")
+    r.add_argument("--states", type=usage.count, default=10_000, help="dataset states evaluated on")
+    r.add_argument("--fit-states", type=usage.count, default=20_000, help="dataset states the K-Means are fitted on")
+    r.add_argument("--laplacian-steps", type=usage.count, default=5_000,
+                   help="gradient steps of each Laplacian encoder")
     r.add_argument("--device", default="cpu")
     r.add_argument("--out", type=Path, default=Path("results/reward_mse"))
     r.add_argument("--name", default="reward_mse", help="file names of the results")
@@ -133,6 +135,8 @@ def _run_reward_mse(args: argparse.Namespace) -> dict[str, Any]:
     usage.benchmark_id(args.env)
     if args.model and args.hyperparams:
         raise usage.UsageError("--hyperparams configures the model trained without --model; drop one of them")
+    if args.model and not Path(args.model).is_file():
+        raise usage.UsageError(f"{args.model}: no such model file")
     with usage.input_errors():  # a wrong preset, override, dataset or model names itself
         overrides = parse_hyperparams(args.hyperparams)
         model, dataset, source = study_model(args.env, args.model, args.dataset, preset=args.preset,

@@ -26,6 +26,7 @@ DESCRIPTION = ("Successor Clusters for zero-shot RL: collect a reward-free datas
 DEMO_PLAN_TASKS = ("goal_07", "goal_19")  # the adjacent room, the far room's far corner
 # mistakes in the input: one line on stderr and exit status 2, not a traceback
 USER_ERRORS = (UsageError, DatasetError, EnvError, FileExistsError)
+COMMAND_KEYS = {"seed", "device", "verbose", "policy"}  # SCTD3 arguments that `train` sets, not --hyperparams
 
 
 def _collect(args: argparse.Namespace) -> OfflineDataset:
@@ -44,7 +45,8 @@ def _collect(args: argparse.Namespace) -> OfflineDataset:
 
 
 def _dataset(args: argparse.Namespace) -> None:
-    data = OfflineDataset.load(args.path, domain=args.domain, progress_bar=True)
+    with usage.input_errors():  # an unknown --domain
+        data = OfflineDataset.load(args.path, domain=args.domain, progress_bar=True)
     _info(data, args.heatmap or args.path / "coverage.png")
 
 
@@ -66,14 +68,20 @@ def _train(args: argparse.Namespace) -> SCTD3:
     made = usage.make(env_id, **options)
     with usage.input_errors():
         overrides = parse_hyperparams(args.hyperparams)
-        preset = with_overrides(pipeline.preset_args(env_id, args.preset, made), overrides)
+        taken = sorted(set(overrides) & COMMAND_KEYS)
+        if taken:
+            raise usage.UsageError(f"--hyperparams {', '.join(taken)}: the command sets it (--seed, --device), not "
+                                   "a preset")
+        data = OfflineDataset.load(args.dataset) if args.dataset.exists() else None  # else collected below
+        size = len(data) if data is not None else (overrides.get("dataset") or {}).get("steps")
+        preset = with_overrides(pipeline.preset_args(env_id, args.preset, made, size), overrides)
         SCTD3.check_options(**{key: value for key, value in preset.items() if key not in RUN_KEYS})  # before any work
-    with usage.input_errors():
-        data = pipeline.dataset_for(env_id, preset, args.dataset, args.seed, **options)
+        if data is None:
+            data = pipeline.dataset_for(env_id, preset, args.dataset, args.seed, **options)
     usage.dataset_matches(data, env_id, made)
     made.close()
     model = pipeline.train(env_id, data, args.out, preset=args.preset, steps=args.steps, seed=args.seed,
-                           device=args.device, **options, **overrides)
+                           device=args.device, **options, **{k: v for k, v in overrides.items() if k != "dataset"})
     print(f"wrote {args.out / 'model.zip'} (arguments: {args.out / 'preset.yml'})")
     if args.evaluate:
         _report(model, env_id, args, options)
@@ -138,15 +146,24 @@ def _demo(args: argparse.Namespace) -> None:
 
 def _viz(args: argparse.Namespace) -> None:
     data = OfflineDataset.load(args.dataset) if args.dataset else None
-    env = (sc_envs.env_id(data.domain) if data.domain is not None else data.env_id) if data is not None else None
-    model, *compare = (usage.load_model(path, env, dataset=data, device=args.device)
-                       for path in [args.model, *args.compare])
+    model = usage.load_model(args.model, _env_of(data), dataset=data, device=args.device)
+    env = _env_of(model.dataset)
+    if args.task is not None and env is not None:
+        usage.tasks([env], [args.task])
+    compare = [usage.load_model(path, env, dataset=data, device=args.device) for path in args.compare]  # its env too
     report = write_report(model, args.out, what=args.what, task=args.task, compare=compare,
                           episode_steps=args.episode_steps, resolution=args.resolution, frames=args.frames,
                           embedding=args.embedding, seed=args.seed)
     for name, why in report.skipped.items():
         print(f"skipped {name}: {why}")
     print(f"wrote {len(report.figures)} figures and {report.page}")
+
+
+def _env_of(data: OfflineDataset | None) -> str | None:
+    """The env id a dataset was collected on (None: unknown, or no dataset)."""
+    if data is None:
+        return None
+    return sc_envs.env_id(data.domain) if data.domain is not None else data.env_id
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -158,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add_command(sub, "collect", "collect a reward-free dataset (ExORL layout)",
                     "sb3-sc collect --env SC/point_mass_maze-v0 --steps 200000 --policy ou --seed 0 --out data/maze")
     usage.add_env_arguments(p)
-    p.add_argument("--steps", type=int, required=True, help="number of transitions")
+    p.add_argument("--steps", type=usage.count, required=True, help="number of transitions")
     p.add_argument("--policy", default="random", choices=["random", "ou", "rnd"],
                    help="rnd: URLB's RND exploration agent, learning while it collects (maze: from the URLB start)")
     p.add_argument("--seed", type=int, default=0)
@@ -185,14 +202,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "env and the data; written to OUT/preset.yml); default: cpu where the env has one, else auto")
     p.add_argument("--dataset", type=Path, required=True, help="dataset folder (collected there if missing)")
     p.add_argument("--out", type=Path, required=True, help="run folder: model.zip, progress.csv, curves")
-    p.add_argument("--steps", type=int, default=None, help="gradient steps (default: the preset's)")
+    p.add_argument("--steps", type=usage.count, default=None, help="gradient steps (default: the preset's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto")
     p.add_argument("--hyperparams", nargs="+", metavar="KEY:VALUE",
                    help="override preset values, e.g. batch_size:512 'goal_reacher_kwargs:{n_step: 5}'")
     p.add_argument("--evaluate", action="store_true",
                    help="then evaluate zero-shot: all tasks, or the env's own reward")
-    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--episodes", type=usage.count, default=10)
 
     p = add_command(sub, "evaluate", "zero-shot evaluation of a trained SCTD3",
                     "sb3-sc evaluate --model runs/maze/model.zip --env SC/point_mass_maze-v0 --tasks goal_07 "
@@ -204,7 +221,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reward", default=None, metavar="MODULE:FUNCTION",
                    help="reward function of next observations (N, obs_dim) -> (N,), importable from the current "
                         "folder (default: named tasks on SC/* envs, else the env's own reward: a goal env's goals)")
-    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--episodes", type=usage.count, default=10)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto")
     p.add_argument("--out", type=Path, required=True, help="folder for report.md / report.json")
@@ -212,8 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = add_command(sub, "demo", "the main job end to end on a small default (the maze)",
                     "sb3-sc demo --seed 1 --out runs/demo1")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--train-steps", type=int, default=None, help="gradient steps (default: the cpu preset's)")
-    p.add_argument("--episodes", type=int, default=10, help="episodes per task (URLB: 10)")
+    p.add_argument("--train-steps", type=usage.count, default=None, help="gradient steps (default: the cpu preset's)")
+    p.add_argument("--episodes", type=usage.count, default=10, help="episodes per task (URLB: 10)")
     p.add_argument("--tasks", nargs="*", default=None, help="task names (default: all 24)")
     p.add_argument("--out", type=Path, default=Path("runs/demo"))
 
@@ -225,9 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--what", nargs="+", default=list(FIGURES), choices=FIGURES, help="figures (default: all)")
     p.add_argument("--task", default=None, help="task of Figure 11 and the planner (default: the domain's last)")
     p.add_argument("--compare", nargs="*", type=Path, default=[], help="more models whose latents Figure 10 shows")
-    p.add_argument("--episode-steps", type=int, default=None, help="cut zero-shot episodes (default: full)")
-    p.add_argument("--resolution", type=int, default=40, help="maze cells per side")
-    p.add_argument("--frames", type=int, default=40, help="steps the occupancy GIF shows")
+    p.add_argument("--episode-steps", type=usage.count, default=None, help="cut zero-shot episodes (default: full)")
+    p.add_argument("--resolution", type=usage.count, default=40, help="maze cells per side")
+    p.add_argument("--frames", type=usage.count, default=40, help="steps the occupancy GIF shows")
     p.add_argument("--embedding", default="tsne", choices=EMBEDDINGS, help="2-D embedding of latents")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto")

@@ -25,12 +25,23 @@ if TYPE_CHECKING:
     from sb3_sc.sctd3 import SCTD3
 
 
-__all__ = ["UsageError", "add_command", "add_env_arguments", "benchmark_id", "dataset_matches", "env_id", "env_options",
-           "input_errors", "is_benchmark", "load_model", "make", "reward_function", "tasks"]
+__all__ = ["UsageError", "add_command", "add_env_arguments", "benchmark_id", "count", "dataset_matches", "env_id",
+           "env_options", "input_errors", "is_benchmark", "load_model", "make", "reward_function", "tasks"]
 
 
 class UsageError(Exception):
     """A mistake in the command's input (unknown name, missing or damaged file, mismatched model)."""
+
+
+def count(text: str) -> int:
+    """An argparse type: a whole number >= 1 (transitions, steps, episodes, sizes)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+    return value
 
 
 def add_command(sub: Any, name: str, help: str, example: str, **kwargs: Any) -> argparse.ArgumentParser:
@@ -130,7 +141,14 @@ def reward_function(spec: str) -> Callable[[np.ndarray], np.ndarray]:
     fn = getattr(module, name, None)
     if not callable(fn):
         raise UsageError(f"--reward {spec}: module {module_name!r} ({module.__file__}) has no function {name!r}")
-    return cast(Callable[[np.ndarray], np.ndarray], fn)
+
+    def reward(next_obs: np.ndarray) -> np.ndarray:
+        try:
+            return cast(Callable[[np.ndarray], np.ndarray], fn)(next_obs)
+        except Exception as e:  # the user's code failed: say which function, on what input
+            raise UsageError(f"--reward {spec} raised {type(e).__name__}: {e} (on next observations of shape "
+                             f"{np.shape(next_obs)})") from e
+    return reward
 
 
 def dataset_matches(data: OfflineDataset, env: str, made: gym.Env | None = None) -> None:
@@ -168,7 +186,8 @@ def load_model(path: str | os.PathLike, env: str | None = None, dataset: Offline
     """The SCTD3 saved at ``path``, checked against the env it is to run on (when given).
 
     The env it was trained on is the one its dataset folder's ``meta.json`` records; without one its
-    observation and action shapes must fit ``env`` (``made``: the env as made, for ids not of sb3-sc).
+    observation and action shapes must fit ``env`` (``made``: the env as made, for ids not of sb3-sc). Without
+    ``dataset``, the folder it was trained on must still be there (zero-shot inference reads it).
     """
     from stable_baselines3.common.save_util import load_from_zip_file
 
@@ -188,6 +207,10 @@ def load_model(path: str | os.PathLike, env: str | None = None, dataset: Offline
             raise UsageError(f"{path}: this model was trained on {' or '.join(trained)}, not {env}")
         if dataset is not None:
             dataset_matches(dataset, env, made)
+    saved = data.get("dataset_path")  # type: ignore[union-attr]
+    if dataset is None and not (saved and Path(saved).exists()):  # inference reads its reward samples there
+        raise UsageError(f"{path}: the dataset it was trained on ({saved or 'not recorded'}) is not there: pass "
+                         "--dataset")
     try:
         return SCTD3.load(path, dataset=dataset, device=device)
     except MemoryError:

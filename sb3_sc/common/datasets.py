@@ -249,6 +249,10 @@ class OfflineDataset:
             if rewards.shape != (len(self),):
                 raise ValueError(f"the reward function returned shape {rewards.shape}, expected ({len(self)},): "
                                  "one reward per next observation")
+            bad = np.flatnonzero(~np.isfinite(rewards))
+            if bad.size:
+                raise ValueError(f"the reward function returned {bad.size} non-finite rewards (nan or inf), the first "
+                                 f"at transition {bad[0]}: {rewards[bad[0]]}")
             return rewards
         if self.domain is None:
             raise ValueError("This dataset has no domain: load it with from_exorl(dir, domain) to relabel it by "

@@ -36,7 +36,7 @@ from sb3_sc.experiments.job import DEFAULT_FOLDERS, KEY_LENGTH, OWN_TASK, Job, d
 from sb3_sc.experiments.provenance import git_revision
 from sb3_sc.experiments.scores import REPS
 from sb3_sc.experiments.worker import ERROR_FILE, JobOutput, execute
-from sb3_sc.zoo import AUTO_PRESET, with_overrides
+from sb3_sc.zoo import AUTO_PRESET, presets, with_overrides
 
 DATASET_SEED = 0  # datasets are seed-independent: every seed of every algorithm trains on the same data
 
@@ -102,6 +102,9 @@ def make_jobs(envs: Sequence[str], algos: Sequence[str], seeds: Sequence[int], p
     """
     for name in algos:
         algorithm(name)  # raises for an unknown name
+    if preset not in (*presets(), AUTO_PRESET):  # an env that is not sb3-sc's would run at `auto` whatever it says
+        raise ValueError(f"unknown preset {preset!r}; known: {', '.join(presets())}, {AUTO_PRESET} (envs that are "
+                         "not sb3-sc's)")
     general, scoped = split_overrides(overrides, algos)
     jobs = []
     for env in envs:

@@ -151,14 +151,18 @@ def parse_hyperparams(items: list[str] | None) -> dict[str, Any]:
 
     ``["batch_size:512", "clustering_kwargs:{alpha: 0.2}"]`` -> ``{"batch_size": 512, "clustering_kwargs": {...}}``.
 
-    :raises ValueError: naming the item without a ``key:value`` form
+    :raises ValueError: naming the item without a ``key:value`` form, or whose value is not YAML
     """
     parsed: dict[str, Any] = {}
     for item in items or []:
         key, sep, value = item.partition(":")
         if not sep or not key.strip():
             raise ValueError(f"hyperparameter {item!r}: expected key:value, e.g. learning_rate:1e-4")
-        parsed[key.strip()] = _number_or_yaml(value)
+        try:
+            parsed[key.strip()] = _number_or_yaml(value)
+        except yaml.YAMLError as e:
+            why = getattr(e, "problem", None) or " ".join(str(e).split())
+            raise ValueError(f"hyperparameter {item!r}: its value is not YAML ({why})") from None
     return parsed
 
 
