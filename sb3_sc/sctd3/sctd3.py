@@ -31,6 +31,9 @@ CLUSTERING_OPTIONS: dict[str | None, dict[str, Any]] = {
     None: {},
 }
 """``clustering_kwargs`` keys and defaults of each clustering."""
+NUMBER_OPTIONS: dict[str, type] = {"n_clusters": int, "latent_dim": int, "batch_size": int, "learning_rate": float,
+                                   "tau": float, "gamma": float, "mix_ratio": float}
+"""Options that must be numbers (whole numbers: ``int``); ``learning_rate`` may be a schedule too."""
 STUDY_LEVER = ("a study lever, measured to give nothing; benchmarks/studies/levers.py keeps it (LeverSCTD3), with "
                "the CHANGELOG's measurements")
 SC_CHANGES: dict[str, Change] = {
@@ -205,6 +208,11 @@ class SCTD3(TaskConditionedTD3):
 
         :param offline: check them as for an offline model (a dataset given)
         """
+        for name, kind in NUMBER_OPTIONS.items():  # values typed on a command line arrive as text
+            value = kwargs.get(name)
+            number = isinstance(value, int if kind is int else (int, float)) and not isinstance(value, bool)
+            if name in kwargs and not number and not (name == "learning_rate" and callable(value)):
+                raise ValueError(f"{name} must be {'a whole number' if kind is int else 'a number'}, got {value!r}")
         bound = inspect.signature(cls.__init__).bind(None, "MlpPolicy", None, **kwargs)
         bound.apply_defaults()
         args = bound.arguments
