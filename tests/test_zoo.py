@@ -297,6 +297,21 @@ def test_rl_zoo_trains_sctd3_on_an_env_no_preset_names(tmp_path, monkeypatch, ca
     assert "unknown env id 'PointMaze_UMaze-v9'" in capsys.readouterr().err
 
 
+def test_rl_zoo_imports_its_gym_packages_before_it_looks_up_the_env(tmp_path, monkeypatch, capsys):
+    """rl_zoo3's --gym-packages register ids: the launcher imports them before it checks --env."""
+    from sb3_sc.zoo import launcher
+    from sb3_sc.zoo.launcher import main
+    (tmp_path / "my_zoo_envs.py").write_text(
+        "import gymnasium as gym\n"
+        "gym.register('MyZooPendulum-v0', entry_point='gymnasium.envs.classic_control:PendulumEnv', "
+        "max_episode_steps=200)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(launcher, "COMMANDS", {"train": lambda: None})  # the lookup only, not rl_zoo3's run
+    assert main(["train", "--algo", "sctd3", "--env", "MyZooPendulum-v0", "--gym-packages", "my_zoo_envs"]) == 0
+    assert main(["train", "--algo", "sctd3", "--env", "MyOtherEnv-v0"]) == 2
+    assert "(pass --gym-packages MODULE for the package that does)" in capsys.readouterr().err
+
+
 def test_rl_zoo_enjoys_an_env_no_preset_names_on_its_recorded_reward(tmp_path, monkeypatch, capsys):
     """MountainCarContinuous: trained at the auto preset, enjoyed with no task (the reward its data recorded);
     a goal env is refused in one line (its goal changes every episode)."""

@@ -44,10 +44,11 @@ def import_modules(modules: Sequence[str]) -> None:
             raise EnvError(f"cannot import module {name!r} to register its envs: {e}") from e
 
 
-def resolve_env_id(env_id: str, domains: bool = False) -> str:
+def resolve_env_id(env_id: str, domains: bool = False, import_option: str = "--import") -> str:
     """``env_id`` if Gymnasium knows it, registering :data:`KNOWN_ENV_PACKAGES`' ids first when it does not.
 
     :param domains: also take an sb3-sc domain name (``walker`` -> ``SC/walker-v0``)
+    :param import_option: the command's option that imports the modules registering envs, for the message
     :raises EnvError: the id is registered by no imported module (with the closest known ids)
     """
     if domains and env_id in sc_envs.DOMAINS:
@@ -64,8 +65,8 @@ def resolve_env_id(env_id: str, domains: bool = False) -> str:
             return env_id
     close = difflib.get_close_matches(env_id, list(gym.registry), n=3)
     hint = f"; did you mean {', '.join(close)}?" if close else ""
-    raise EnvError(f"unknown env id {env_id!r}: no imported module registers it (pass --import MODULE for the "
-                   f"package that does){hint}")
+    raise EnvError(f"unknown env id {env_id!r}: no imported module registers it (pass {import_option} MODULE for "
+                   f"the package that does){hint}")
 
 
 def is_benchmark(env_id: str) -> bool:

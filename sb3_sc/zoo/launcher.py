@@ -39,7 +39,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 import sc_envs
 from sb3_sc import pipeline
 from sb3_sc.common.datasets import OfflineDataset
-from sb3_sc.common.envs import GoalObservation, env_has_goals, is_benchmark, make_env, resolve_env_id
+from sb3_sc.common.envs import GoalObservation, env_has_goals, import_modules, is_benchmark, make_env, resolve_env_id
 from sb3_sc.common.io import atomic_path
 from sb3_sc.common.protocols import ZeroShotModel
 from sb3_sc.evaluation import evaluate_on_env, evaluate_zero_shot, infer_from_dataset
@@ -309,6 +309,7 @@ def enjoy_task(argv: Sequence[str]) -> str | None:
 def _env_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(add_help=False)
     parser.add_argument("--env")
+    parser.add_argument("--gym-packages", nargs="+", default=[])  # rl_zoo3's: modules that register envs
     return parser
 
 
@@ -321,8 +322,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     command, rest = args[0], args[1:]
     try:
         env_arg, _ = _env_parser().parse_known_args(rest)
-        if env_arg.env is not None:
-            resolve_env_id(env_arg.env)  # gymnasium-robotics ids register here; an unknown id fails in one line
+        import_modules(env_arg.gym_packages)  # before the id is looked up: they may register it
+        if env_arg.env is not None:  # gymnasium-robotics ids register here; an unknown id fails in one line
+            resolve_env_id(env_arg.env, import_option="--gym-packages")
         task = enjoy_task(rest) if command == "enjoy" else None
     except ValueError as error:
         print(f"python -m sb3_sc.zoo {command}: {error}", file=sys.stderr)
