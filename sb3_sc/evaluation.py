@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -17,6 +17,7 @@ import sc_envs
 from sb3_sc.common.conditioned import ConditionedTD3
 from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.envs import has_goals
+from sb3_sc.common.observations import dict_observation
 from sb3_sc.common.protocols import Predictor, ZeroShotModel
 from sb3_sc.planning import HierarchicalSC
 from sb3_sc.sctd3 import SCTD3
@@ -175,7 +176,7 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
     env's own reward, as the dataset recorded it at collection (``online=True``: as the env returns
     it while the agent acts, with count-based optimism). Episode ``i`` resets with ``seed + i``, or with
     ``reset_seeds[i]`` (the same seed each time: the same goal and start, e.g. to watch online inference
-    learn one goal over episodes).
+    learn one goal over episodes; online inference on a goal env needs that one goal).
 
     :param agent: a zero-shot model or a :class:`~sb3_sc.planning.HierarchicalSC`; any other SB3-style policy
         (``predict``) acts on the env's own observations (e.g. an oracle trained on the task); None: uniform
@@ -195,6 +196,13 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
     """
     env = make_env()
     goals = has_goals(env)
+    seeds = list(reset_seeds) if reset_seeds is not None else [seed + i for i in range(n_episodes)]
+    if len(seeds) != n_episodes:
+        raise ValueError(f"{len(seeds)} reset seeds for {n_episodes} episodes")
+    if online and goals and len(set(seeds)) > 1:
+        raise ValueError("online inference on a goal env carries its reward statistics from one episode to the next, "
+                         "so its episodes must share one goal: pass reset_seeds that repeat one seed, or online=False "
+                         "to hand each episode its own goal")
     fit = None  # how much of the task the model's features express (a fixed task only)
     if isinstance(agent, HierarchicalSC) or hasattr(agent, "infer_task"):
         model = cast(ZeroShotModel, agent.model if isinstance(agent, HierarchicalSC) else agent)
@@ -211,9 +219,6 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
                               reward_of=reward_of if samples is None else None, n_reward_samples=n_reward_samples,
                               online=online, seed=seed)
     env.action_space.seed(seed)
-    seeds = list(reset_seeds) if reset_seeds is not None else [seed + i for i in range(n_episodes)]
-    if len(seeds) != n_episodes:
-        raise ValueError(f"{len(seeds)} reset seeds for {n_episodes} episodes")
     returns, successes, rewarded = [], [], []
     parts: list[dict[str, float]] = []  # per episode: the sum of each info["reward_*"]
     lowest = np.inf  # the smallest reward so far, over all episodes
@@ -229,7 +234,8 @@ def evaluate_on_env(agent: ZeroShotModel | HierarchicalSC | Predictor | None, ma
             obs, reward, terminated, truncated, info = env.step(action)
             start, done = False, terminated or truncated
             if reward_of is not None:
-                seen = env.model_observation if isinstance(env, ZeroShotWrapper) else np.asarray(obs, np.float32)
+                seen = (env.model_observation if isinstance(env, ZeroShotWrapper) else
+                        dict_observation(obs)[0] if isinstance(obs, Mapping) else np.asarray(obs, np.float32))
                 reward = float(np.asarray(reward_of(seen[None])).reshape(-1)[0])
             total += float(reward)
             positive |= lowest < float(reward)
@@ -293,4 +299,5 @@ class ZeroShotEvalCallback(EvalCallback):
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
             w = infer_from_dataset(cast(ZeroShotModel, self.model), self.task_name, self.n_reward_samples, self.seed)
             self.eval_env.env_method("set_task", w)
+            self.eval_env.seed(self.seed)  # every evaluation from the same starts: checkpoints compare on them
         return super()._on_step()

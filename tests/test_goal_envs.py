@@ -161,6 +161,10 @@ def test_evaluate_on_env_reports_return_success_and_first_episodes(goal_model: S
     assert step_cost["first_reward_episode"] is None  # never above the smallest reward before it
     assert (result["task"], random["task"], step_cost["task"]) == ("goals", "goals", "reward_of")
     assert result["reward_fit"] is None and step_cost["reward_fit"] == 1.0  # a fit of a fixed task only
+    raw = evaluate_on_env(None, lambda: gym.make(GOAL_POINT), reward_of=step_cost_of, n_episodes=1)  # Dict obs
+    assert raw["returns"] == [-20.0]
+    with pytest.raises(ValueError, match=r"online inference on a goal env .* must share one goal"):
+        evaluate_on_env(goal_model, lambda: make_env(GOAL_POINT), online=True, n_episodes=2)
 
 
 def test_evaluate_on_env_sums_the_reward_parts_the_env_reports() -> None:
