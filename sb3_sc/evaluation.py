@@ -100,13 +100,15 @@ def evaluate_zero_shot(
         observations of its episodes (``"observations"``: one (T + 1, obs_dim) array per episode, from
         the reset observation on) and whether each episode reached the goal (``"reached"``)
 
-    Episodes start from the env's standard reset (for the maze: the URLB start in the top-left
-    room); all (task, episode) pairs run in lockstep, one batched ``predict`` per step (one task at
-    a time for a HierarchicalSC, which holds one task).
+    Episodes start from the env's standard reset (the four-room maze: the URLB start in the top-left
+    room; the gymnasium-robotics mazes: anywhere in the free space). All (task, episode) pairs run in lockstep,
+    one batched ``predict`` per step, pair ``k`` resetting with ``seed + k`` (one task at a time for a
+    HierarchicalSC, which holds one task, its episode ``j`` resetting with ``seed + j``).
 
     :return: per task ``{"return": mean episode return, "returns": [...], "success": fraction of
-        episodes that came within the task's tolerance bound of the goal at some step (goal tasks
-        only: 0.03 for the maze's evaluation goals, 0.015 for its reach targets; else None)}``
+        episodes that came within the task's tolerance bound of the goal at some step (goal tasks only:
+        the four-room maze's 0.03 for its evaluation goals and 0.015 for its reach targets, the
+        gymnasium-robotics mazes' 0.45; else None)}``
     """
     domain = sc_envs.domain_of(env_id)
     success_fns = {task: sc_envs.success_fn(domain, task) for task in tasks}
