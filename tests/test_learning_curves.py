@@ -67,6 +67,47 @@ def test_resumed_run_matches_an_uninterrupted_one(algo: str, levers: dict, data:
     assert not trainer("fresh").load()
 
 
+def test_a_save_killed_midway_leaves_the_checkpoint_before_it(data: OfflineDataset, tmp_path: Path) -> None:
+    """The models of a step are named by it and the state names its step: a kill after the new models were
+    written but before the state resumes from the old checkpoint, whole; other data are refused."""
+    curve = lc.Curve(MAZE, "sc", steps=40, eval_every=20, tasks=("goal_00",))
+    trainer = lc.Trainer(curve, data, seed=0, folder=tmp_path / "ckpt", logs=tmp_path / "logs",
+                         overrides=OVERRIDES["sc"])
+    trainer.train_to(20)
+    trainer.save()
+    at_20 = {k: v.clone() for k, v in weights(trainer).items()}  # state_dict shares the live tensors
+    (tmp_path / "ckpt" / "sc-20.zip").rename(tmp_path / "ckpt" / "sc.zip")  # the layout before step names
+    older = lc.Trainer(curve, data, seed=0, folder=tmp_path / "ckpt", logs=tmp_path / "logs",
+                       overrides=OVERRIDES["sc"])
+    assert older.load() and all(torch.equal(at_20[k], v) for k, v in weights(older).items())
+    (tmp_path / "ckpt" / "sc.zip").rename(tmp_path / "ckpt" / "sc-20.zip")
+    trainer.train_to(40)
+    trainer.models["sc"].save(tmp_path / "ckpt" / "sc-40.zip")  # killed here: the state still names step 20
+    resumed = lc.Trainer(curve, data, seed=0, folder=tmp_path / "ckpt", logs=tmp_path / "logs",
+                         overrides=OVERRIDES["sc"])
+    assert resumed.load() and resumed.step == 20
+    assert all(torch.equal(at_20[k], v) for k, v in weights(resumed).items())
+    resumed.train_to(40)
+    resumed.save()
+    assert sorted(p.name for p in (tmp_path / "ckpt").iterdir()) == ["sc-40.zip", "state.pt"]
+    other = OfflineDataset.collect(gym.make(MAZE), 2_000, policy="random", seed=0, progress_bar=False)
+    with pytest.raises(SystemExit, match="was trained on dataset"):
+        lc.Trainer(curve, other, seed=0, folder=tmp_path / "ckpt", logs=tmp_path / "logs",
+                   overrides=OVERRIDES["sc"]).load()
+    resumed.remove()
+    assert not (tmp_path / "ckpt").exists()
+
+
+def test_a_restart_from_0_keeps_every_earlier_point_to_compare_with() -> None:
+    """A run whose checkpoint is gone moves its points to previous, merged by step with older ones there."""
+    record = {"points": [{"step": s, "agents": "new"} for s in (10, 20, 30)],
+              "previous": [{"step": s, "agents": "old"} for s in (10, 20, 30, 40, 50)]}
+    lc.keep_points_to(record, 0)
+    assert record["points"] == []
+    assert [(p["step"], p["agents"]) for p in record["previous"]] == [(10, "new"), (20, "new"), (30, "new"),
+                                                                       (40, "old"), (50, "old")]
+
+
 def test_points_past_the_checkpoint_move_to_previous() -> None:
     record = {"points": [{"step": s, "agents": s} for s in (10, 20, 30, 40)],
               "previous": [{"step": 30, "agents": "older"}, {"step": 50, "agents": "older"}]}

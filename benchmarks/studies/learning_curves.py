@@ -75,6 +75,7 @@ from sb3_sc.zoo import RUN_KEYS
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "learning_curves"
 PRESET = "cpu"
+DEVICE = "cpu"  # the checkpoints keep CPU random streams only: a resumed run reproduces on the CPU
 EPISODES = 10
 STEPS_SHOWN = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 150, 200, 300)  # thousands of gradient steps: the columns,
 # with each run's last point beside them
@@ -171,14 +172,15 @@ class Trainer:
     def __init__(self, curve: Curve, data: Any, seed: int, folder: Path, logs: Path,
                  overrides: dict[str, Any] | None = None) -> None:
         self.curve, self.data, self.seed, self.folder, self.logs = curve, data, seed, folder, logs
+        self.digest = data.digest()
         self.config = ALGORITHMS[curve.algo].configure(curve.env_id, PRESET, overrides or {})
         self.models = self._build()
 
     def _build(self) -> dict[str, Any]:
         curve, seed = self.curve, self.seed
         if curve.algo == "oracle":
-            return {task: oracle_model(curve.env_id, self.data, task, self.config, seed, self.logs / task)
-                    for task in curve.tasks}
+            return {task: oracle_model(curve.env_id, self.data, task, self.config, seed, self.logs / task,
+                                       device=DEVICE) for task in curve.tasks}
         if curve.levers:
             return {curve.algo: self._agent(LeverSCTD3, **curve.levers)}
         return {curve.algo: self._agent({"sc": SCTD3, "fb": FBTD3}[curve.algo])}
@@ -187,7 +189,7 @@ class Trainer:
         """A ``cls`` agent of the curve's configuration on its data (``extra``: keywords beside it)."""
         kwargs = {k: v for k, v in self.config.items() if k not in (*RUN_KEYS, "policy")}
         return cls("MlpPolicy", gym.make(self.curve.env_id), dataset=self.data, seed=self.seed, verbose=0,
-                   **kwargs, **extra)
+                   device=DEVICE, **kwargs, **extra)
 
     @property
     def step(self) -> int:
@@ -203,25 +205,44 @@ class Trainer:
                 model.learn(more, reset_num_timesteps=False)
 
     def save(self) -> None:
-        """Checkpoint the models and the random state (each file written atomically, the state last: a
-        checkpoint is whole when its ``state.pt`` names its step)."""
+        """Checkpoint the models (``<name>-<step>.zip``), then the random state and the data's digest
+        (``state.pt``, which names the step), then remove the zips of other steps: a run killed at any moment
+        of it finds a whole checkpoint, this one or the one before, never the models of one step beside the
+        state of another."""
+        step = self.step
         for name, model in self.models.items():
-            with atomic_path(self.folder / f"{name}.zip") as tmp:
+            with atomic_path(self.folder / f"{name}-{step}.zip") as tmp:
                 model.save(tmp)
         with atomic_path(self.folder / "state.pt") as tmp:
-            torch.save({"step": self.step, "random": random_state(self.models)}, tmp)
+            torch.save({"step": step, "random": random_state(self.models), "digest": self.digest}, tmp)
+        for old in set(self.folder.glob("*.zip")) - {self.folder / f"{name}-{step}.zip" for name in self.models}:
+            old.unlink()
 
     def load(self) -> bool:
-        """Resume from the checkpoint folder; False when it holds none."""
+        """Resume from the checkpoint folder; False when it holds none.
+
+        :raises SystemExit: the checkpoint was trained on other data
+        """
         state_file = self.folder / "state.pt"
         if not state_file.exists():
             return False
         state = torch.load(state_file, weights_only=False)
+        if state.get("digest", self.digest) != self.digest:
+            raise SystemExit(f"{self.folder} was trained on dataset {state['digest']}, not {self.digest}: delete it "
+                             "to restart the run")
         for name, model in self.models.items():
-            model.set_parameters(str(self.folder / f"{name}.zip"), exact_match=True)
+            zip_file = self.folder / f"{name}-{state['step']}.zip"
+            if not zip_file.exists():  # a checkpoint written before the zips were named by step
+                zip_file = self.folder / f"{name}.zip"
+            model.set_parameters(str(zip_file), exact_match=True)
             model._n_updates = model.num_timesteps = state["step"]
         restore_random_state(self.models, state["random"])
         return True
+
+    def remove(self) -> None:
+        """Delete the checkpoint, its state first (a kill on the way leaves no state beside missing models)."""
+        (self.folder / "state.pt").unlink(missing_ok=True)
+        shutil.rmtree(self.folder, ignore_errors=True)
 
 
 # --- evaluation ------------------------------------------------------------------------------
@@ -282,10 +303,12 @@ def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Pa
     """Train and evaluate ``name`` at ``seed`` from where it stopped to ``stop`` (default: the curve's end)."""
     curve = CURVES[name]
     revision = git_revision()
-    if revision["dirty"] and not allow_dirty:
-        raise SystemExit("the tree has uncommitted changes: commit them (every point names the commit that "
-                         "trained it) or pass --allow-dirty")
-    stop = min(stop or curve.steps, curve.steps)
+    if revision["dirty"] is not False and not allow_dirty:
+        why = "has uncommitted changes: commit them" if revision["dirty"] else "is a checkout git cannot read: fix git"
+        raise SystemExit(f"the tree {why} (every point names the commit that trained it) or pass --allow-dirty")
+    stop = curve.steps if stop is None else min(stop, curve.steps)
+    if stop < curve.eval_every or stop % curve.eval_every:
+        raise SystemExit(f"--steps {stop}: a multiple of {name}'s evaluation interval, {curve.eval_every:,}")
     out = results / f"{run_name(name, seed)}.json"
     record = json.loads(out.read_text()) if out.exists() else None
     spec = dataset_spec(curve.env_id, PRESET, {})
@@ -301,9 +324,7 @@ def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Pa
     if record is not None and record["points"] and not resumed:
         if record["points"][-1]["step"] >= curve.steps:
             return out  # complete: its checkpoint was removed on purpose
-        if len(record["points"]) > len(record.get("previous", [])):  # no checkpoint here: start again from 0
-            record["previous"] = record["points"]
-        record["points"] = []
+        keep_points_to(record, 0)  # no checkpoint here: start again from 0, its points kept to compare with
     if record is None:
         config = {k: v for k, v in trainer.config.items() if k != "n_timesteps"}
         record = {"curve": name, "seed": seed, "env_id": curve.env_id, "algo": curve.algo, "preset": PRESET,
@@ -329,7 +350,7 @@ def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Pa
         write_json(out, record)
         tqdm.write(f"{run_name(name, seed)} at {step}: {headline(curve, results_now)}")
     if trainer.step >= curve.steps:  # complete: the curve is the result, the checkpoint is no longer needed
-        shutil.rmtree(trainer.folder, ignore_errors=True)
+        trainer.remove()
     return out
 
 
@@ -359,7 +380,8 @@ def headline(curve: Curve, agents: dict[str, dict[str, dict[str, Any]]]) -> str:
 
 
 def load_runs(results: Path) -> list[dict[str, Any]]:
-    return [json.loads(p.read_text()) for p in sorted(results.glob("*-seed*.json"))]
+    return [json.loads(p.read_text()) for p in sorted(results.glob("*-seed*.json"))
+            if not p.name.startswith(".")]  # not a temporary file that a killed write left
 
 
 def series(run: dict[str, Any], agent: str, score: Callable[[dict[str, dict[str, Any]]], float]) \
@@ -419,7 +441,7 @@ def report(results: Path) -> None:
                     oracle = oracles.get(r["seed"], {}).get(1000 * k)
                     share = "" if oracle is None or agent == "oracle" else f" ({share_of_oracle(tasks, oracle):.0f}%)"
                     cells.append(f"{mean_return(tasks):.0f}{share}")
-            commits = sorted({p["commit"][:7] + ("+dirty" if p["dirty"] else "") for p in r["points"]})
+            commits = sorted({(p["commit"] or "unknown")[:7] + ("+dirty" if p["dirty"] else "") for p in r["points"]})
             machines = sorted({p["machine"] for p in r["points"]})
             lines.append(f"| {r['curve']} s{r['seed']} | {agent} | " + " | ".join(cells) +
                          f" | {', '.join(commits)} | {'; '.join(machines)} | {r['dataset']['digest']} |")
