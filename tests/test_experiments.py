@@ -253,7 +253,7 @@ def test_an_output_that_cannot_come_back_fails_its_job_and_the_others_go_on():
     queue = deque(SimpleNamespace(seed=seed, env_id="maze") for seed in range(3))
     outputs = []
     backends._run_until_broken(_PoolThatCannotReturn(), queue, {"maze": "data"}, outputs.append, 2, "cpu")
-    assert [o.job.seed for o in outputs] == [0, 1, 2] and not queue
+    assert sorted(o.job.seed for o in outputs) == [0, 1, 2] and not queue  # as they finish: any order
     assert all("TypeError: cannot pickle" in o.error and "could not hand back" in o.error for o in outputs)
 
 
