@@ -314,12 +314,12 @@ def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Pa
     spec = dataset_spec(curve.env_id, PRESET, {})
     data = pipeline.dataset_for(curve.env_id, {"dataset": spec}, dataset_folder(data_root, curve.env_id, spec),
                                   spec["seed"])
-    digest = data.digest()
+    folder = ROOT / "runs" / "learning_curves" / run_name(name, seed)
+    trainer = Trainer(curve, data, seed, folder / "checkpoint", folder / "logs", curve.overrides)
+    digest = trainer.digest
     if record is not None and record["dataset"]["digest"] != digest:
         raise SystemExit(f"{out} was trained on dataset {record['dataset']['digest']}; {data.path} is {digest} "
                          "(another machine collected other data): delete the run's json and checkpoint to restart")
-    folder = ROOT / "runs" / "learning_curves" / run_name(name, seed)
-    trainer = Trainer(curve, data, seed, folder / "checkpoint", folder / "logs", curve.overrides)
     resumed = trainer.load()
     if record is not None and record["points"] and not resumed:
         if record["points"][-1]["step"] >= curve.steps:
