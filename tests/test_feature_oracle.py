@@ -1,5 +1,6 @@
-"""The feature oracle trains on SC's own reward phi(s').w, the mean reward per cluster (Eq. 10), and its report
-puts it beside SC and the oracle's curve (benchmarks/studies/feature_oracle.py)."""
+"""The feature oracle trains on SC's own reward phi(s').w, the mean reward per cluster (Eq. 10), as the oracle's
+learning curve trains on the true reward, step for step; its report sets the two side by side
+(benchmarks/studies/feature_oracle.py)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks" / "studies"))
 import feature_oracle as fo
+import learning_curves as lc
 
 from sb3_sc import SCTD3, OfflineDataset
 from sb3_sc.common.datasets import reward_sample_indices
@@ -34,11 +36,22 @@ def saved(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return folder / "model.zip", folder / "data"
 
 
-def test_the_reward_is_the_mean_task_reward_of_each_transitions_cluster(saved: tuple[Path, Path]) -> None:
+@pytest.fixture
+def tiny(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """Results, checkpoints and the oracle's curves under ``tmp_path``; 1 episode per task, a point every 10 steps."""
+    for module, name, value in [(fo, "RESULTS", tmp_path / "results"), (fo, "RUNS", tmp_path / "runs"),
+                                (lc, "RESULTS", tmp_path / "curves"), (lc, "EPISODES", 1), (fo, "EVAL_EVERY", 10)]:
+        monkeypatch.setattr(module, name, value)
+    return tmp_path
+
+
+def test_the_reward_is_the_mean_task_reward_of_each_transitions_cluster(saved: tuple[Path, Path],
+                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(fo, "N_REWARD_SAMPLES", 500)  # a draw, not the whole dataset
     data = OfflineDataset.load(saved[1])
     model = SCTD3.load(saved[0], dataset=data, device="cpu")
     rewards, w = fo.feature_rewards(model, TASK, seed=3)
-    samples = reward_sample_indices(len(data), fo.N_REWARD_SAMPLES, 3)  # the evaluation's draw at seed 3
+    samples = reward_sample_indices(len(data), 500, 3)  # the evaluation's draw at seed 3
     cells, task_rewards = model.cluster(data.next_observations), data.relabel(TASK)
     for cell in np.unique(cells[samples]):
         mine = samples[cells[samples] == cell]
@@ -47,24 +60,36 @@ def test_the_reward_is_the_mean_task_reward_of_each_transitions_cluster(saved: t
     assert rewards.std() > 0  # the clusters tell the reward's levels apart
 
 
-def test_run_writes_each_point_and_the_report_sets_the_oracle_beside(saved: tuple[Path, Path], tmp_path: Path,
-                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(fo, "RESULTS", tmp_path / "results")
-    monkeypatch.setattr(fo, "CURVE_RESULTS", tmp_path / "curves")
-    monkeypatch.setattr(fo, "EPISODES", 1)
-    record = fo.run(MAZE, saved[0], saved[1], seed=0, steps=20, eval_every=10, label="tiny", logs=tmp_path / "logs",
-                    tasks=[TASK])
-    assert json.loads((tmp_path / "results" / "tiny.json").read_text()) == json.loads(json.dumps(record))
+def test_given_the_true_reward_it_is_the_oracles_curve(saved: tuple[Path, Path], tiny: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    """Everything but the reward is the curve's oracle: handed the true reward, the same returns to the bit."""
+    data = OfflineDataset.load(saved[1])
+    monkeypatch.setattr(fo, "feature_rewards", lambda model, task, seed: (data.relabel(task), None))
+    out = fo.run(MAZE, saved[0], saved[1], seed=0, steps=20, label="true", tasks=(TASK,), allow_dirty=True)
+    ours = [p["agents"] for p in json.loads(out.read_text())["points"]]
+
+    trainer = lc.Trainer(lc.Curve(MAZE, "oracle", 20, 10, (TASK,)), data, 0, tiny / "ckpt", tiny / "logs")
+    theirs = []
+    for step in (10, 20):
+        trainer.train_to(step)
+        theirs.append(json.loads(json.dumps(lc.evaluate(trainer))))
+    assert ours == theirs
+
+
+def test_run_writes_each_point_and_the_report_sets_the_oracle_beside(saved: tuple[Path, Path], tiny: Path) -> None:
+    out = fo.run(MAZE, saved[0], saved[1], seed=0, steps=20, label="tiny", tasks=(TASK,), allow_dirty=True)
+    record = json.loads(out.read_text())
     assert [p["step"] for p in record["points"]] == [10, 20]
     assert record["model_steps"] == 30 and list(record["sc"]) == [TASK]
-    assert all(np.isfinite(p["feature_oracle"][TASK]["return"]) for p in record["points"])
-    corr = record["reward_fit"][TASK]["corr_with_task"]
-    assert corr is not None and -1 <= corr <= 1
+    assert 0 < record["explained_variance"][TASK] <= 1
+    assert not (tiny / "runs" / "tiny" / "checkpoint").exists()  # complete: the checkpoint is removed
 
-    write_json(tmp_path / "curves" / "point_mass_maze-oracle-seed0.json",
-               {"points": [{"step": 10, "agents": {"oracle": {TASK: {"return": 123.0}}}}]})
-    table = fo.report()
-    row = next(line for line in table.splitlines() if line.startswith(f"| {TASK} |"))
-    first, second = record["points"]
-    assert row.endswith(f"| {first['feature_oracle'][TASK]['return']:.0f} | 123 "
-                        f"| {second['feature_oracle'][TASK]['return']:.0f} |  |")  # no oracle point at 20
+    first, second = (p["agents"]["oracle"][TASK]["return"] for p in record["points"])
+    curve = {"dataset": {"digest": record["dataset"]["digest"]},
+             "points": [{"step": 10, "agents": {"oracle": {TASK: {"return": 123.0}}}}]}
+    write_json(tiny / "curves" / "point_mass_maze-oracle-seed0.json", curve)
+    row = next(line for line in fo.report().splitlines() if line.startswith(f"| {TASK} |"))
+    assert row.endswith(f"| {first:.0f} | 123 | {second:.0f} |  |")  # the curve has no point at 20
+    write_json(tiny / "curves" / "point_mass_maze-oracle-seed0.json", {**curve, "dataset": {"digest": "other"}})
+    row = next(line for line in fo.report().splitlines() if line.startswith(f"| {TASK} |"))
+    assert row.endswith(f"| {first:.0f} |  | {second:.0f} |  |")  # other data: no oracle beside

@@ -66,7 +66,7 @@ from sb3_sc.common.datasets import reward_samples
 from sb3_sc.common.io import atomic_path, write_json, write_text
 from sb3_sc.common.machine import describe_machine
 from sb3_sc.evaluation import evaluate_zero_shot
-from sb3_sc.experiments.algorithms import ALGORITHMS, fit_oracle, oracle_model
+from sb3_sc.experiments.algorithms import ALGORITHMS, fit_oracle, offline_td3, oracle_model
 from sb3_sc.experiments.grid import dataset_folder, dataset_spec
 from sb3_sc.experiments.provenance import git_revision
 from sb3_sc.features.clustering import OnlineKMeans
@@ -167,17 +167,23 @@ class Trainer:
     :param folder: the checkpoint folder
     :param logs: the oracles' progress.csv folders (one per task)
     :param overrides: values that differ from the cpu preset (a curve's variant, the tests' tiny networks)
+    :param rewards: the oracle's: task -> a reward per transition of ``data`` to train on instead of the task's
+        true one (``feature_oracle.py``)
     """
 
     def __init__(self, curve: Curve, data: Any, seed: int, folder: Path, logs: Path,
-                 overrides: dict[str, Any] | None = None) -> None:
+                 overrides: dict[str, Any] | None = None, rewards: dict[str, np.ndarray] | None = None) -> None:
         self.curve, self.data, self.seed, self.folder, self.logs = curve, data, seed, folder, logs
+        self.rewards = rewards
         self.digest = data.digest()
         self.config = ALGORITHMS[curve.algo].configure(curve.env_id, PRESET, overrides or {})
         self.models = self._build()
 
     def _build(self) -> dict[str, Any]:
         curve, seed = self.curve, self.seed
+        if curve.algo == "oracle" and self.rewards is not None:
+            return {task: offline_td3(gym.make(curve.env_id, task=task), self.data, self.rewards[task], self.config,
+                                      seed, self.logs / task, DEVICE) for task in curve.tasks}
         if curve.algo == "oracle":
             return {task: oracle_model(curve.env_id, self.data, task, self.config, seed, self.logs / task,
                                        device=DEVICE) for task in curve.tasks}
@@ -299,42 +305,75 @@ def machine() -> str:
     return f"{described['cpu']}, {described['cores']} cores, {described['threads']} torch thread(s)"
 
 
-def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Path, results: Path) -> Path:
-    """Train and evaluate ``name`` at ``seed`` from where it stopped to ``stop`` (default: the curve's end)."""
-    curve = CURVES[name]
+def clean_revision(allow_dirty: bool) -> dict[str, Any]:
+    """The checkout's commit (:func:`~sb3_sc.experiments.provenance.git_revision`).
+
+    :raises SystemExit: a tree with uncommitted changes, or one git cannot read, unless ``allow_dirty``
+    """
     revision = git_revision()
     if revision["dirty"] is not False and not allow_dirty:
         why = "has uncommitted changes: commit them" if revision["dirty"] else "is a checkout git cannot read: fix git"
         raise SystemExit(f"the tree {why} (every point names the commit that trained it) or pass --allow-dirty")
-    stop = curve.steps if stop is None else min(stop, curve.steps)
-    if stop < curve.eval_every or stop % curve.eval_every:
-        raise SystemExit(f"--steps {stop}: a multiple of {name}'s evaluation interval, {curve.eval_every:,}")
-    out = results / f"{run_name(name, seed)}.json"
-    record = json.loads(out.read_text()) if out.exists() else None
+    return revision
+
+
+def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Path, results: Path) -> Path:
+    """Train and evaluate ``name`` at ``seed`` from where it stopped to ``stop`` (default: the curve's end)."""
+    curve = CURVES[name]
+    revision, stop = clean_revision(allow_dirty), checked_stop(curve, stop, name)
     spec = dataset_spec(curve.env_id, PRESET, {})
     data = pipeline.dataset_for(curve.env_id, {"dataset": spec}, dataset_folder(data_root, curve.env_id, spec),
                                   spec["seed"])
     folder = ROOT / "runs" / "learning_curves" / run_name(name, seed)
     trainer = Trainer(curve, data, seed, folder / "checkpoint", folder / "logs", curve.overrides)
-    digest = trainer.digest
-    if record is not None and record["dataset"]["digest"] != digest:
-        raise SystemExit(f"{out} was trained on dataset {record['dataset']['digest']}; {data.path} is {digest} "
-                         "(another machine collected other data): delete the run's json and checkpoint to restart")
+
+    def fresh() -> dict[str, Any]:
+        config = {k: v for k, v in trainer.config.items() if k != "n_timesteps"}
+        return {"curve": name, "seed": seed, "env_id": curve.env_id, "algo": curve.algo, "preset": PRESET,
+                "config": config, "episodes": EPISODES, "tasks": list(curve.tasks),
+                "dataset": {**spec, "digest": trainer.digest}, "points": []}
+
+    return train_run(trainer, results / f"{run_name(name, seed)}.json", fresh, stop, revision, run_name(name, seed))
+
+
+def checked_stop(curve: Curve, stop: int | None, label: str) -> int:
+    """The step a run stops at: ``stop``, at most the curve's end (None: the end).
+
+    :raises SystemExit: ``stop`` off the curve's evaluation grid
+    """
+    stop = curve.steps if stop is None else min(stop, curve.steps)
+    if stop < curve.eval_every or stop % curve.eval_every:
+        raise SystemExit(f"--steps {stop}: a multiple of {label}'s evaluation interval, {curve.eval_every:,}")
+    return stop
+
+
+def train_run(trainer: Trainer, out: Path, fresh: Callable[[], dict[str, Any]], stop: int, revision: dict[str, Any],
+              label: str) -> Path:
+    """Train ``trainer``'s run from its checkpoint to ``stop`` (:func:`checked_stop`), evaluating and checkpointing
+    at each point, and write each point to the json ``out`` as soon as it exists.
+
+    :param fresh: the record of a run that has none yet (``points`` empty, ``dataset`` with the data's digest)
+    :param revision: the commit each point names (:func:`clean_revision`)
+    :raises SystemExit: ``out`` or the checkpoint holds a run of other data
+    """
+    curve = trainer.curve
+    record = json.loads(out.read_text()) if out.exists() else None
+    if record is not None and record["dataset"]["digest"] != trainer.digest:
+        raise SystemExit(f"{out} was trained on dataset {record['dataset']['digest']}; {trainer.data.path} is "
+                         f"{trainer.digest} (another machine collected other data): delete the run's json and "
+                         "checkpoint to restart")
     resumed = trainer.load()
     if record is not None and record["points"] and not resumed:
         if record["points"][-1]["step"] >= curve.steps:
             return out  # complete: its checkpoint was removed on purpose
         keep_points_to(record, 0)  # no checkpoint here: start again from 0, its points kept to compare with
     if record is None:
-        config = {k: v for k, v in trainer.config.items() if k != "n_timesteps"}
-        record = {"curve": name, "seed": seed, "env_id": curve.env_id, "algo": curve.algo, "preset": PRESET,
-                  "config": config, "episodes": EPISODES, "tasks": list(curve.tasks),
-                  "dataset": {**spec, "digest": digest}, "points": []}
+        record = fresh()
     points = keep_points_to(record, trainer.step)
     steps = [s for s in range(curve.eval_every, stop + 1, curve.eval_every) if s > trainer.step]
     if trainer.step > 0 and (not points or points[-1]["step"] != trainer.step):
         steps.insert(0, trainer.step)  # the checkpoint's own point was never written
-    for step in tqdm(steps, desc=run_name(name, seed), unit="point"):
+    for step in tqdm(steps, desc=label, unit="point"):
         start = time.perf_counter()
         trainer.train_to(step)
         trained = time.perf_counter() - start
@@ -348,7 +387,7 @@ def run(name: str, seed: int, stop: int | None, allow_dirty: bool, data_root: Pa
         if step in earlier:
             points[-1]["same_as_previous"] = earlier[step] == json.loads(json.dumps(results_now))
         write_json(out, record)
-        tqdm.write(f"{run_name(name, seed)} at {step}: {headline(curve, results_now)}")
+        tqdm.write(f"{label} at {step}: {headline(curve, results_now)}")
     if trainer.step >= curve.steps:  # complete: the curve is the result, the checkpoint is no longer needed
         trainer.remove()
     return out
