@@ -84,8 +84,10 @@ def plot(summary: dict[str, Any], tasks: list[str], path: Path) -> None:
         cells = [summary[n]["tasks"][t] for t in tasks] + [summary[n]["mean"]]
         x = np.arange(len(groups)) + (k - (len(dims) - 1) / 2) * width
         value = np.array([c["value"] for c in cells])
+        n_seeds = len(summary[n]["seeds"])
         err = np.array([[c["value"] - c["low"] for c in cells], [c["high"] - c["value"] for c in cells]])
-        ax.bar(x, value, width, yerr=err, capsize=2, label=f"n = {n} ({len(summary[n]['seeds'])} seeds)")
+        ax.bar(x, value, width, yerr=err if n_seeds > 1 else None, capsize=2,  # one seed: no interval to draw
+               label=f"n = {n} ({n_seeds} seed{'s' if n_seeds > 1 else ''})")
     ax.set_xticks(np.arange(len(groups)), groups)
     ax.set_ylabel("return (mean over seeds, 95% interval)")
     ax.set_title("SC on walker against the latent dimension n (paper Fig. 7)")
@@ -98,8 +100,8 @@ def plot(summary: dict[str, Any], tasks: list[str], path: Path) -> None:
 
 
 def report(summary: dict[str, Any], tasks: list[str], commits: list[str], png: str) -> str:
-    def cell(c: dict[str, float]) -> str:
-        return f"{c['value']:.0f} [{c['low']:.0f}, {c['high']:.0f}]"
+    def cell(c: dict[str, float], n_seeds: int) -> str:
+        return f"{c['value']:.0f} [{c['low']:.0f}, {c['high']:.0f}]" if n_seeds > 1 else f"{c['value']:.0f}"
 
     lines = ["# SC's latent dimension on walker (paper Fig. 7)", "",
              "`python benchmarks/studies/latent_dim.py`, from the jobs of `sb3-sc experiment zero-shot --envs walker "
@@ -109,9 +111,10 @@ def report(summary: dict[str, Any], tasks: list[str], commits: list[str], png: s
              "|---|---|" + "---|" * (len(tasks) + 1)]
     for n, row in summary.items():
         lines.append(f"| {n} | {', '.join(map(str, row['seeds']))} | "
-                     + " | ".join(cell(row["tasks"][t]) for t in tasks) + f" | {cell(row['mean'])} |")
+                     + " | ".join(cell(row["tasks"][t], len(row["seeds"])) for t in tasks)
+                     + f" | {cell(row['mean'], len(row['seeds']))} |")
     lines += ["", "Mean return over seeds [95% percentile bootstrap interval over seeds; for the mean over tasks, "
-              "seeds resampled within each task].", "", f"The paper: {PAPER}.", "",
+              "seeds resampled within each task; none for one seed].", "", f"The paper: {PAPER}.", "",
               f"Commits: {', '.join(commits) or 'none'}.", "", f"![SC return against n]({png})", ""]
     return "\n".join(lines)
 
