@@ -273,3 +273,29 @@ def test_checkpoints_from_before_the_usfa_module_load(maze_dataset):
     obs, w = maze_dataset.observations[:10], np.ones(6) - np.eye(6)[0]
     np.testing.assert_array_equal(fresh.successor_clusters(obs, task=w), model.successor_clusters(obs, task=w))
     assert fresh.policy.usfa.critic is fresh.critic and fresh.policy.usfa.actor is fresh.actor
+
+
+ALGORITHMS = {
+    "sc": lambda data: tiny(data),
+    "sc-kcenters": lambda data: tiny(data, clustering="kcenters"),
+    "goal": lambda data: GoalTD3("MlpPolicy", gym.make(MAZE), dataset=data, batch_size=32, seed=0,
+                                 policy_kwargs={"hidden_dim": 32, "branch_dim": 16}),
+    "fb": lambda data: FBTD3("MlpPolicy", gym.make(MAZE), dataset=data, z_dim=4, batch_size=32, seed=0,
+                             policy_kwargs={"hidden_dim": 32, "branch_dim": 16, "backward_hidden_dim": 32}),
+}
+
+
+@pytest.mark.parametrize("algo", list(ALGORITHMS))
+def test_logging_and_segments_leave_training_unchanged(maze_dataset, algo):
+    """Logging draws no random number (SC's cluster statistics: a fixed spread of states): a model trained in one
+    call, logging every 7 steps, or in two calls (a dump at the end of each) is the same model, bit for bit."""
+    def trained(*calls: int, log_interval: int | None = None) -> dict[str, torch.Tensor]:
+        model = ALGORITHMS[algo](maze_dataset)
+        for steps in calls:
+            model.learn(steps, reset_num_timesteps=False, log_interval=log_interval)
+        return model.policy.state_dict()
+
+    once = trained(60)
+    for other in (trained(60, log_interval=7), trained(30, 30)):
+        differing = [k for k in once if not torch.equal(once[k], other[k])]
+        assert not differing, differing

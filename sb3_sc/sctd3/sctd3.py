@@ -34,6 +34,9 @@ CLUSTERING_OPTIONS: dict[str | None, dict[str, Any]] = {
 NUMBER_OPTIONS: dict[str, type] = {"n_clusters": int, "latent_dim": int, "batch_size": int, "learning_rate": float,
                                    "tau": float, "gamma": float, "mix_ratio": float}
 """Options that must be numbers (whole numbers: ``int``); ``learning_rate`` may be a schedule too."""
+CLUSTER_STATS_STATES = 4_096
+"""Dataset states the logged cluster statistics (``train/cluster_empty_fraction``, ``train/cluster_max_share``) are
+measured on."""
 STUDY_LEVER = ("a study lever, measured to give nothing; benchmarks/studies/levers.py keeps it (LeverSCTD3), with "
                "the CHANGELOG's measurements")
 SC_CHANGES: dict[str, Change] = {
@@ -357,11 +360,16 @@ class SCTD3(TaskConditionedTD3):
         return policy.usfa.train_step(batch, tasks, next_features, self._actor_due())
 
     def _record_logs(self) -> None:
+        """Also the clusters' statistics on a fixed spread of 4,096 dataset states: no random draw, so that
+        logging never moves training's random stream (``log_interval``, or ``learn`` called in segments, trains
+        the same model)."""
         super()._record_logs()
         clusterer = self.policy.clusterer
         if clusterer is not None and bool(clusterer.fitted) and self.sampler is not None:
             with torch.no_grad():
-                points = self.sampler.observations(self.sampler.sample_indices(4096))
+                n = len(self.sampler)
+                spread = torch.linspace(0, n - 1, min(CLUSTER_STATS_STATES, n), device=self.sampler.device).long()
+                points = self.sampler.observations(spread)
                 for key, value in clusterer.stats(self.policy.encoder(points)).items():
                     self.logger.record(f"train/{key}", float(value))
 
