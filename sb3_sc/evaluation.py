@@ -44,16 +44,20 @@ class Episodes:
 Act = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
-def rollout(envs: list[gym.Env], act: Act, seed: int = 0,
+def rollout(envs: list[gym.Env], act: Act, seed: int | Sequence[int] = 0,
             success_fns: list[Callable[[np.ndarray], np.ndarray] | None] | None = None,
             keep_observations: bool = False, progress_bar: bool = False) -> Episodes:
     """One episode in each env, all in lockstep: ``act(observations, episode_start)`` gives every env's
-    action at once (rows of finished envs are ignored). Env ``i`` is reset with ``seed + i``.
+    action at once (rows of finished envs are ignored).
 
+    :param seed: env ``i`` resets with ``seed + i``, or with ``seed[i]`` given one seed per env
     :param success_fns: per env, physics states -> whether each is at the goal (None: no goal)
     """
     success_fns = success_fns or [None] * len(envs)
-    obs = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(envs)])
+    seeds = [seed + i for i in range(len(envs))] if isinstance(seed, int) else list(seed)
+    if len(seeds) != len(envs):
+        raise ValueError(f"{len(seeds)} reset seeds for {len(envs)} envs")
+    obs = np.stack([env.reset(seed=s)[0] for s, env in zip(seeds, envs)])
     visited: list[list[np.ndarray]] = [[o.copy()] for o in obs]
     returns = np.zeros(len(envs))
     reached = np.zeros(len(envs), dtype=bool)
@@ -101,9 +105,10 @@ def evaluate_zero_shot(
         the reset observation on) and whether each episode reached the goal (``"reached"``)
 
     Episodes start from the env's standard reset (the four-room maze: the URLB start in the top-left
-    room; the gymnasium-robotics mazes: anywhere in the free space). All (task, episode) pairs run in lockstep,
-    one batched ``predict`` per step, pair ``k`` resetting with ``seed + k`` (one task at a time for a
-    HierarchicalSC, which holds one task, its episode ``j`` resetting with ``seed + j``).
+    room; the gymnasium-robotics mazes: anywhere in the free space). Episode ``j`` of every task resets with
+    ``seed + j``: each task, and each agent evaluated at the seed (the grid's oracle, one task per job, too), starts
+    from the same states. All (task, episode) pairs run in lockstep, one batched ``predict`` per step (one task at
+    a time for a HierarchicalSC, which holds one task).
 
     :return: per task ``{"return": mean episode return, "returns": [...], "success": fraction of
         episodes that came within the task's tolerance bound of the goal at some step (goal tasks only:
@@ -159,8 +164,10 @@ def _run_conditioned(model: ZeroShotModel | Predictor, env_id: str, tasks: list[
                for t, v in zip(tasks, given)]
     cond = np.stack([vectors[t] for t in owners])
     envs = [gym.make(env_id, task=tasks[t]) for t in owners]
+    first = np.searchsorted(owners, owners)  # each pair's task's first pair: pair k is episode k - first[k]
     episodes = rollout(envs, lambda obs, start: model.predict(np.concatenate([obs, cond], -1), deterministic=True)[0],
-                       seed, [success_fns[tasks[t]] for t in owners], keep_observations, progress_bar)
+                       [seed + int(j) for j in np.arange(len(owners)) - first], [success_fns[tasks[t]] for t in owners],
+                       keep_observations, progress_bar)
     return vectors, episodes
 
 

@@ -114,12 +114,19 @@ def test_evaluate_zero_shot(maze_dataset):
     assert set(results) == {"goal_00", "reach_top_left"}
     for r in results.values():
         assert len(r["returns"]) == 2 and 0 <= r["success"] <= 1
-    kept = evaluate_zero_shot(model, MAZE, ["goal_00"], n_episodes=2, n_reward_samples=500, keep_observations=True)
-    first = gym.make(MAZE, task="goal_00").reset(seed=0)[0]
+    kept = evaluate_zero_shot(model, MAZE, ["goal_00", "goal_05"], n_episodes=2, n_reward_samples=500,
+                              keep_observations=True, seed=7)
     episodes = kept["goal_00"]["observations"]
     assert len(episodes) == 2 and all(len(o) == 1001 for o in episodes), "the reset observation, then 1000 steps"
-    np.testing.assert_array_equal(episodes[0][0], first)
     assert kept["goal_00"]["condition"].shape == (model.task_dim,) and len(kept["goal_00"]["reached"]) == 2
+    # episode j of every task starts from reset(seed + j), whichever tasks are evaluated beside it (the grid's
+    # oracle evaluates one task per job: it starts where the zero-shot agents do)
+    alone = evaluate_zero_shot(model, MAZE, ["goal_05"], n_episodes=2, n_reward_samples=500, keep_observations=True,
+                               seed=7)
+    for j in range(2):
+        start = gym.make(MAZE, task="goal_00").reset(seed=7 + j)[0]
+        for starts in (kept["goal_00"], kept["goal_05"], alone["goal_05"]):
+            np.testing.assert_array_equal(starts["observations"][j][0], start)
 
 
 def test_nan_loss_stops_training(maze_dataset, tmp_path):
