@@ -54,7 +54,10 @@ def rollout(envs: list[gym.Env], act: Act, seed: int | Sequence[int] = 0,
     :param success_fns: per env, physics states -> whether each is at the goal (None: no goal)
     """
     success_fns = success_fns or [None] * len(envs)
-    seeds = [seed + i for i in range(len(envs))] if isinstance(seed, int) else list(seed)
+    if np.ndim(seed) == 0:  # an int, or a NumPy integer
+        seeds = [int(cast(int, seed)) + i for i in range(len(envs))]
+    else:
+        seeds = [int(s) for s in cast(Sequence[int], seed)]
     if len(seeds) != len(envs):
         raise ValueError(f"{len(seeds)} reset seeds for {len(envs)} envs")
     obs = np.stack([env.reset(seed=s)[0] for s, env in zip(seeds, envs)])

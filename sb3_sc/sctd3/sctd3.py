@@ -368,7 +368,8 @@ class SCTD3(TaskConditionedTD3):
         if clusterer is not None and bool(clusterer.fitted) and self.sampler is not None:
             with torch.no_grad():
                 n = len(self.sampler)
-                spread = torch.linspace(0, n - 1, min(CLUSTER_STATS_STATES, n), device=self.sampler.device).long()
+                k = min(CLUSTER_STATS_STATES, n)  # whole numbers: a float spread rounds past n - 1 from n = 2^24
+                spread = torch.arange(k, device=self.sampler.device) * (n - 1) // max(k - 1, 1)
                 points = self.sampler.observations(spread)
                 for key, value in clusterer.stats(self.policy.encoder(points)).items():
                     self.logger.record(f"train/{key}", float(value))
