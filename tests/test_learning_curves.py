@@ -17,6 +17,7 @@ import learning_curves as lc
 
 from sb3_sc import OfflineDataset
 from sb3_sc.common.io import write_json
+from sb3_sc.experiments.algorithms import train_oracle
 
 MAZE = "SC/point_mass_maze-v0"
 TINY_NETS = {"hidden_dim": 32, "branch_dim": 16, "encoder_hidden_dim": 32}
@@ -65,6 +66,37 @@ def test_resumed_run_matches_an_uninterrupted_one(algo: str, levers: dict, data:
     assert ours.keys() == theirs.keys()
     assert all(torch.equal(ours[k], theirs[k]) for k in ours), [k for k in ours if not torch.equal(ours[k], theirs[k])]
     assert not trainer("fresh").load()
+
+
+@pytest.mark.parametrize("algo", ["sc", "oracle"])
+def test_a_point_is_the_grids_job_trained_to_its_step(algo: str, data: OfflineDataset, tmp_path: Path) -> None:
+    """Trained in segments, evaluated in between, a curve's models at a step are those the grid's jobs train in
+    one go to it: SC's one learn() call, and each task's oracle alone (its own random streams, whatever the other
+    tasks)."""
+    tasks = ("goal_00", "goal_05")
+    curve = lc.Curve(MAZE, algo, steps=40, eval_every=20, tasks=tasks)
+    segmented = lc.Trainer(curve, data, seed=0, folder=tmp_path / "ckpt", logs=tmp_path / "logs",
+                           overrides=OVERRIDES[algo])
+    for step in (20, 40):
+        segmented.train_to(step)
+        lc.evaluate(segmented)
+    config = {**segmented.config, "n_timesteps": 40}
+    if algo == "sc":
+        alone = {"sc": lc.Trainer(curve, data, seed=0, folder=tmp_path / "b", logs=tmp_path / "logs",
+                                  overrides=OVERRIDES["sc"]).models["sc"].learn(40)}
+    else:
+        alone = {task: train_oracle(MAZE, data, task, config, 0, tmp_path / "alone" / task, device="cpu")
+                 for task in reversed(tasks)}
+    for name, model in alone.items():
+        ours, theirs = segmented.models[name].policy.state_dict(), model.policy.state_dict()
+        assert all(torch.equal(ours[k], theirs[k]) for k in ours), name
+    if algo == "oracle":  # a checkpoint of oracles that shared one stream cannot go on as the grid's
+        segmented.save()
+        state = torch.load(tmp_path / "ckpt" / "state.pt", weights_only=False)
+        torch.save({k: v for k, v in state.items() if k != "streams"}, tmp_path / "ckpt" / "state.pt")
+        with pytest.raises(SystemExit, match="shared one random stream"):
+            lc.Trainer(curve, data, seed=0, folder=tmp_path / "ckpt", logs=tmp_path / "logs",
+                       overrides=OVERRIDES[algo]).load()
 
 
 def test_a_save_killed_midway_leaves_the_checkpoint_before_it(data: OfflineDataset, tmp_path: Path) -> None:

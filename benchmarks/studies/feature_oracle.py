@@ -11,12 +11,12 @@ It is what an offline learner makes of SC's features, so it splits SC's gap to t
 
 Per saved SC model (``--model``, its dataset ``--dataset``) and task: w inferred as the evaluation infers it
 (10,000 reward samples at the seed), unnormalised (the task's units, which the oracle's hyperparameters are
-tuned for; centring and scaling w change no policy); the dataset relabelled with phi(s').w; one TD3 per task,
-all of the env's side by side in benchmark order, trained to ``--steps`` and evaluated every 10k steps on the
-task's true reward. It is the learning-curve driver's oracle (``learning_curves.py``: the same networks, the same
-random streams, the same evaluation, checkpoints and resume) handed this reward, so at one seed and on one
-dataset each step pairs with the oracle's curve, minibatch for minibatch. The SC model itself is evaluated once,
-the same way (at its own gradient steps).
+tuned for; centring and scaling w change no policy); the dataset relabelled with phi(s').w; one TD3 per task
+trained to ``--steps`` and evaluated every 10k steps on the task's true reward. It is the learning-curve driver's
+oracle (``learning_curves.py``: the same networks, random streams, evaluation, checkpoints and resume) handed this
+reward: at one seed and on one dataset, each task's TD3 at a step draws the minibatches of the grid's oracle job
+of that task trained to it, and of the oracle's curve. The SC model itself is evaluated once, the same way (at its
+own gradient steps).
 
 Writes ``results/feature_oracle/<--label>.json`` at each evaluation point, and ``README.md`` over every json
 beside the oracle's learning curve of the same seed (``results/learning_curves/<domain>-oracle-seed<k>.json``,
@@ -68,8 +68,7 @@ def run(env_id: str, model_path: Path, dataset_path: Path, seed: int, steps: int
     :param dataset_path: the dataset it was trained on
     :param seed: the oracles' and the evaluation's (pairs with the oracle's curve of that seed)
     :param steps: the oracles' gradient steps, a multiple of 10k
-    :param tasks: default all of the env's, in benchmark order, as the oracle's curve trains them (a subset draws
-        other random streams: its steps do not pair with the curve's)
+    :param tasks: default all of the env's
     """
     tasks = tasks or sc_envs.tasks(sc_envs.domain_of(env_id))
     curve = lc.Curve(env_id, "oracle", steps, EVAL_EVERY, tasks)

@@ -124,11 +124,21 @@ CURVES = {
 # --- the training state ----------------------------------------------------------------------
 
 
+def global_streams() -> dict[str, Any]:
+    """torch's and NumPy's global generators, where SB3's TD3 draws its minibatches and noise."""
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state()}
+
+
+def set_global_streams(streams: dict[str, Any]) -> None:
+    torch.set_rng_state(streams["torch"])
+    np.random.set_state(streams["numpy"])
+
+
 def random_state(models: dict[str, Any]) -> dict[str, Any]:
     """Every random stream and unsaved buffer training reads: torch's and NumPy's global generators (SB3's
     replay buffer samples with NumPy), each zero-shot model's sampler generator, and the K-Means counters
     of empty clusters (a buffer SB3's save leaves out)."""
-    state: dict[str, Any] = {"torch": torch.get_rng_state(), "numpy": np.random.get_state()}
+    state: dict[str, Any] = global_streams()
     for name, model in models.items():
         sampler = getattr(model, "sampler", None)
         if sampler is not None:
@@ -141,8 +151,7 @@ def random_state(models: dict[str, Any]) -> dict[str, Any]:
 
 def restore_random_state(models: dict[str, Any], state: dict[str, Any]) -> None:
     """Undo :func:`random_state`'s reading: put every stream back where it was."""
-    torch.set_rng_state(state["torch"])
-    np.random.set_state(state["numpy"])
+    set_global_streams(state)
     for name, model in models.items():
         if f"{name}/sampler" in state:
             model.sampler.generator.set_state(state[f"{name}/sampler"])
@@ -169,6 +178,10 @@ class Trainer:
     :param overrides: values that differ from the cpu preset (a curve's variant, the tests' tiny networks)
     :param rewards: the oracle's: task -> a reward per transition of ``data`` to train on instead of the task's
         true one (``feature_oracle.py``)
+
+    The oracle's TD3s draw from the global generators; each keeps its own copy of them (``streams``), taken when
+    it is built and swapped in while it trains, so that each task's oracle at a step is the grid's oracle job of
+    that task trained to it alone, whatever the other tasks and ``eval_every``.
     """
 
     def __init__(self, curve: Curve, data: Any, seed: int, folder: Path, logs: Path,
@@ -177,19 +190,28 @@ class Trainer:
         self.rewards = rewards
         self.digest = data.digest()
         self.config = ALGORITHMS[curve.algo].configure(curve.env_id, PRESET, overrides or {})
+        self.streams: dict[str, dict[str, Any]] = {}
         self.models = self._build()
 
     def _build(self) -> dict[str, Any]:
-        curve, seed = self.curve, self.seed
-        if curve.algo == "oracle" and self.rewards is not None:
-            return {task: offline_td3(gym.make(curve.env_id, task=task), self.data, self.rewards[task], self.config,
-                                      seed, self.logs / task, DEVICE) for task in curve.tasks}
+        curve = self.curve
         if curve.algo == "oracle":
-            return {task: oracle_model(curve.env_id, self.data, task, self.config, seed, self.logs / task,
-                                       device=DEVICE) for task in curve.tasks}
+            oracles = {}
+            for task in curve.tasks:
+                oracles[task] = self._oracle(task)
+                self.streams[task] = global_streams()  # where the grid's oracle job of the task starts training
+            return oracles
         if curve.levers:
             return {curve.algo: self._agent(LeverSCTD3, **curve.levers)}
         return {curve.algo: self._agent({"sc": SCTD3, "fb": FBTD3}[curve.algo])}
+
+    def _oracle(self, task: str) -> Any:
+        """SB3's TD3 on the task's true reward, or on ``rewards[task]``."""
+        if self.rewards is not None:
+            return offline_td3(gym.make(self.curve.env_id, task=task), self.data, self.rewards[task], self.config,
+                               self.seed, self.logs / task, DEVICE)
+        return oracle_model(self.curve.env_id, self.data, task, self.config, self.seed, self.logs / task,
+                            device=DEVICE)
 
     def _agent(self, cls: type, **extra: Any) -> Any:
         """A ``cls`` agent of the curve's configuration on its data (``extra``: keywords beside it)."""
@@ -202,11 +224,13 @@ class Trainer:
         return int(next(iter(self.models.values()))._n_updates)
 
     def train_to(self, step: int) -> None:
-        """Train every model to ``step`` gradient steps (from where it is)."""
-        for model in self.models.values():
+        """Train every model to ``step`` gradient steps (from where it is); each oracle on its own streams."""
+        for name, model in self.models.items():
             more = step - int(model._n_updates)
             if self.curve.algo == "oracle":
+                set_global_streams(self.streams[name])
                 fit_oracle(model, more)
+                self.streams[name] = global_streams()
             else:
                 model.learn(more, reset_num_timesteps=False)
 
@@ -220,14 +244,16 @@ class Trainer:
             with atomic_path(self.folder / f"{name}-{step}.zip") as tmp:
                 model.save(tmp)
         with atomic_path(self.folder / "state.pt") as tmp:
-            torch.save({"step": step, "random": random_state(self.models), "digest": self.digest}, tmp)
+            torch.save({"step": step, "random": random_state(self.models), "streams": self.streams,
+                        "digest": self.digest}, tmp)
         for old in set(self.folder.glob("*.zip")) - {self.folder / f"{name}-{step}.zip" for name in self.models}:
             old.unlink()
 
     def load(self) -> bool:
         """Resume from the checkpoint folder; False when it holds none.
 
-        :raises SystemExit: the checkpoint was trained on other data
+        :raises SystemExit: the checkpoint was trained on other data, or is an oracle's whose TD3s shared the
+            global streams (written before each kept its own)
         """
         state_file = self.folder / "state.pt"
         if not state_file.exists():
@@ -236,6 +262,9 @@ class Trainer:
         if state.get("digest", self.digest) != self.digest:
             raise SystemExit(f"{self.folder} was trained on dataset {state['digest']}, not {self.digest}: delete it "
                              "to restart the run")
+        if self.curve.algo == "oracle" and not state.get("streams"):
+            raise SystemExit(f"{self.folder} is an oracle checkpoint whose TD3s shared one random stream (older "
+                             "code): it cannot go on as the grid's oracles would; delete it to restart the run")
         for name, model in self.models.items():
             zip_file = self.folder / f"{name}-{state['step']}.zip"
             if not zip_file.exists():  # a checkpoint written before the zips were named by step
@@ -243,6 +272,7 @@ class Trainer:
             model.set_parameters(str(zip_file), exact_match=True)
             model._n_updates = model.num_timesteps = state["step"]
         restore_random_state(self.models, state["random"])
+        self.streams = state.get("streams", {})
         return True
 
     def remove(self) -> None:
