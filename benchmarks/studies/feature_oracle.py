@@ -23,6 +23,8 @@ beside the oracle's learning curve of the same seed (``results/learning_curves/<
 where it has the step and the same dataset digest). About 15 minutes per 10k steps for walker's four tasks on
 one core.
 
+``sf_minpath.py`` trains the same TD3 on the foreign suite's HalfCheetah (``td3_sc_reward``).
+
 Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/feature_oracle.py run --env walker --seed 0
 --model runs/zero_shot/walker/sc/seed0-<key>/model.zip --dataset data/zero_shot/walker_rnd_200000-23a1ae35
 --label walker-sc-seed0 --steps 50000``
@@ -41,7 +43,7 @@ from reward_fit_dmc import explained_variance
 
 import sc_envs
 from sb3_sc import SCTD3, OfflineDataset
-from sb3_sc.common.datasets import reward_samples
+from sb3_sc.common.datasets import RewardFn, reward_samples
 from sb3_sc.common.envs import resolve_env_id
 from sb3_sc.common.io import write_text
 from sb3_sc.evaluation import evaluate_zero_shot
@@ -53,9 +55,10 @@ EVAL_EVERY = 10_000  # the oracle's learning curve's
 N_REWARD_SAMPLES = 10_000  # the evaluation's
 
 
-def feature_rewards(model: SCTD3, task: str, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """SC's reward of ``task`` for every dataset transition, phi(s').w with w of Eq. (10) in the task's units, and
-    that w."""
+def feature_rewards(model: SCTD3, task: str | RewardFn, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The reward ``model``'s features express for ``task`` (a name, or a reward function of next observations) at
+    every transition of its dataset, phi(s').w, with w inferred from the evaluation's reward samples at ``seed``
+    in the task's units (SC: Eq. 10; SF: least squares), and that w."""
     w = model.infer_task(*reward_samples(model.dataset, task, N_REWARD_SAMPLES, seed), normalize=False)
     return (model.features(model.dataset.next_observations) @ w).astype(np.float32), w
 

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from feature_oracle import feature_rewards
 from foreign_envs import RESULTS as SUITE_RESULTS
 from foreign_envs import ROOT, ROWS, Row, evaluation_seed, gain_share, offline_oracle, suite_dataset, trained
 
@@ -70,9 +71,8 @@ def held_out_fit(model: SCTD3, data: OfflineDataset, reward: Any, seed: int) -> 
 def td3_on_features(model: SCTD3, data: OfflineDataset, row: Row, out: Path, seed: int) -> Any:
     """The suite's oracle trained on the reward that ``model``'s features express instead of the true one:
     phi(s') . w for every transition, w fitted (unnormalised) on the evaluation's reward samples."""
-    next_obs, rewards = reward_samples(data, row.reward, seed=evaluation_seed(seed))
-    expressed = model.features(data.next_observations) @ model.infer_task(next_obs, rewards, normalize=False)
-    return offline_oracle(row.env_id, data, expressed.astype(np.float32), out, seed, tiny=False)
+    expressed, _ = feature_rewards(model, row.reward, evaluation_seed(seed))
+    return offline_oracle(row.env_id, data, expressed, out, seed, tiny=False)
 
 
 def psi_greedy(model: SCTD3, data: OfflineDataset, row: Row, seed: int) -> CostAwareSC:
