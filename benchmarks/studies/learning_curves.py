@@ -12,9 +12,10 @@ task vectors inferred from 10,000 relabelled transitions). Runs:
 - ``maze-sc``: SC (cpu preset) on the four-room maze, to 300k steps; success on the 20 evaluation goals
   of the plain SC policy and of the planning agent in its ``switch`` and ``plan`` modes.
 - ``walker-sc``, ``walker-fb``, ``walker-oracle``: walker's four tasks to 200k steps (the oracle is one
-  TD3 per task, all four trained side by side to each evaluation step). FB's points also hold, per task,
-  its successor mass F(s, pi(s, z), z)^T E[B] (``successor_mass``): 1 / (1 - gamma) once F and B have
-  converged, so the curve says whether FB converges with more steps or stays wrong.
+  TD3 per task, each on its own random streams, all four trained side by side to each evaluation step).
+  FB's points also hold, per task, its successor mass F(s, pi(s, z), z)^T E[B] (``successor_mass``):
+  1 / (1 - gamma) once F and B have converged, so the curve says whether FB converges with more steps or
+  stays wrong.
 - ``maze-sc-gamma995``: ``maze-sc`` with psi's discount 0.995 (the goal reacher's stays 0.99), to 100k: does
   a longer horizon let the plain policy reach the far rooms (``maze_goal_distance.py``)?
 - ``maze-sc-psi-phi``: ``maze-sc`` with psi's heads also seeing the state's cluster (``psi_sees_features`` of
@@ -26,11 +27,13 @@ with the commit that trained it, the machine and the dataset's digest. The train
 optimisers, every random generator, the K-Means empty counters) is checkpointed at each point under
 ``runs/learning_curves/<run>/checkpoint/`` (outside git) and removed when the run is complete: a run stopped
 at any time resumes from its last point and gives the same numbers as an uninterrupted one on the same
-machine (the evaluation does not touch the training's random streams). A resumed run refuses data whose
-digest differs from the one it started on. A run whose json has points but whose checkpoint is gone (a fresh
-checkout) starts again from step 0, keeping the earlier points under ``previous`` and marking each new point
-that repeats one (``same_as_previous``): the rerun checks the curve's reproducibility. Points past the step of
-an older checkpoint (one left from an earlier copy of the run) rerun from it and are compared the same way.
+machine (the evaluation does not touch the training's random streams). A point's models are those the
+zero-shot grid's job of the same seed trains in one go to that step (SC's ``learn``, each task's oracle
+alone). A resumed run refuses data whose digest differs from the one it started on. A run whose json has
+points but whose checkpoint is gone (a fresh checkout) starts again from step 0, keeping the earlier points
+under ``previous`` and marking each new point that repeats one (``same_as_previous``): the rerun checks the
+curve's reproducibility. Points past the step of an older checkpoint (one left from an earlier copy of the
+run) rerun from it and are compared the same way.
 
 Run (one torch thread per run, two runs use the two cores)::
 
