@@ -27,9 +27,9 @@ with the commit that trained it, the machine and the dataset's digest. The train
 optimisers, every random generator, the K-Means empty counters) is checkpointed at each point under
 ``runs/learning_curves/<run>/checkpoint/`` (outside git) and removed when the run is complete: a run stopped
 at any time resumes from its last point and gives the same numbers as an uninterrupted one on the same
-machine (the evaluation does not touch the training's random streams). A point's models are those the
-zero-shot grid's job of the same seed trains in one go to that step (SC's ``learn``, each task's oracle
-alone). A resumed run refuses data whose digest differs from the one it started on. A run whose json has
+machine (the evaluation does not touch the training's random streams). A point's models are those one
+``learn`` call to that step trains (the oracle: each task's TD3 trained alone, as the grid's oracle job of the
+task and seed). A resumed run refuses data whose digest differs from the one it started on. A run whose json has
 points but whose checkpoint is gone (a fresh checkout) starts again from step 0, keeping the earlier points
 under ``previous`` and marking each new point that repeats one (``same_as_previous``): the rerun checks the
 curve's reproducibility. Points past the step of an older checkpoint (one left from an earlier copy of the
