@@ -175,3 +175,19 @@ def test_report_tables_every_run_and_plots_the_variants_beside_the_mean(tmp_path
     assert "| walker-sc s0 | sc | 50 (50%) | 100 (50%) |" in readme
     assert "| maze-sc-psi-phi s0 | sc | 5% | 10% |" in readme
     assert (tmp_path / "curves.png").stat().st_size > 0
+
+
+def test_the_curves_end_is_the_mean_share_of_its_last_points() -> None:
+    """A walker agent's end-of-curve share averages its last five points' shares of the oracle, seed by seed."""
+    def points(agent: str, returns: list[float]) -> list[dict]:
+        return [{"step": 10_000 * (i + 1), "agents": {agent: {"stand": {"return": r}, "walk": {"return": r}}}}
+                for i, r in enumerate(returns)]
+
+    oracle = {p["step"]: p["agents"]["oracle"] for p in points("oracle", [100.0] * 6)}
+    runs = [{"curve": "walker-sc", "algo": "sc", "env_id": "SC/walker-v0", "seed": seed,
+             "points": points("sc", [10.0, 50.0, 60.0, 70.0, 80.0, 90.0 + seed])} for seed in (0, 1)]
+    runs.append({"curve": "walker-sc", "algo": "sc", "env_id": "SC/walker-v0", "seed": 2,  # no oracle, one point
+                 "points": points("sc", [1.0])})
+    (line, blank) = lc.end_shares(runs, {0: oracle, 1: oracle})
+    assert line == ("- walker-sc sc, share of the oracle at the curve's end (mean of its last 5 points' shares): "
+                    "s0 70% (20k-60k); s1 70% (20k-60k); mean over 2 seeds 70%.") and blank == ""

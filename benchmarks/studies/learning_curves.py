@@ -483,6 +483,33 @@ def oracle_share(run: dict[str, Any], agent: str, oracle: dict[int, dict[str, di
             np.array([share_of_oracle(p["agents"][agent], oracle[p["step"]]) for p in points]))
 
 
+END_POINTS = 5  # the points a curve's end averages: one point swings with the policy (and the oracle's) step to step
+
+
+def end_shares(runs: list[dict[str, Any]], oracles: dict[int, dict[int, Any]]) -> list[str]:
+    """Per walker agent, its share of the oracle at the end of each seed's curve: the mean of the shares at its
+    last :data:`END_POINTS` points that the oracle's curve of the seed has (a line each, then the mean over seeds
+    where there are several)."""
+    shares: dict[tuple[str, str], list[tuple[int, float, int, int]]] = {}
+    for r in runs:
+        if r["algo"] == "oracle" or r["seed"] not in oracles or r["env_id"].startswith("SC/point_mass_maze"):
+            continue
+        for agent in r["points"][0]["agents"] if r["points"] else []:
+            steps, share = oracle_share(r, agent, oracles[r["seed"]])
+            if len(steps) >= END_POINTS:
+                shares.setdefault((r["curve"], agent), []).append(
+                    (r["seed"], float(share[-END_POINTS:].mean()), int(steps[-END_POINTS]), int(steps[-1])))
+    lines = []
+    for (curve, agent), by_seed in shares.items():
+        cells = "; ".join(f"s{seed} {share:.0f}% ({first // 1000}k-{last // 1000}k)" for seed, share, first, last
+                          in by_seed)
+        mean = f"; mean over {len(by_seed)} seeds {np.mean([s for _, s, _, _ in by_seed]):.0f}%" \
+            if len(by_seed) > 1 else ""
+        lines.append(f"- {curve} {agent}, share of the oracle at the curve's end (mean of its last {END_POINTS} "
+                     f"points' shares): {cells}{mean}.")
+    return [*lines, ""] if lines else []
+
+
 def report(results: Path) -> None:
     """``README.md`` (question, command, table, figure) and ``curves.png`` from every run's json."""
     runs = load_runs(results)
@@ -518,7 +545,7 @@ def report(results: Path) -> None:
             lines.append(f"| {r['curve']} s{r['seed']} | {agent} | " + " | ".join(cells) +
                          f" | {', '.join(commits)} | {'; '.join(machines)} | {r['dataset']['digest']} |")
     lines += ["", "Walker cells: mean return; in brackets its share of the oracle's at the same step, where the "
-              "walker-oracle curve of that seed has the step.", ""]
+              "walker-oracle curve of that seed has the step.", "", *end_shares(runs, oracles)]
     for r in runs:  # FB's successor measure: its total mass F^T E[B] is 1 / (1 - gamma) once it has converged
         fb_points = [p["agents"]["fb"] for p in r["points"]] if r["algo"] == "fb" else []
         masses = [(p["step"], np.mean([t["successor_mass"] for t in fb.values()]))
