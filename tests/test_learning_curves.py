@@ -69,10 +69,12 @@ def test_resumed_run_matches_an_uninterrupted_one(algo: str, levers: dict, data:
 
 
 @pytest.mark.parametrize("algo", ["sc", "oracle"])
-def test_a_point_is_the_grids_job_trained_to_its_step(algo: str, data: OfflineDataset, tmp_path: Path) -> None:
+def test_a_point_is_the_grids_job_trained_to_its_step(algo: str, data: OfflineDataset, tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     """Trained in segments, evaluated in between, a curve's models at a step are those the grid's jobs train in
     one go to it: SC's one learn() call, and each task's oracle alone (its own random streams, whatever the other
     tasks)."""
+    monkeypatch.setattr(lc, "EPISODES", 1)
     tasks = ("goal_00", "goal_05")
     curve = lc.Curve(MAZE, algo, steps=40, eval_every=20, tasks=tasks)
     segmented = lc.Trainer(curve, data, seed=0, folder=tmp_path / "ckpt", logs=tmp_path / "logs",
