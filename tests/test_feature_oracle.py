@@ -39,7 +39,8 @@ def saved(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 @pytest.fixture
 def tiny(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     """Results, checkpoints and the oracle's curves under ``tmp_path``; 1 episode per task, a point every 10 steps."""
-    for module, name, value in [(fo, "RESULTS", tmp_path / "results"), (fo, "RUNS", tmp_path / "runs"),
+    for module, name, value in [(fo, "RESULTS", tmp_path / "results"), (fo, "FIT", tmp_path / "results" / "fit.json"),
+                                (fo, "RUNS", tmp_path / "runs"),
                                 (lc, "RESULTS", tmp_path / "curves"), (lc, "EPISODES", 1), (fo, "EVAL_EVERY", 10)]:
         monkeypatch.setattr(module, name, value)
     return tmp_path
@@ -93,3 +94,19 @@ def test_run_writes_each_point_and_the_report_sets_the_oracle_beside(saved: tupl
     write_json(tiny / "curves" / "point_mass_maze-oracle-seed0.json", {**curve, "dataset": {"digest": "other"}})
     row = next(line for line in fo.report().splitlines() if line.startswith(f"| {TASK} |"))
     assert row.endswith(f"| {first:.0f} |  | {second:.0f} |  |")  # other data: no oracle beside
+
+
+@pytest.mark.usefixtures("tiny")
+def test_fit_records_each_models_explained_variance_once(saved: tuple[Path, Path],
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(fo, "N_REWARD_SAMPLES", 500)
+    model_path, data_path = saved
+    data = OfflineDataset.load(data_path)
+    expected = fo.explained_variance(fo.feature_rewards(SCTD3.load(model_path, dataset=data, device="cpu"),
+                                                        TASK, seed=1)[0], data.relabel(TASK))
+    for _ in range(2):  # measuring a model again replaces its record
+        fo.fit(MAZE, [model_path], data_path, seed=1)
+    (record,) = json.loads(fo.FIT.read_text())
+    assert record["model_steps"] == 30 and record["dataset"] == data.digest()
+    assert record["explained_variance"][TASK] == pytest.approx(expected)
+    assert f"| `{model_path}` | 1 | {data.digest()} | 30 |" in "\n".join(fo.fit_table())

@@ -18,7 +18,11 @@ reward: at one seed and on one dataset, each task's TD3 at a step draws the mini
 of that task trained to it, and of the oracle's curve. The SC model itself is evaluated once, the same way (at its
 own gradient steps).
 
-Writes ``results/feature_oracle/<--label>.json`` at each evaluation point, and ``README.md`` over every json
+``fit`` measures, without training, the held-out explained variance of phi(s').w for several saved models of
+one dataset (e.g. the grid's model and a learning curve's checkpoint of the same seed), to see whether the
+features express the task better with more gradient steps: ``results/feature_oracle/fit.json``.
+
+Writes ``results/feature_oracle/<--label>.json`` at each evaluation point, and ``README.md`` over every run's json
 beside the oracle's learning curve of the same seed (``results/learning_curves/<domain>-oracle-seed<k>.json``,
 where it has the step and the same dataset digest). About 15 minutes per 10k steps for walker's four tasks on
 one core.
@@ -27,7 +31,8 @@ one core.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/studies/feature_oracle.py run --env walker --seed 0
 --model runs/zero_shot/walker/sc/seed0-<key>/model.zip --dataset data/zero_shot/walker_rnd_200000-23a1ae35
---label walker-sc-seed0 --steps 50000``
+--label walker-sc-seed0 --steps 50000``; ``python benchmarks/studies/feature_oracle.py fit --env walker --seed 0
+--dataset <the same> --models <model.zip> <learning curve checkpoint sc.zip>``
 """
 
 from __future__ import annotations
@@ -45,11 +50,12 @@ import sc_envs
 from sb3_sc import SCTD3, OfflineDataset
 from sb3_sc.common.datasets import RewardFn, reward_samples
 from sb3_sc.common.envs import resolve_env_id
-from sb3_sc.common.io import write_text
+from sb3_sc.common.io import write_json, write_text
 from sb3_sc.evaluation import evaluate_zero_shot
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "feature_oracle"
+FIT = RESULTS / "fit.json"
 RUNS = ROOT / "runs" / "feature_oracle"  # checkpoints and the oracles' logs, outside git
 EVAL_EVERY = 10_000  # the oracle's learning curve's
 N_REWARD_SAMPLES = 10_000  # the evaluation's
@@ -97,6 +103,40 @@ def run(env_id: str, model_path: Path, dataset_path: Path, seed: int, steps: int
     return lc.train_run(trainer, RESULTS / f"{label}.json", fresh, steps, revision, label)
 
 
+def fit(env_id: str, model_paths: list[Path], dataset_path: Path, seed: int) -> Path:
+    """Add each model's explained variance of phi(s').w per task (w inferred at ``seed``) to ``fit.json``."""
+    tasks = sc_envs.tasks(sc_envs.domain_of(env_id))
+    data = OfflineDataset.load(dataset_path)
+    records = json.loads(FIT.read_text()) if FIT.exists() else []
+    for path in model_paths:
+        model = SCTD3.load(path, dataset=data, device="cpu")
+        fits = {t: explained_variance(feature_rewards(model, t, seed)[0], data.relabel(t)) for t in tasks}
+        records = [r for r in records if not (r["model"] == str(path) and r["seed"] == seed)]
+        records.append({"model": str(path), "env_id": env_id, "seed": seed, "model_steps": int(model._n_updates),
+                        "dataset": data.digest(), "explained_variance": fits})
+        print(f"{path}: {model._n_updates:,} steps, " + ", ".join(f"{t} {v:.3f}" for t, v in fits.items()))
+    write_json(FIT, sorted(records, key=lambda r: (r["env_id"], r["dataset"], r["seed"], r["model_steps"])))
+    return FIT
+
+
+def fit_table() -> list[str]:
+    """The README's section of ``fit.json``: explained variance per model, by gradient steps."""
+    if not FIT.exists():
+        return []
+    records = json.loads(FIT.read_text())
+    lines = ["## Explained variance against the model's gradient steps", "",
+             "corr(phi(s').w, r)^2 over the dataset, per saved model (`feature_oracle.py fit`).", ""]
+    for env_id in sorted({r["env_id"] for r in records}):
+        tasks = sc_envs.tasks(sc_envs.domain_of(env_id))
+        lines += [f"{env_id}:", "", "| model | seed | dataset | gradient steps | " + " | ".join(tasks) + " |",
+                  "|---|---:|---|---:|" + "---:|" * len(tasks)]
+        lines += [f"| `{r['model']}` | {r['seed']} | {r['dataset']} | {r['model_steps']:,} | "
+                  + " | ".join(f"{r['explained_variance'][t]:.2f}" for t in tasks) + " |"
+                  for r in records if r["env_id"] == env_id]
+        lines.append("")
+    return lines
+
+
 def oracle_curve(env_id: str, seed: int, digest: str) -> dict[int, dict[str, float]]:
     """step -> task -> return of the oracle's learning curve of ``seed`` on the data of ``digest`` (empty where
     there is none)."""
@@ -129,7 +169,7 @@ def report() -> str:
              "return at its own gradient steps, then at each gradient step the feature oracle's (TD3 trained on "
              "phi(s').w, evaluated on the task's true reward) and the oracle's (TD3 on the true reward: the learning "
              "curve of the same seed and data, blank where it has no such point), 10 episodes per task.", ""]
-    for path in sorted(RESULTS.glob("*.json")):
+    for path in sorted(p for p in RESULTS.glob("*.json") if p != FIT):
         record = json.loads(path.read_text())
         tasks, points = record["tasks"], record["points"]
         oracle = oracle_curve(record["env_id"], record["seed"], record["dataset"]["digest"])
@@ -148,7 +188,7 @@ def report() -> str:
         means = [(float(np.mean([p["agents"]["oracle"][t]["return"] for t in tasks])),
                   mean_return(oracle.get(p["step"], {}), tasks)) for p in points]
         lines += [row("mean", "", float(np.mean([record["sc"][t]["return"] for t in tasks])), means), ""]
-    return "\n".join(lines)
+    return "\n".join(lines + fit_table())
 
 
 def main() -> None:
@@ -162,11 +202,18 @@ def main() -> None:
     train.add_argument("--steps", type=int, default=50_000, help="the feature oracle's gradient steps")
     train.add_argument("--label", required=True, help="the result's name (results/feature_oracle/<label>.json)")
     train.add_argument("--allow-dirty", action="store_true", help="train from a tree with uncommitted changes")
+    measure = sub.add_parser("fit", help="the explained variance of saved models' phi(s').w, without training")
+    measure.add_argument("--env", default="walker", help="an sb3-sc env id or domain (the models')")
+    measure.add_argument("--models", type=Path, nargs="+", required=True, help="saved SCTD3s of one dataset")
+    measure.add_argument("--dataset", type=Path, required=True, help="the dataset folder they were trained on")
+    measure.add_argument("--seed", type=int, default=0, help="the reward samples' seed (the evaluation's)")
     sub.add_parser("report", help="README.md from every result")
     args = parser.parse_args()
     if args.command == "run":
         run(resolve_env_id(args.env, domains=True), args.model, args.dataset, args.seed, args.steps, args.label,
             args.allow_dirty)
+    elif args.command == "fit":
+        fit(resolve_env_id(args.env, domains=True), args.models, args.dataset, args.seed)
     write_text(RESULTS / "README.md", report())
     print((RESULTS / "README.md").read_text())
 
