@@ -167,10 +167,10 @@ def _run_conditioned(model: ZeroShotModel | Predictor, env_id: str, tasks: list[
                for t, v in zip(tasks, given)]
     cond = np.stack([vectors[t] for t in owners])
     envs = [gym.make(env_id, task=tasks[t]) for t in owners]
-    first = np.searchsorted(owners, owners)  # each pair's task's first pair: pair k is episode k - first[k]
+    n_episodes = len(owners) // len(tasks)  # owners: each task's pairs in a row, as many per task
+    resets = [seed + j for _ in tasks for j in range(n_episodes)]  # episode j of every task: seed + j
     episodes = rollout(envs, lambda obs, start: model.predict(np.concatenate([obs, cond], -1), deterministic=True)[0],
-                       [seed + int(j) for j in np.arange(len(owners)) - first], [success_fns[tasks[t]] for t in owners],
-                       keep_observations, progress_bar)
+                       resets, [success_fns[tasks[t]] for t in owners], keep_observations, progress_bar)
     return vectors, episodes
 
 

@@ -46,13 +46,19 @@ def preset_args(env_id: str, preset: str | None = None, env: gym.Env | None = No
         made.close()
 
 
+def existing_dataset(path: str | os.PathLike) -> OfflineDataset | None:
+    """The dataset at ``path``; None if nothing is there. An existing path that holds no dataset is an error
+    (:class:`~sb3_sc.common.datasets.DatasetError`), never collected over."""
+    return OfflineDataset.load(path) if Path(path).exists() else None
+
+
 def dataset_for(env_id: str, preset: dict[str, Any], path: str | os.PathLike, seed: int,
                 env_kwargs: dict[str, Any] | None = None, obs_keys: list[str] | None = None) -> OfflineDataset:
-    """The dataset at ``path``, collected there first (as the preset says) if nothing is there: an existing path
-    that holds no dataset is an error (:class:`~sb3_sc.common.datasets.DatasetError`), never overwritten."""
-    path = Path(path)
-    if path.exists():
-        return OfflineDataset.load(path)
+    """The dataset at ``path`` (:func:`existing_dataset`), collected there first as the preset says if nothing is
+    there."""
+    data = existing_dataset(path)
+    if data is not None:
+        return data
     env = make_env(env_id, env_kwargs, obs_keys)
     spec = preset["dataset"]
     data = OfflineDataset.collect(env, spec["steps"], policy=spec["policy"], seed=seed)

@@ -72,7 +72,7 @@ def _train(args: argparse.Namespace) -> SCTD3:
         if taken:
             raise usage.UsageError(f"--hyperparams {', '.join(taken)}: the command sets it (--seed, --device), not "
                                    "a preset")
-        data = OfflineDataset.load(args.dataset) if args.dataset.exists() else None  # else collected below
+        data = pipeline.existing_dataset(args.dataset)  # else collected below, once the preset is known
         size = len(data) if data is not None else (overrides.get("dataset") or {}).get("steps")
         preset = with_overrides(pipeline.preset_args(env_id, args.preset, made, size), overrides)
         SCTD3.check_options(**{key: value for key, value in preset.items() if key not in RUN_KEYS})  # before any work
