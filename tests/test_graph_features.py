@@ -210,10 +210,13 @@ def test_sctd3_with_graph_features_learns_saves_and_resumes(maze_dataset, tmp_pa
     loaded = SCTD3.load(tmp_path / "model", env=gym.make(MAZE))
     obs = maze_dataset.observations[:50]
     np.testing.assert_array_equal(loaded.latent(obs), model.latent(obs))
-    assert int(loaded.policy.encoder.updates) == 25 and loaded.policy.encoder._table is None
-    assert loaded.policy.encoder.rebuild_due()  # no graph after a load: the next encoder step draws one
+    table, kept = encoder._table, loaded.policy.encoder._table  # the graph of the last rebuild, saved with it
+    assert int(loaded.policy.encoder.updates) == 25 and kept is not None and not loaded.policy.encoder.rebuild_due()
+    torch.testing.assert_close(kept.routes, table.routes)
+    goals = torch.as_tensor(maze_dataset.observations[50:100])
+    torch.testing.assert_close(kept.distance(torch.as_tensor(obs), goals), table.distance(torch.as_tensor(obs), goals))
     loaded.learn(3, reset_num_timesteps=False)
-    assert loaded.policy.encoder._table is not None
+    assert loaded.policy.encoder._table is kept  # no rebuild before its step (30)
 
 
 def test_sctd3_with_temporal_features_learns_without_a_goal_reacher(maze_dataset, tmp_path):

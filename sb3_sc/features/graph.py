@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -74,8 +75,27 @@ class GraphEncoder(MinpathEncoder):
         self.register_buffer("updates", torch.tensor(0))  # saved: a resumed run rebuilds on schedule
         self._table: _RouteTable | None = None
 
+    def get_extra_state(self) -> dict[str, Any]:
+        """The route table in the state dict (tensors only, as SB3's ``weights_only`` load takes): a saved and
+        loaded model goes on training with the graph of its last rebuild, as an uninterrupted one does."""
+        if self._table is None:
+            return {}
+        return {"net": self._table.net.state_dict(), "seeds": self._table.seeds, "routes": self._table.routes}
+
+    def set_extra_state(self, state: dict[str, Any]) -> None:
+        if not state:
+            self._table = None
+            return
+        net = copy.deepcopy(self.net).requires_grad_(False)
+        net.load_state_dict(state["net"])
+        self._table = _RouteTable(net, state["seeds"], state["routes"])
+
+    def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any) -> None:
+        state_dict.setdefault(prefix + "_extra_state", {})  # a state dict that holds no table: no graph yet
+        super()._load_from_state_dict(state_dict, prefix, *args)
+
     def rebuild_due(self) -> bool:
-        """Whether the next encoder step needs a new graph (also after a load, which keeps no graph)."""
+        """Whether the next encoder step needs a new graph."""
         n = int(self.updates)
         return n >= self.graph_start and (self._table is None or (n - self.graph_start) % self.rebuild_every == 0)
 
