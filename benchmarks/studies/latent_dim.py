@@ -3,13 +3,17 @@
 The runs are the zero-shot grid's, one variant of SC per n (``--sweep latent_dim:...``), at the cpu
 preset otherwise (200k ``rnd`` transitions, 20k gradient steps), 3 seeds:
 
-    sb3-sc experiment zero-shot --envs walker --algos sc --sweep latent_dim:25,50,100,200 \\
+    sb3-sc experiment zero-shot --envs walker --algos sc --sweep latent_dim:25,100,200 \\
         --seeds 0 1 2 --out results/latent_dim --runs runs/latent_dim
 
-This script reads the grid's per-job files under ``results/latent_dim/jobs/`` (the finished jobs so
-far) and draws the paper's form: per task, the mean return over seeds of each n with its 95%
-percentile bootstrap interval over seeds, and the mean over the four tasks (interval: seeds resampled
-within each task). Writes ``results/latent_dim/latent_dim.{json,md,png}`` (``--out``).
+n = 50 is the preset's own value, so its jobs are the zero-shot grid's plain ``sc`` jobs on walker (the same
+job but for its name: seed 0's returns agree episode for episode), and the sweep need not train them again
+(``--sweep latent_dim:25,100,200``). This script reads the grid's per-job files under ``results/latent_dim/jobs/``
+and ``results/zero_shot/jobs/walker/sc/`` (the finished jobs so far; n is each job's ``latent_dim``; a job whose
+settings other than n, or whose dataset, differ from the sweep's is left out and named) and draws the paper's
+form: per task, the mean return over seeds of each n with its 95% percentile bootstrap interval over seeds, and
+the mean over the four tasks (interval: seeds resampled within each task). Writes
+``results/latent_dim/latent_dim.{json,md,png}`` (``--out``).
 
 Run: ``python benchmarks/studies/latent_dim.py`` (seconds).
 """
@@ -30,6 +34,7 @@ from sb3_sc.experiments.provenance import revision_label
 from sb3_sc.experiments.scores import aggregate_mean, stratified_bootstrap
 
 KEY = "latent_dim"
+ENV_ID = "SC/walker-v0"
 PAPER = ("n = 25 hurts, n = 200 too; the best returns are at intermediate n, between 50 and 100 (Section 5, "
          "Figure 7; 1M gradient steps on 5M ExORL transitions)")
 
@@ -41,21 +46,48 @@ def latent_dim_of(algo: str) -> int | None:
     return int(value) if base == "sc" and key == KEY else None
 
 
-def load_returns(jobs: Path) -> tuple[dict[int, dict[int, dict[str, float]]], list[str]]:
-    """n -> seed -> task -> mean return, from the grid's per-job files; and the commits that ran them."""
-    returns: dict[int, dict[int, dict[str, float]]] = {}
-    commits = set()
-    for path in sorted(jobs.glob("**/*.json")):
-        record = json.loads(path.read_text())
-        n = latent_dim_of(record["job"]["algo"])
-        if n is None:
+def is_walker_sc(record: dict[str, Any]) -> bool:
+    """Whether a grid job is SC on walker, plain or a variant of its latent dimension."""
+    algo = record["job"]["algo"]
+    return record["job"]["env_id"] == ENV_ID and (algo == "sc" or latent_dim_of(algo) is not None)
+
+
+def settings(record: dict[str, Any]) -> str:
+    """A job's settings but its name, seed and n, and its dataset: what every point of the figure shares."""
+    job = {k: v for k, v in record["job"].items() if k not in ("algo", "seed")}
+    job["config"] = {k: v for k, v in job["config"].items() if k != KEY}
+    return json.dumps({"job": job, "dataset": record.get("dataset_digest")}, sort_keys=True)
+
+
+Returns = dict[int, dict[int, dict[str, float]]]
+
+
+def load_returns(*folders: Path) -> tuple[Returns, list[str], list[str]]:
+    """n -> seed -> task -> mean return from the grid's per-job files of walker SC under ``folders``; the commits
+    that ran them; and the jobs left out, each with why (settings or a dataset other than the swept variants').
+
+    :raises ValueError: two jobs of one n and seed that returned differently
+    """
+    records = [(path, json.loads(path.read_text())) for folder in folders for path in sorted(folder.glob("**/*.json"))]
+    records = [(path, r) for path, r in records if is_walker_sc(r)]
+    swept = {settings(r) for _, r in records if r["job"]["algo"] != "sc"}
+    returns: Returns = {}
+    commits, left_out = set(), []
+    for path, record in records:
+        if settings(record) not in swept or record.get("dataset_digest") is None:
+            left_out.append(f"{path} (dataset {record.get('dataset_digest') or 'unrecorded'}: settings or data "
+                            "other than the sweep's)")
             continue
-        seed = record["job"]["seed"]
+        n, seed = record["job"]["config"][KEY], record["job"]["seed"]
+        tasks = {t: r["return"] for t, r in record["tasks"].items()}
         if seed in returns.get(n, {}):
-            raise ValueError(f"{path}: a second job of n = {n}, seed {seed} (keep one result per job in {jobs})")
-        returns.setdefault(n, {})[seed] = {t: r["return"] for t, r in record["tasks"].items()}
+            if returns[n][seed] != tasks:
+                raise ValueError(f"{path}: a second job of n = {n}, seed {seed} that returned otherwise "
+                                 f"(keep one result per job under {', '.join(map(str, folders))})")
+            continue  # the same job under two names (n = 50: the grid's sc and the sweep's)
+        returns.setdefault(n, {})[seed] = tasks
         commits.add(revision_label(record))
-    return returns, sorted(commits)
+    return returns, sorted(commits), left_out
 
 
 def summarize(returns: dict[int, dict[int, dict[str, float]]], tasks: list[str], seed: int = 0) -> dict[str, Any]:
@@ -99,14 +131,15 @@ def plot(summary: dict[str, Any], tasks: list[str], path: Path) -> None:
     tmp.replace(path)
 
 
-def report(summary: dict[str, Any], tasks: list[str], commits: list[str], png: str) -> str:
+def report(summary: dict[str, Any], tasks: list[str], commits: list[str], left_out: list[str], png: str) -> str:
     def cell(c: dict[str, float], n_seeds: int) -> str:
         return f"{c['value']:.0f} [{c['low']:.0f}, {c['high']:.0f}]" if n_seeds > 1 else f"{c['value']:.0f}"
 
     lines = ["# SC's latent dimension on walker (paper Fig. 7)", "",
              "`python benchmarks/studies/latent_dim.py`, from the jobs of `sb3-sc experiment zero-shot --envs walker "
-             "--algos sc --sweep latent_dim:25,50,100,200 --seeds 0 1 2 --out results/latent_dim --runs "
-             "runs/latent_dim` (cpu preset: 200k `rnd` transitions, 20k gradient steps, 10 episodes per task).", "",
+             "--algos sc --sweep latent_dim:25,100,200 --seeds 0 1 2 --out results/latent_dim --runs "
+             "runs/latent_dim` (cpu preset: 200k `rnd` transitions, 20k gradient steps, 10 episodes per task) and, "
+             "for n = 50 (the preset's), the zero-shot grid's walker `sc` jobs.", "",
              "| n | seeds | " + " | ".join(tasks) + " | mean over tasks |",
              "|---|---|" + "---|" * (len(tasks) + 1)]
     for n, row in summary.items():
@@ -115,7 +148,8 @@ def report(summary: dict[str, Any], tasks: list[str], commits: list[str], png: s
                      + f" | {cell(row['mean'], len(row['seeds']))} |")
     lines += ["", "Mean return over seeds [95% percentile bootstrap interval over seeds; for the mean over tasks, "
               "seeds resampled within each task; none for one seed].", "", f"The paper: {PAPER}.", "",
-              f"Commits: {', '.join(commits) or 'none'}.", "", f"![SC return against n]({png})", ""]
+              f"Commits: {', '.join(commits) or 'none'}.", "",
+              *([f"Left out: {'; '.join(left_out)}.", ""] if left_out else []), f"![SC return against n]({png})", ""]
     return "\n".join(lines)
 
 
@@ -123,21 +157,23 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--jobs", type=Path, default=Path("results/latent_dim/jobs"),
                         help="the sweep's per-job files (the grid's --out, jobs/)")
+    parser.add_argument("--base-jobs", type=Path, default=Path("results/zero_shot/jobs/walker/sc"),
+                        help="the zero-shot grid's walker sc jobs: n = 50, the preset's")
     parser.add_argument("--out", type=Path, default=Path("results/latent_dim/latent_dim"),
                         help="writes <out>.json, <out>.md, <out>.png")
     parser.add_argument("--seed", type=int, default=0, help="seeds the bootstrap")
     args = parser.parse_args()
-    returns, commits = load_returns(args.jobs)
+    returns, commits, left_out = load_returns(args.jobs, args.base_jobs)
     if not returns:
         raise SystemExit(f"{args.jobs}: no finished job of a swept SC variant (sc{SWEEP_SEPARATOR}{KEY}=N)")
     tasks = list(sc_envs.tasks("walker"))
     summary = summarize(returns, tasks, args.seed)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json(args.out.with_suffix(".json"), {"summary": summary, "tasks": tasks, "commits": commits,
-                                               "paper": PAPER})
+                                               "left_out": left_out, "paper": PAPER})
     png = args.out.with_suffix(".png")
     plot(summary, tasks, png)
-    write_text(args.out.with_suffix(".md"), report(summary, tasks, commits, png.name))
+    write_text(args.out.with_suffix(".md"), report(summary, tasks, commits, left_out, png.name))
     print(args.out.with_suffix(".md").read_text())
 
 
