@@ -217,6 +217,9 @@ def test_sctd3_with_graph_features_learns_saves_and_resumes(maze_dataset, tmp_pa
     torch.testing.assert_close(kept.distance(torch.as_tensor(obs), goals), table.distance(torch.as_tensor(obs), goals))
     loaded.learn(3, reset_num_timesteps=False)
     assert loaded.policy.encoder._table is kept  # no rebuild before its step (30)
+    without_table = {k: v for k, v in model.policy.state_dict().items() if k != "encoder._extra_state"}
+    loaded.policy.load_state_dict(without_table)  # a state dict saved before the table was: no graph, drawn next
+    assert loaded.policy.encoder._table is None and loaded.policy.encoder.rebuild_due()
 
 
 def test_sctd3_with_temporal_features_learns_without_a_goal_reacher(maze_dataset, tmp_path):

@@ -88,7 +88,8 @@ class GraphEncoder(MinpathEncoder):
             return
         net = copy.deepcopy(self.net).requires_grad_(False)
         net.load_state_dict(state["net"])
-        self._table = _RouteTable(net, state["seeds"], state["routes"])
+        device = self.updates.device  # torch moves parameters and buffers into place, but not extra state
+        self._table = _RouteTable(net, state["seeds"].to(device), state["routes"].to(device))
 
     def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any) -> None:
         state_dict.setdefault(prefix + "_extra_state", {})  # a state dict that holds no table: no graph yet
