@@ -18,8 +18,8 @@ reward: at one seed and on one dataset, each task's TD3 at a step draws the mini
 of that task trained to it, and of the oracle's curve. The SC model itself is evaluated once, the same way (at its
 own gradient steps).
 
-``fit`` measures, without training, the held-out explained variance of phi(s').w for several saved models of
-one dataset (e.g. the grid's model and a learning curve's checkpoint of the same seed), to see whether the
+``fit`` measures, without training, the explained variance of phi(s').w over the dataset for several saved
+models of one dataset (e.g. the grid's model and a learning curve's checkpoint of the same seed), to see whether the
 features express the task better with more gradient steps: ``results/feature_oracle/fit.json``.
 
 Writes ``results/feature_oracle/<--label>.json`` at each evaluation point, and ``README.md`` over every run's json
@@ -81,6 +81,8 @@ def run(env_id: str, model_path: Path, dataset_path: Path, seed: int, steps: int
     """
     tasks = tasks or sc_envs.tasks(sc_envs.domain_of(env_id))
     curve = lc.Curve(env_id, "oracle", steps, EVAL_EVERY, tasks)
+    if RESULTS / f"{label}.json" == FIT:
+        raise SystemExit(f"--label {label}: {FIT.name} holds the fit command's records; name the run otherwise")
     revision, steps = lc.clean_revision(allow_dirty), lc.checked_stop(curve, steps, label)
     data = OfflineDataset.load(dataset_path)
     model = SCTD3.load(model_path, dataset=data, device="cpu")

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -52,11 +53,19 @@ def is_walker_sc(record: dict[str, Any]) -> bool:
     return record["job"]["env_id"] == ENV_ID and (algo == "sc" or latent_dim_of(algo) is not None)
 
 
-def settings(record: dict[str, Any]) -> str:
-    """A job's settings but its name, seed and n, and its dataset: what every point of the figure shares."""
-    job = {k: v for k, v in record["job"].items() if k not in ("algo", "seed")}
-    job["config"] = {k: v for k, v in job["config"].items() if k != KEY}
-    return json.dumps({"job": job, "dataset": record.get("dataset_digest")}, sort_keys=True)
+def settings(record: dict[str, Any]) -> dict[str, Any]:
+    """A job's settings but its name, seed and n, with its dataset's digest: what every point of the figure
+    shares (flattened: ``config.gamma``, ``dataset``, ...)."""
+    job = {k: v for k, v in record["job"].items() if k not in ("algo", "seed", "config")}
+    config = {f"config.{k}": v for k, v in record["job"]["config"].items() if k != KEY}
+    return {**job, **config, "dataset": record.get("dataset_digest")}
+
+
+def reference_settings(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """The settings most of the swept variants' jobs share (the figure's), those of any job when none is swept."""
+    swept = [r for r in records if r["job"]["algo"] != "sc"] or records
+    counts = Counter(json.dumps(settings(r), sort_keys=True) for r in swept)
+    return json.loads(counts.most_common(1)[0][0]) if counts else {}
 
 
 Returns = dict[int, dict[int, dict[str, float]]]
@@ -64,21 +73,26 @@ Returns = dict[int, dict[int, dict[str, float]]]
 
 def load_returns(*folders: Path) -> tuple[Returns, list[str], list[str]]:
     """n -> seed -> task -> mean return from the grid's per-job files of walker SC under ``folders``; the commits
-    that ran them; and the jobs left out, each with why (settings or a dataset other than the swept variants').
+    that ran them; and the jobs left out, each with why: no recorded dataset or latent dimension, or settings
+    other than the figure's (:func:`reference_settings`), named.
 
     :raises ValueError: two jobs of one n and seed that returned differently
     """
-    records = [(path, json.loads(path.read_text())) for folder in folders for path in sorted(folder.glob("**/*.json"))]
-    records = [(path, r) for path, r in records if is_walker_sc(r)]
-    swept = {settings(r) for _, r in records if r["job"]["algo"] != "sc"}
+    found = [(path, json.loads(path.read_text())) for folder in folders for path in sorted(folder.glob("**/*.json"))]
+    records = [(path, r) for path, r in found if is_walker_sc(r)]
+    reference = reference_settings([r for _, r in records])
     returns: Returns = {}
     commits, left_out = set(), []
     for path, record in records:
-        if settings(record) not in swept or record.get("dataset_digest") is None:
-            left_out.append(f"{path} (dataset {record.get('dataset_digest') or 'unrecorded'}: settings or data "
-                            "other than the sweep's)")
+        mine = settings(record)
+        differ = sorted(k for k in {*mine, *reference} if mine.get(k) != reference.get(k))
+        n = record["job"]["config"].get(KEY)
+        why = ("no dataset digest recorded" if mine["dataset"] is None else "no latent_dim in its config" if n is None
+               else f"other {', '.join(differ)} than the figure's" if differ else None)
+        if why:
+            left_out.append(f"{path} ({why})")
             continue
-        n, seed = record["job"]["config"][KEY], record["job"]["seed"]
+        seed = record["job"]["seed"]
         tasks = {t: r["return"] for t, r in record["tasks"].items()}
         if seed in returns.get(n, {}):
             if returns[n][seed] != tasks:
@@ -165,7 +179,8 @@ def main() -> None:
     args = parser.parse_args()
     returns, commits, left_out = load_returns(args.jobs, args.base_jobs)
     if not returns:
-        raise SystemExit(f"{args.jobs}: no finished job of a swept SC variant (sc{SWEEP_SEPARATOR}{KEY}=N)")
+        raise SystemExit(f"{args.jobs}, {args.base_jobs}: no finished walker SC job to draw "
+                         f"(sc{SWEEP_SEPARATOR}{KEY}=N or sc)")
     tasks = list(sc_envs.tasks("walker"))
     summary = summarize(returns, tasks, args.seed)
     args.out.parent.mkdir(parents=True, exist_ok=True)
