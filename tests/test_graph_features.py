@@ -1,6 +1,8 @@
 """The minpath, data-graph and temporal-distance feature learners on a corridor with a wall, the
 expectile regression on a chain, the shared cell graph, and SCTD3(features="graph" / "temporal") end to end."""
 
+import copy
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -217,6 +219,9 @@ def test_sctd3_with_graph_features_learns_saves_and_resumes(maze_dataset, tmp_pa
     torch.testing.assert_close(kept.distance(torch.as_tensor(obs), goals), table.distance(torch.as_tensor(obs), goals))
     loaded.learn(3, reset_num_timesteps=False)
     assert loaded.policy.encoder._table is kept  # no rebuild before its step (30)
+    moved = copy.deepcopy(encoder).to(torch.float64)  # a device or dtype move takes the table along
+    assert moved._table.seeds.dtype == moved._table.routes.dtype == torch.float64
+    assert next(moved._table.net.parameters()).dtype == torch.float64
     without_table = {k: v for k, v in model.policy.state_dict().items() if k != "encoder._extra_state"}
     loaded.policy.load_state_dict(without_table)  # a state dict saved before the table was: no graph, drawn next
     assert loaded.policy.encoder._table is None and loaded.policy.encoder.rebuild_due()

@@ -91,6 +91,13 @@ class GraphEncoder(MinpathEncoder):
         device = self.updates.device  # torch moves parameters and buffers into place, but not extra state
         self._table = _RouteTable(net, state["seeds"].to(device), state["routes"].to(device))
 
+    def _apply(self, fn: Any, *args: Any, **kwargs: Any) -> GraphEncoder:
+        super()._apply(fn, *args, **kwargs)
+        if self._table is not None:  # not a submodule (its copy of the net must not train): moved by hand
+            table = self._table
+            self._table = _RouteTable(table.net._apply(fn, *args, **kwargs), fn(table.seeds), fn(table.routes))
+        return self
+
     def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any) -> None:
         state_dict.setdefault(prefix + "_extra_state", {})  # a state dict that holds no table: no graph yet
         super()._load_from_state_dict(state_dict, prefix, *args)
