@@ -68,6 +68,18 @@ def reference_settings(records: list[dict[str, Any]]) -> dict[str, Any]:
     return json.loads(counts.most_common(1)[0][0]) if counts else {}
 
 
+def left_out_because(record: dict[str, Any], reference: dict[str, Any]) -> str | None:
+    """Why a job is no point of the figure (no recorded dataset, no n, settings other than ``reference``, named);
+    None for a point."""
+    mine = settings(record)
+    if mine["dataset"] is None:
+        return "no dataset digest recorded"
+    if KEY not in record["job"]["config"]:
+        return f"no {KEY} in its config"
+    differ = sorted(k for k in {*mine, *reference} if mine.get(k) != reference.get(k))
+    return f"other {', '.join(differ)} than the figure's" if differ else None
+
+
 Returns = dict[int, dict[int, dict[str, float]]]
 
 
@@ -84,15 +96,11 @@ def load_returns(*folders: Path) -> tuple[Returns, list[str], list[str]]:
     returns: Returns = {}
     commits, left_out = set(), []
     for path, record in records:
-        mine = settings(record)
-        differ = sorted(k for k in {*mine, *reference} if mine.get(k) != reference.get(k))
-        n = record["job"]["config"].get(KEY)
-        why = ("no dataset digest recorded" if mine["dataset"] is None else "no latent_dim in its config" if n is None
-               else f"other {', '.join(differ)} than the figure's" if differ else None)
+        why = left_out_because(record, reference)
         if why:
             left_out.append(f"{path} ({why})")
             continue
-        seed = record["job"]["seed"]
+        n, seed = record["job"]["config"][KEY], record["job"]["seed"]
         tasks = {t: r["return"] for t, r in record["tasks"].items()}
         if seed in returns.get(n, {}):
             if returns[n][seed] != tasks:
@@ -104,7 +112,7 @@ def load_returns(*folders: Path) -> tuple[Returns, list[str], list[str]]:
     return returns, sorted(commits), left_out
 
 
-def summarize(returns: dict[int, dict[int, dict[str, float]]], tasks: list[str], seed: int = 0) -> dict[str, Any]:
+def summarize(returns: Returns, tasks: list[str], seed: int = 0) -> dict[str, Any]:
     """Per n: per task and over the tasks, the mean over seeds and its bootstrap interval (``seed``: the
     bootstrap's)."""
     out: dict[str, Any] = {}
